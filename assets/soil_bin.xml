@@ -2,7 +2,8 @@
   Single-wheel soil bin (test bed): a carriage on a longitudinal and a vertical slide carries
   one rover wheel (R 0.25 m, b 0.15 m) with a total mass of 22.5 kg (220.7 N, the rover's rear
   wheel load). Velocity servos hold the carriage speed and the wheel spin rate, imposing the
-  slip; the carriage servo's force is minus the drawbar pull. Physics at 1 kHz.
+  slip (stiff enough to hold 1 cm/s within 1 %); the carriage servo's force is minus the
+  drawbar pull. Physics at 1 kHz.
 -->
 <mujoco model="terramj_soil_bin">
   <compiler angle="radian" autolimits="true"/>
@@ -33,7 +34,7 @@
   </worldbody>
 
   <actuator>
-    <velocity name="carriage_speed" joint="carriage_x" kv="20000"/>
-    <velocity name="wheel_speed" joint="wheel_spin" kv="5000"/>
+    <velocity name="carriage_speed" joint="carriage_x" kv="2000000"/>
+    <velocity name="wheel_speed" joint="wheel_spin" kv="500000"/>
   </actuator>
 </mujoco>

@@ -109,7 +109,8 @@ class Physics(mujoco.Physics):
         self._touching[:] = False
         self._move_obstacles()
         super().after_reset()
-        self.coupling.apply(self.data.ptr)  # wheel states of the initial state
+        self.coupling.reset()                       # undisturbed soil
+        self.coupling.apply(self.data.ptr, dt=0.0)  # wheel states of the initial state
 
     def _move_obstacles(self) -> None:
         if self.world is None or not self._mocap:

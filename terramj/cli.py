@@ -97,6 +97,70 @@ def _cmd_compare(args) -> int:
     return 0
 
 
+def _data_and_wheel(args, command):
+    """(trials, wheel) from --data, --wheel-radius, --wheel-width; None after a message."""
+    from terramj import singlewheel as sw
+    from terramj.terramechanics import Wheel
+
+    try:
+        trials = sw.load_trials(args.data)
+        wheel = Wheel(args.wheel_radius, args.wheel_width)
+    except ValueError as exc:
+        print(f"terramj {command}: {exc}", file=sys.stderr)
+        return None
+    return trials, wheel
+
+
+def _cmd_calibrate(args) -> int:
+    import pathlib
+
+    out = pathlib.Path(args.out)
+    if out.is_dir() or not out.parent.exists():
+        print(f"terramj calibrate: cannot write {out} (no such folder, or it is a folder)",
+              file=sys.stderr)
+        return 2
+    loaded = _data_and_wheel(args, "calibrate")
+    if loaded is None:
+        return 2
+    from terramj.calibration import calibrate, FREE_PARAMETERS, START
+    from terramj.validation import _atomic_write
+
+    trials, wheel = loaded
+    result = calibrate(trials, wheel, START, FREE_PARAMETERS, starts=args.starts,
+                       max_evaluations=args.max_evaluations, seed=args.seed)
+    document = result.as_dict()
+    document["data"] = str(args.data)
+    document["wheel"] = {"radius_m": wheel.radius, "width_m": wheel.width}
+    _atomic_write(out, lambda p: p.write_text(json.dumps(document, indent=1, allow_nan=False)))
+    print(f"{'parameter':<12} {'value':>14} {'std':>12}")
+    for name in result.free:
+        print(f"{name:<12} {result.values[name]:14.6g} {result.std[name]:12.3g}")
+    print("mean |error|: longitudinal {longitudinal_force_N:.3f} x load, lateral "
+          "{lateral_force_N:.3f} x load, sinkage {sinkage_mm:.3f} x R".format(
+              **result.mean_abs_error))
+    print(f"wrote {out}")
+    return 0
+
+
+def _cmd_validate(args) -> int:
+    out = _writable_dir(args.out, "validate")
+    if out is None:
+        return 2
+    loaded = _data_and_wheel(args, "validate")
+    if loaded is None:
+        return 2
+    from terramj.soil import PRESETS
+    from terramj.validation import format_summary, validate, write_validation
+
+    trials, wheel = loaded
+    soil = PRESETS[args.soil]
+    document = validate(trials, soil, wheel)
+    written = write_validation(out, document, soil, wheel, trials)
+    print(format_summary(document["summary"]))
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
 def _choice(valid, what):
     def parse(text):
         if text not in valid:
@@ -167,6 +231,34 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--soil", type=_choice(list(PRESETS), "soil"), default="seed_sand")
     cmp_.add_argument("--layout", type=_choice(list(LAYOUTS), "layout"), default="reference")
     cmp_.set_defaults(func=_cmd_compare)
+    from terramj.singlewheel import CALIBRATION_CSV, RIG_WHEEL
+
+    def data_options(p):
+        p.add_argument("--data", default=str(CALIBRATION_CSV),
+                       help="single-wheel trials CSV in the calibration set's columns "
+                            "(default: the shipped calibration set)")
+        p.add_argument("--wheel-radius", type=_positive_float, default=RIG_WHEEL.radius,
+                       help=f"m (default {RIG_WHEEL.radius}, the calibration rig's wheel)")
+        p.add_argument("--wheel-width", type=_positive_float, default=RIG_WHEEL.width,
+                       help=f"m (default {RIG_WHEEL.width})")
+
+    cal = sub.add_parser("calibrate", help="fit the soil's free parameters to single-wheel "
+                                           "trials; writes the fit, residuals, uncertainty")
+    data_options(cal)
+    cal.add_argument("--out", required=True, help="JSON file to write")
+    cal.add_argument("--starts", type=_positive_int, default=12,
+                     help="least-squares starts (the first at the documented start soil, "
+                          "the others spread over the bounds; default 12)")
+    cal.add_argument("--max-evaluations", type=_positive_int, default=3000,
+                     help="model evaluations per start (default 3000)")
+    cal.add_argument("--seed", type=int, default=0, help="seed of the spread starts")
+    cal.set_defaults(func=_cmd_calibrate)
+    val = sub.add_parser("validate", help="predict every row of a single-wheel CSV with a "
+                                          "fixed soil (never fits); validation.json, figures")
+    data_options(val)
+    val.add_argument("--soil", type=_choice(list(PRESETS), "soil"), default="cmu_sand")
+    val.add_argument("--out", required=True, help="output folder (created if missing)")
+    val.set_defaults(func=_cmd_validate)
     return parser
 
 

@@ -12,25 +12,33 @@ local y axis is the spin axle):
 2. Kinematics: axle-centre velocity v (from ``cvel``), longitudinal V_x = v.t, lateral
    V_y = v.l, normal V_n = v.n; rim speed R*omega with omega the wheel's absolute angular
    velocity about its axle.
-3. Slip (E6) regularized at low speed: S = (R omega - V_x)/max(|R omega|, |V_x|, v0), which
-   is E6's driving and braking branches above v0 and a linear (viscous) law below it, clipped
-   to [-1, 1). Sideslip (E5): alpha = atan2(V_y, max(|V_x|, v0)). When the wheel rolls
-   backward (R omega + V_x < 0) the problem is mirrored (signs of V_x, R omega, the shear
-   thrust and the torque flipped). Shear exists only while the rim slides or rolls: the shear
-   part of fx and the axle torque are scaled by min(1, max(|V_x|, |R omega|)/v0). The normal-
-   stress part of fx (compaction resistance, fx_normal <= 0) exists only while the wheel
-   travels, and opposes the travel: it is scaled by clip(V_x/v0, -1, 1). So a rover at rest
-   stays at rest, and a wheel spinning in place on a soil too weak to carry it forward digs
-   rather than backs away. v0 = 0.1 m/s by default.
+3. Slip with memory (docs/model.md C3): three shear-displacement states per wheel relax over
+   a length L (the soil's Janosi-Hanamoto modulus K by default: the shear displacement over
+   which the soil's stress follows a change of slip):
+       L dS/dt     = (R omega - V_x) - max(|R omega|, |V_x|) S      -> E6's S, either branch
+       L ds_a/dt   = V_y - |(V_x, V_y)| s_a                           -> sin(alpha), E5
+       L dpsi/dt   = V_x - |V_x| psi                                  -> sign(V_x): travel
+   integrated implicitly (stable for any step). In steady motion they equal E6's slip, E5's
+   slip angle and the travel direction at every speed, with no speed threshold; when the
+   wheel stops they keep their values, so a wheel at rest holds a tangential load up to the
+   soil's strength (|S| <= 1) after a take-up of about L instead of creeping. The states are
+   reset when the wheel leaves the ground. When the wheel rolls backward (R omega + V_x <
+   -1 mm/s, held until it rolls forward again) the problem is mirrored (signs of the slip,
+   the shear thrust and the torque flipped). The shear forces are scaled by max(|psi|, |S|),
+   zero for a wheel that has neither rolled nor slipped since it touched the soil (a rover
+   at rest stays at rest); the normal-stress part of fx (compaction resistance,
+   fx_normal <= 0) opposes the travel, scaled by psi.
 4. Forces: ``terramechanics`` (E8-E11) at the soil under the wheel (:class:`SoilMap`: a base
    soil and circular patches of other soil). Vertical damping for soil plasticity:
    fz += c_d * (sinkage rate), never below 0 (the soil does not pull); c_d = 800 N s/m, about
    critical for a 15 kg wheel share on seed_sand (k = dfz/dh = 11 kN/m).
 5. Wrench on the wheel body (world frame, at its centre of mass xipos): the normal stress acts
    radially, through the axle, so fx t + fz n is applied at the axle centre c; the lateral
-   shear acts on the rim, so fy l is applied at the contact point p = c - R u; the shear's
-   moment about the axle is the resisting torque -torque * a. Torque row:
-   (c - xipos) x (fx t + fz n) + (p - xipos) x (fy l) - torque * a.
+   force acts at its centroid on the rim (and side wall), (m_x t + m_z u)/fy from c, with
+   m_x, m_z its moments from the wheel model (W14): ahead of the axle, so a castering wheel
+   feels the right aligning moment; the shear's moment about the axle is the resisting
+   torque -torque * a. Torque row:
+   (c - xipos) x (fx t + fz n + fy l) + (m_x t + m_z u) x l - torque * a.
 
 The kernel is compiled with numba and called between ``mj_step1`` and ``mj_step2``.
 """
@@ -46,13 +54,14 @@ import numpy as np
 from terramj import soil as soil_lib
 from terramj import terramechanics as tm
 
-__all__ = ["Terrain", "SoilMap", "SoilCoupling", "STATE_FIELDS", "DEFAULT_SLIP_SPEED",
+__all__ = ["Terrain", "SoilMap", "SoilCoupling", "STATE_FIELDS", "MEMORY_FIELDS",
            "DEFAULT_VERTICAL_DAMPING"]
 
 #: Columns of :attr:`SoilCoupling.state` (per wheel).
 STATE_FIELDS = ("sinkage", "slip", "slip_angle", "fx", "fy", "fz", "torque",
                 "vx", "vy", "rim_speed")
-DEFAULT_SLIP_SPEED = 0.1         # v0, m/s
+#: Columns of :attr:`SoilCoupling.memory` (per wheel): the shear-displacement states (C3).
+MEMORY_FIELDS = ("slip_state", "sin_slip_angle_state", "travel_state", "direction")
 DEFAULT_VERTICAL_DAMPING = 800.0  # c_d, N s/m per wheel
 
 
@@ -115,8 +124,8 @@ def _ground(terrain, x, y):
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _couple(bodies, roots, xpos, xmat, xipos, cvel, subtree_com, xfrc, state,
-            terrain, soil_rows, circles, R, b, v0, damping, x, w):
+def _couple(bodies, roots, xpos, xmat, xipos, cvel, subtree_com, xfrc, state, memory,
+            terrain, soil_rows, circles, R, b, dt, relaxation, damping, x, w):
     for k in range(bodies.shape[0]):
         bid = bodies[k]
         cx, cy, cz = xpos[bid, 0], xpos[bid, 1], xpos[bid, 2]
@@ -138,6 +147,8 @@ def _couple(bodies, roots, xpos, xmat, xipos, cvel, subtree_com, xfrc, state,
         if h <= 0.0:
             for j in range(state.shape[1]):
                 state[k, j] = 0.0
+            for j in range(3):
+                memory[k, j] = 0.0      # out of contact the soil forgets the wheel
             continue
         if h > 0.999 * R:
             h = 0.999 * R
@@ -154,12 +165,6 @@ def _couple(bodies, roots, xpos, xmat, xipos, cvel, subtree_com, xfrc, state,
         v_lat = vx * lx + vy * ly + vz * lz
         v_norm = vx * nx + vy * ny + vz * nz
         rim = R * (wx * ax + wy * ay + wz * az)
-        direction = 1.0 if rim + v_long >= 0.0 else -1.0
-        vl, rm = direction * v_long, direction * rim
-        denom = max(abs(rm), abs(vl), v0)
-        slip = (rm - vl) / denom
-        slip = min(max(slip, -1.0), 1.0 - 1e-9)
-        alpha = math.atan2(v_lat, max(abs(v_long), v0))
         # soil under the wheel
         row = 0
         for p in range(circles.shape[0]):
@@ -168,29 +173,59 @@ def _couple(bodies, roots, xpos, xmat, xipos, cvel, subtree_com, xfrc, state,
             if dx * dx + dy * dy <= circles[p, 2] * circles[p, 2]:
                 row = p + 1
                 break
-        fx, fy, fz, torque, fx_normal = tm._one_wheel(h, slip, math.tan(alpha), soil_rows[row],
-                                                      R, b, x, w)
-        rolling = min(1.0, max(abs(v_long), abs(rim)) / v0)
-        travel = min(max(v_long / v0, -1.0), 1.0)
-        fx = direction * rolling * (fx - fx_normal) + travel * fx_normal
+        # shear-displacement states (C3): slip, sideslip and travel relax toward their
+        # kinematic values over the relaxation length L; implicit Euler, stable for any dt
+        L = relaxation if relaxation > 0.0 else soil_rows[row, 5]
+        speed = math.sqrt(v_long * v_long + v_lat * v_lat)
+        ref = max(abs(rim), abs(v_long))
+        sx = (memory[k, 0] + dt * (rim - v_long) / L) / (1.0 + dt * ref / L)
+        sy = (memory[k, 1] + dt * v_lat / L) / (1.0 + dt * speed / L)
+        psi = (memory[k, 2] + dt * v_long / L) / (1.0 + dt * abs(v_long) / L)
+        sx = min(max(sx, -1.0), 1.0)
+        sy = min(max(sy, -1.0), 1.0)
+        memory[k, 0] = sx
+        memory[k, 1] = sy
+        memory[k, 2] = psi
+        if abs(rim + v_long) > 0.02:
+            memory[k, 3] = 1.0 if rim + v_long > 0.0 else -1.0
+        direction = -1.0 if memory[k, 3] < 0.0 else 1.0
+        slip = min(max(direction * sx, -1.0), 1.0 - 1e-9)
+        tan_alpha = sy / max(math.sqrt(1.0 - sy * sy), 1e-3)
+        fx, fy, fz, torque, fx_normal, my_lat, mz_lat = tm._one_wheel(
+            h, slip, tan_alpha, soil_rows[row], R, b, x, w)
+        # shear exists once the wheel has rolled or slipped (|psi| or |S| of order one);
+        # the compaction resistance opposes the travel, as a Dahl-type state psi in [-1, 1]
+        rolling = max(abs(psi), abs(sx))
+        fx = direction * rolling * (fx - fx_normal) + psi * fx_normal
         torque *= direction * rolling
+        fy *= rolling
+        my_lat *= direction * rolling
+        mz_lat *= rolling
         fz = max(fz - damping * v_norm, 0.0)
-        # wrench at the body's centre of mass
+        # wrench at the body's centre of mass; the lateral force acts at its centroid
+        # (my_lat / fy ahead of the axle along t, mz_lat / fy above it along u)
         Fax = fx * tx + fz * nx
         Fay = fx * ty + fz * ny
         Faz = fx * tz + fz * nz
         Flx, Fly, Flz = fy * lx, fy * ly, fy * lz
         ox, oy, oz = cx - xipos[bid, 0], cy - xipos[bid, 1], cz - xipos[bid, 2]
-        px, py, pz = ox - R * ux, oy - R * uy, oz - R * uz
+        # moment of the lateral force about the axle: (my t + mz u) x l
+        mx_ = my_lat * tx + mz_lat * ux
+        my_ = my_lat * ty + mz_lat * uy
+        mz_ = my_lat * tz + mz_lat * uz
+        px, py, pz = ox, oy, oz
         xfrc[bid, 0] = Fax + Flx
         xfrc[bid, 1] = Fay + Fly
         xfrc[bid, 2] = Faz + Flz
-        xfrc[bid, 3] = oy * Faz - oz * Fay + py * Flz - pz * Fly - torque * ax
-        xfrc[bid, 4] = oz * Fax - ox * Faz + pz * Flx - px * Flz - torque * ay
-        xfrc[bid, 5] = ox * Fay - oy * Fax + px * Fly - py * Flx - torque * az
+        xfrc[bid, 3] = (oy * Faz - oz * Fay + py * Flz - pz * Fly - torque * ax
+                        + my_ * lz - mz_ * ly)
+        xfrc[bid, 4] = (oz * Fax - ox * Faz + pz * Flx - px * Flz - torque * ay
+                        + mz_ * lx - mx_ * lz)
+        xfrc[bid, 5] = (ox * Fay - oy * Fax + px * Fly - py * Flx - torque * az
+                        + mx_ * ly - my_ * lx)
         state[k, 0] = h
         state[k, 1] = slip
-        state[k, 2] = alpha
+        state[k, 2] = math.asin(sy)
         state[k, 3] = fx
         state[k, 4] = fy
         state[k, 5] = fz
@@ -210,11 +245,11 @@ class SoilCoupling:
 
     def __init__(self, model: mujoco.MjModel, wheel_bodies, wheel: tm.Wheel,
                  soil_map: SoilMap | None = None, terrain: Terrain | None = None,
-                 slip_speed: float = DEFAULT_SLIP_SPEED,
+                 relaxation_length: float | None = None,
                  vertical_damping: float = DEFAULT_VERTICAL_DAMPING,
                  points: int = tm.DEFAULT_POINTS):
-        if not slip_speed > 0:
-            raise ValueError(f"slip_speed must be > 0 m/s, got {slip_speed!r}")
+        if relaxation_length is not None and not relaxation_length > 0:
+            raise ValueError(f"relaxation_length must be > 0 m or None, got {relaxation_length!r}")
         if not vertical_damping >= 0:
             raise ValueError(f"vertical_damping must be >= 0 N s/m, got {vertical_damping!r}")
         self.model = model
@@ -226,12 +261,14 @@ class SoilCoupling:
         self.bodies = np.array(ids, dtype=np.int64)
         self.roots = np.ascontiguousarray(model.body_rootid, dtype=np.int64)
         self.wheel = wheel
-        self.slip_speed = float(slip_speed)
+        #: L of C3 (m); None: the Janosi-Hanamoto K of the soil under each wheel
+        self.relaxation_length = relaxation_length
         self.vertical_damping = float(vertical_damping)
         self.terrain = terrain or Terrain()
         self._terrain = self.terrain.array()
         self.x, self.w = tm.gauss_legendre(points)
         self.state = np.zeros((len(ids), len(STATE_FIELDS)))
+        self.memory = np.zeros((len(ids), len(MEMORY_FIELDS)))
         self.steps = 0
         self.set_soil_map(soil_map or SoilMap())
 
@@ -239,12 +276,22 @@ class SoilCoupling:
         self.soil_map = soil_map
         self._rows, self._circles = soil_map.arrays()
 
-    def apply(self, data: mujoco.MjData) -> None:
-        """Compute every wheel's soil forces from ``data`` and write its xfrc_applied row."""
+    def reset(self) -> None:
+        """Forget the shear-displacement states (a new episode: undisturbed soil)."""
+        self.memory[:] = 0.0
+        self.state[:] = 0.0
+
+    def apply(self, data: mujoco.MjData, dt: float | None = None) -> None:
+        """Compute every wheel's soil forces from ``data`` and write its xfrc_applied row.
+
+        Advances the shear-displacement states by ``dt`` (s; default the model's timestep);
+        ``dt=0`` evaluates the forces of the present state without advancing it.
+        """
+        dt = self.model.opt.timestep if dt is None else float(dt)
         _couple(self.bodies, self.roots, data.xpos, data.xmat, data.xipos, data.cvel,
-                data.subtree_com, data.xfrc_applied, self.state, self._terrain, self._rows,
-                self._circles, self.wheel.radius, self.wheel.width, self.slip_speed,
-                self.vertical_damping, self.x, self.w)
+                data.subtree_com, data.xfrc_applied, self.state, self.memory, self._terrain,
+                self._rows, self._circles, self.wheel.radius, self.wheel.width, dt,
+                self.relaxation_length or 0.0, self.vertical_damping, self.x, self.w)
         self.steps += 1
 
     def step(self, data: mujoco.MjData, nstep: int = 1, before=None, after=None) -> None:

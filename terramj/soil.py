@@ -58,7 +58,11 @@ import numpy as np
 __all__ = ["Soil", "PRESETS", "get"]
 
 #: Order of the soil parameters in the row that the terramechanics kernel reads.
-PARAM_FIELDS = ("kc", "kphi", "n", "c", "phi", "K", "a0", "a1", "rebound")
+PARAM_FIELDS = ("kc", "kphi", "n", "c", "phi", "K", "a0", "a1", "rebound",
+                "n1", "n2", "K_lat", "brake_rule", "a1_brake", "unit_weight")
+#: The fields of the extended model terms and their neutral values: at these values each
+#: term vanishes and the wheel model is the classic Wong-Reece model (docs/model.md W8-W12).
+EXTENDED_NEUTRAL = {"n1": 0.0, "n2": 0.0, "K_lat": 0.0, "a1_brake": None, "unit_weight": 0.0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,10 +78,17 @@ class Soil:
     a0: float = 0.4
     a1: float = 0.3
     rebound: float = 0.0
+    n1: float = 0.0
+    n2: float = 0.0
+    K_lat: float = 0.0
+    a1_brake: float | None = None
+    unit_weight: float = 0.0
     name: str = dataclasses.field(default="", compare=False)
 
     def __post_init__(self):
         for field in PARAM_FIELDS:
+            if field == "brake_rule" or (field == "a1_brake" and self.a1_brake is None):
+                continue
             value = getattr(self, field)
             try:
                 value = float(value)
@@ -103,16 +114,32 @@ class Soil:
             raise ValueError(f"Soil.a1 must be in [0, 1], got {self.a1!r}")
         if not 0.0 <= self.rebound <= 1.0:
             raise ValueError(f"Soil.rebound must be in [0, 1], got {self.rebound!r}")
-        row = np.array([getattr(self, f) for f in PARAM_FIELDS], dtype=np.float64)[None, :]
+        for field in ("K_lat", "unit_weight"):
+            if getattr(self, field) < 0.0:
+                raise ValueError(f"Soil.{field} must be >= 0, got {getattr(self, field)!r}")
+        if self.a1_brake is not None and not 0.0 <= self.a1_brake <= 1.0:
+            raise ValueError(f"Soil.a1_brake must be in [0, 1] or None, got {self.a1_brake!r}")
+        if self.n + min(self.n1, 0.0) + min(self.n2, 0.0) <= 0.0:
+            raise ValueError("Soil.n + Soil.n1 and Soil.n + Soil.n2 must stay > 0")
+        values = {f: getattr(self, f) for f in PARAM_FIELDS if f not in ("brake_rule", "a1_brake")}
+        values["brake_rule"] = 0.0 if self.a1_brake is None else 1.0
+        values["a1_brake"] = 0.0 if self.a1_brake is None else self.a1_brake
+        row = np.array([values[f] for f in PARAM_FIELDS], dtype=np.float64)[None, :]
         row.setflags(write=False)
         object.__setattr__(self, "_row", row)
+
+    @property
+    def model(self) -> str:
+        """``"wong_reece"`` (the classic model) or ``"extended"`` (any W8b-W12 term active)."""
+        neutral = all(getattr(self, f) == v for f, v in EXTENDED_NEUTRAL.items())
+        return "wong_reece" if neutral else "extended"
 
     def replace(self, **changes) -> "Soil":
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
     def params(self) -> np.ndarray:
-        """The (1, 9) read-only parameter row (``PARAM_FIELDS`` order) the kernels read."""
+        """The (1, len(PARAM_FIELDS)) read-only parameter row (``PARAM_FIELDS`` order) the kernels read."""
         return self._row
 
 

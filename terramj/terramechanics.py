@@ -48,6 +48,9 @@ __all__ = ["Wheel", "WheelForces", "wheel_forces", "static_sinkage", "drawbar_pu
 #: Gauss-Legendre points per stress region (front and rear). ``tests`` show that doubling
 #: them changes fx, fz and torque by well under 0.1 %.
 DEFAULT_POINTS = 8
+#: Deepest sinkage (x R) the load balance of :mod:`terramj.singlewheel` searches: a wheel
+#: ploughing sideways sinks past its axle (the entry angle then exceeds 90 degrees).
+MAX_SINKAGE_RATIO = 1.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,33 +96,66 @@ def gauss_legendre(points: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @numba.njit(cache=True, nogil=True, fastmath=True, error_model="numpy")
-def _one_wheel(h, slip, tan_alpha, p, R, b, x, w):
-    """(fx, fy, fz, torque, fx_normal) of one wheel; p = soil row (soil.PARAM_FIELDS order).
+def _contact(h, u, vx, vy, p, R, b, x, w):
+    """Soil forces on one wheel from its kinematics (docs/model.md, W1-W12).
 
-    fx_normal = -R b int sigma sin(theta): the part of fx due to the normal stress (the
-    compaction / bulldozing resistance of a rolling wheel); fx - fx_normal is the shear thrust.
+    u = R omega (rim speed), vx, vy = the axle's longitudinal and lateral velocity in the
+    wheel frame, all three scaled by one common positive factor (only their ratios matter;
+    u >= 0 and vx >= 0: the caller mirrors a wheel rolling backward). p = soil row
+    (``soil.PARAM_FIELDS`` order). Returns (fx, fy, fz, torque, fx_normal, my_lat, mz_lat):
+    fx_normal = -R b int sigma sin(theta), the part of fx due to the normal stress
+    (compaction / bulldozing resistance; fx - fx_normal is the shear thrust); my_lat and
+    mz_lat = the moments of the lateral force about the axle centre, int x dfy and int z dfy
+    (N m), with x = R sin(theta) forward and z = -R cos(theta) up: fy acts at
+    (my_lat/fy, mz_lat/fy) from the axle in the wheel's (forward, up) plane.
     """
     if h <= 0.0:
-        return 0.0, 0.0, 0.0, 0.0, 0.0
-    kc, kphi, n, c, phi, K, a0, a1, lam = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8]
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    kc, kphi, n0, c, phi, K, a0, a1, lam = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8]
+    n1, n2, k_lat, brake_rule, a1b, gamma = p[9], p[10], p[11], p[12], p[13], p[14]
+    # slip (W5): E6 on the longitudinal velocity, for the peak-stress angle (W8)
+    slip = (u - vx) / max(u, vx) if max(u, vx) > 0.0 else 0.0
+    # slip-sinkage (W9): the rim's slip velocity relative to the soil, (u - vx, -vy), over
+    # the larger of the rim and travel speeds; its driving part excavates soil behind the
+    # wheel (n1), its skidding and sideways part pushes the wheel into the soil it
+    # bulldozes (n2). With vy = 0 this is n0 + n1 S (driving), n0 + n2 |S| (braking).
+    n = n0
+    if n1 != 0.0 or n2 != 0.0:
+        top = max(u, math.sqrt(vx * vx + vy * vy))
+        if top > 0.0:
+            push = max(vx - u, 0.0)
+            n += (n1 * max(u - vx, 0.0) + n2 * math.sqrt(push * push + vy * vy)) / top
     ks = (kc / b + kphi) * R ** n
     tanphi = math.tan(phi)
     cos_e = 1.0 - h / R
-    te = math.acos(cos_e)
+    te = math.acos(max(cos_e, -1.0))
     sin_e = math.sin(te)
     tr = -math.acos(1.0 - lam * h / R) if lam > 0.0 else 0.0
-    tm = (a0 + a1 * slip) * te
-    tm = min(max(tm, tr), te)
-    # Scaled kinematics: p_ * j = R * (a_lin*(te - theta) - a_sin*(sin te - sin theta), ...)
-    if slip >= 0.0:
-        pj, a_sin = 1.0, 1.0 - slip          # q = 1 - S
+    if slip < 0.0 and brake_rule > 0.0:
+        tm = (a0 - a1b * slip) * te          # W8b: braking moves the peak forward
     else:
-        pj, a_sin = 1.0 + slip, 1.0          # q = 1/(1 + S), both scaled by (1 + S)
+        tm = (a0 + a1 * slip) * te           # W8 (Wong-Reece)
+    tm = min(max(tm, tr), te)
+    # side-wall (W12): passive earth pressure on the leading side face (Ishigami et al. 2007)
+    wall = 0.0
+    d1 = 0.0
+    d2 = 0.0
+    if gamma > 0.0 and vy != 0.0:
+        xc = 0.25 * math.pi - 0.5 * phi
+        cot_xc = 1.0 / math.tan(xc)
+        d1 = cot_xc + math.tan(xc + phi)
+        d2 = cot_xc + cot_xc * cot_xc * tanphi
+        wall = abs(vy) / math.sqrt(vx * vx + vy * vy)
     ix = 0.0
     ixn = 0.0
     iy = 0.0
     iz = 0.0
     it = 0.0
+    imx = 0.0
+    imz = 0.0
+    iw = 0.0
+    iwx = 0.0
+    iwz = 0.0
     npts = x.shape[0]
     for region in range(2):
         # Each region is mapped from t in [0, 1] with theta quadratic in t, clustered at the
@@ -142,27 +178,78 @@ def _one_wheel(h, slip, tan_alpha, p, R, b, x, w):
             else:
                 base = math.cos(te - span * t * t / (tm - tr) * (te - tm)) - cos_e
             sigma = ks * base ** n if base > 0.0 else 0.0
-            jxs = R * (pj * (te - th) - a_sin * (sin_e - sth))
-            jys = R * a_sin * (te - th) * tan_alpha
-            js = math.sqrt(jxs * jxs + jys * jys)
-            if js > 0.0:
-                if pj > 0.0:
-                    mob = 1.0 - math.exp(-js / (pj * K))
+            tmax = c + sigma * tanphi
+            # shear displacements times u (W3): j = (u (te - th) - vx (sin te - sin th), ...)
+            jxs = R * (u * (te - th) - vx * (sin_e - sth))
+            jys = R * vy * (te - th)
+            if k_lat > 0.0:
+                # W11: separate longitudinal and lateral shear, each its own modulus
+                if jxs != 0.0:
+                    mx = 1.0 - math.exp(-abs(jxs) / (u * K)) if u > 0.0 else 1.0
+                    tx = math.copysign(tmax * mx, jxs)
                 else:
-                    mob = 1.0
-                tau = (c + sigma * tanphi) * mob / js
-                tx = tau * jxs
-                ty = tau * jys
+                    tx = 0.0
+                if jys != 0.0:
+                    my = 1.0 - math.exp(-abs(jys) / (u * k_lat)) if u > 0.0 else 1.0
+                    ty = math.copysign(tmax * my, jys)
+                else:
+                    ty = 0.0
             else:
-                tx = 0.0
-                ty = 0.0
+                # W10: one shear along the total displacement (E2-E4)
+                js = math.sqrt(jxs * jxs + jys * jys)
+                if js > 0.0:
+                    mob = 1.0 - math.exp(-js / (u * K)) if u > 0.0 else 1.0
+                    tau = tmax * mob / js
+                    tx = tau * jxs
+                    ty = tau * jys
+                else:
+                    tx = 0.0
+                    ty = 0.0
             ix += wt * (tx * cth - sigma * sth)
             ixn -= wt * sigma * sth
             iz += wt * (sigma * cth + tx * sth)
             iy += wt * ty
             it += wt * tx
-    rb = R * b
-    return rb * ix, -rb * iy, rb * iz, R * rb * it, rb * ixn
+            imx += wt * ty * sth
+            imz -= wt * ty * cth
+            if wall > 0.0 and cth > cos_e:
+                hh = R * (cth - cos_e)          # depth of the rim below the surface
+                rb = d1 * (c * hh + 0.5 * d2 * gamma * hh * hh)
+                arm = R - hh * cth
+                iw += wt * rb * arm
+                iwx += wt * rb * arm * R * sth
+                iwz -= wt * rb * arm * (R * cth - 0.5 * hh)
+    rb_ = R * b
+    if gamma > 0.0 and vy != 0.0:
+        # W12: the bulldozing resistance of the travel is resolved along it: its fore-aft
+        # part (the Wong-Reece asymmetry of sigma) by cos(beta), the side part is the wall
+        proj = vx / math.sqrt(vx * vx + vy * vy)
+        ix += ixn * (proj - 1.0)
+        ixn *= proj
+    side = -math.copysign(wall, vy)
+    fy = -rb_ * iy + side * iw
+    my_lat = -rb_ * R * imx + side * iwx
+    mz_lat = -rb_ * R * imz + side * iwz
+    return rb_ * ix, fy, rb_ * iz, R * rb_ * it, rb_ * ixn, my_lat, mz_lat
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def kinematic_ratios(slip, tan_alpha):
+    """(u, vx, vy) of ``_contact`` for a slip (E6, in [-1, 1)) and tan(slip angle) (E5).
+
+    Driving (S >= 0): R omega = 1, V_x = 1 - S; braking (S < 0): R omega = 1 + S, V_x = 1;
+    V_y = V_x tan(alpha).
+    """
+    if slip >= 0.0:
+        return 1.0, 1.0 - slip, (1.0 - slip) * tan_alpha
+    return 1.0 + slip, 1.0, tan_alpha
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _one_wheel(h, slip, tan_alpha, p, R, b, x, w):
+    """``_contact``'s seven outputs for one wheel at a slip and a slip angle's tangent."""
+    u, vx, vy = kinematic_ratios(slip, tan_alpha)
+    return _contact(h, u, vx, vy, p, R, b, x, w)
 
 
 def _forces_into(out, sinkage, slip, slip_angle, soil_rows, R, b, x, w):
@@ -178,7 +265,7 @@ def _forces_into(out, sinkage, slip, slip_angle, soil_rows, R, b, x, w):
         s = slip[i] if slip.shape[0] > 1 else slip[0]
         a = slip_angle[i] if slip_angle.shape[0] > 1 else slip_angle[0]
         row = soil_rows[i] if soil_rows.shape[0] > 1 else soil_rows[0]
-        fx, fy, fz, tq, _ = _one_wheel(h, s, math.tan(a), row, R, b, x, w)
+        fx, fy, fz, tq, _, _, _ = _one_wheel(h, s, math.tan(a), row, R, b, x, w)
         out[i, 0] = fx
         out[i, 1] = fy
         out[i, 2] = fz

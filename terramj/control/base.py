@@ -25,7 +25,9 @@ import math
 
 import numpy as np
 
-from terramj.coupling import DEFAULT_SLIP_SPEED
+#: Below this speed (m/s) the slip estimated from encoders and velocity is regularized
+#: (linear in the slip velocity), as a sensor-side estimate must be at rest.
+DEFAULT_SLIP_SPEED = 0.1
 from terramj.rover import ROVER, RoverParams
 
 __all__ = ["Measurement", "Reference", "Controller", "wheel_kinematics"]

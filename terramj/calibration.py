@@ -1,0 +1,175 @@
+"""Fit a soil's free parameters to single-wheel trials (``terramj calibrate``).
+
+The fit is a weighted nonlinear least-squares problem (``scipy.optimize.least_squares``,
+trust-region reflective, within physical bounds) over every row and all three measured
+quantities: longitudinal force, lateral force and sinkage. Each residual is the model minus
+the measurement over the row's *repeatability*: the standard deviation, for that quantity,
+of the repeated trials of the same condition (slip angle, slip set point), floored at the
+median of those standard deviations so that a condition whose two or three repeats happen
+to agree does not dominate (docs/model.md V1). The model predicts each row from its
+kinematics and measured load only (:func:`terramj.singlewheel.predict`).
+
+Parameter uncertainty is the usual linearized estimate: the covariance
+s^2 (J^T J)^-1 at the optimum, with s^2 the residual variance per degree of freedom.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from scipy import optimize
+
+from terramj import singlewheel as sw
+from terramj import terramechanics as tm
+from terramj.soil import Soil
+
+__all__ = ["FREE_PARAMETERS", "BOUNDS", "START", "repeatability", "calibrate", "Calibration"]
+
+#: The parameters ``calibrate`` fits by default; the others stay at the start soil's values
+#: (for the calibration set: phi from the soil's measured angle of repose, the unit weight
+#: from its bulk density, kc = 0 as in the source's p = k z^n).
+FREE_PARAMETERS = ("kphi", "n", "n1", "n2", "c", "K", "K_lat", "a0", "a1", "a1_brake",
+                   "rebound")
+#: Physical bounds of every fittable parameter (SI units, docs/model.md W1-W12).
+BOUNDS = {
+    "kc": (0.0, 1e7), "kphi": (1e4, 1e10), "n": (0.3, 3.0), "n1": (0.0, 2.0),
+    "n2": (0.0, 2.0), "c": (0.0, 2e4), "phi": (math.radians(10), math.radians(50)),
+    "K": (1e-3, 0.2), "K_lat": (1e-3, 0.2), "a0": (0.0, 0.95), "a1": (0.0, 1.0),
+    "a1_brake": (0.0, 1.0), "rebound": (0.0, 1.0), "unit_weight": (0.0, 3e4),
+}
+#: Parameters fitted on a log scale (they span decades).
+LOG_PARAMETERS = ("kc", "kphi")
+#: The first start of the fit: the calibration set's source's own hand-tuned values for its
+#: smooth wheel (k = 8000 kN/m^(n+2) with no kc term, n0 = 1.46, n1 = 0.01, n2 = 0.55,
+#: c = 1 kPa, K = 0.021 m), the soil's measured friction angle (29 deg) and unit weight
+#: (1330 kg/m^3 x g), and for our other terms K_lat = K, a0 = 0.4, a1 = a1_brake = 0.3,
+#: no rebound. phi, the unit weight and kc = 0 are not fitted.
+START = Soil(kc=0.0, kphi=8.0e6, n=1.46, c=1000.0, phi=math.radians(29.0), K=0.021,
+             n1=0.01, n2=0.55, K_lat=0.021, a1_brake=0.3, unit_weight=1330.0 * 9.80665,
+             name="cmu_sand_start")
+
+
+def repeatability(trials: sw.Trials) -> dict:
+    """Per-row standard deviation of each quantity over the repeats of its condition.
+
+    QUANTITIES key -> array; a condition's spread is floored at the median spread of all
+    conditions (with one repeat only, the median is used).
+    """
+    out = {}
+    for q, values in trials.measured.items():
+        spread = np.full(trials.group.max() + 1, np.nan)
+        for g in range(spread.size):
+            v = values[(trials.group == g) & np.isfinite(values)]
+            if v.size >= 2:
+                spread[g] = np.std(v, ddof=1)
+        floor = np.nanmedian(spread) if np.isfinite(spread).any() else 1.0
+        spread = np.where(np.isfinite(spread), np.maximum(spread, floor), floor)
+        out[q] = spread[trials.group]
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Calibration:
+    """Result of :func:`calibrate`."""
+
+    soil: Soil
+    free: tuple
+    values: dict                 # fitted value of each free parameter
+    std: dict                    # its linearized standard deviation (NaN if not identifiable)
+    mean_abs_error: dict         # QUANTITIES key -> mean |error| (forces / load, sinkage / R)
+    rows_without_equilibrium: int
+    cost: float
+    evaluations: int
+    message: str
+
+    def as_dict(self) -> dict:
+        fields = {f: getattr(self.soil, f) for f in
+                  ("kc", "kphi", "n", "c", "phi", "K", "a0", "a1", "rebound", "n1", "n2",
+                   "K_lat", "a1_brake", "unit_weight")}
+        return {"soil": fields, "free": list(self.free), "values": self.values,
+                "std": self.std, "mean_abs_error": self.mean_abs_error,
+                "rows_without_equilibrium": self.rows_without_equilibrium,
+                "cost": self.cost, "evaluations": self.evaluations, "message": self.message}
+
+
+def _encode(soil: Soil, free):
+    return np.array([math.log(getattr(soil, f)) if f in LOG_PARAMETERS
+                     else float(getattr(soil, f) or 0.0) for f in free])
+
+
+def _decode(x, free, start: Soil) -> Soil:
+    changes = {f: (math.exp(v) if f in LOG_PARAMETERS else float(v)) for f, v in zip(free, x)}
+    return start.replace(**changes)
+
+
+def calibrate(trials: sw.Trials, wheel: tm.Wheel, start: Soil = START, free=FREE_PARAMETERS,
+              *, starts: int = 1, max_evaluations: int = 2000, seed: int = 0,
+              name: str = "calibrated") -> Calibration:
+    """Fit ``free`` parameters of ``start`` to ``trials`` (weighted least squares, V1).
+
+    The fit is not convex: ``starts`` > 1 runs it again from points of a scrambled Sobol
+    sequence over the bounds (seeded) and keeps the lowest cost.
+    """
+    if int(starts) != starts or starts < 1:
+        raise ValueError(f"starts must be an integer >= 1, got {starts!r}")
+    free = tuple(free)
+    unknown = [f for f in free if f not in BOUNDS]
+    if unknown:
+        raise ValueError(f"cannot fit {unknown}; fittable parameters: {', '.join(BOUNDS)}")
+    if start.a1_brake is None and "a1_brake" in free:
+        start = start.replace(a1_brake=start.a1)
+    sigma = repeatability(trials)
+    keys = list(sw.QUANTITIES)
+    measured = np.concatenate([trials.measured[q] for q in keys])
+    scale = np.concatenate([sigma[q] for q in keys])
+    use = np.isfinite(measured)
+    lo = np.array([math.log(BOUNDS[f][0]) if f in LOG_PARAMETERS and BOUNDS[f][0] > 0
+                   else (-50.0 if f in LOG_PARAMETERS else BOUNDS[f][0]) for f in free])
+    hi = np.array([math.log(BOUNDS[f][1]) if f in LOG_PARAMETERS else BOUNDS[f][1]
+                   for f in free])
+    x0 = np.clip(_encode(start, free), lo, hi)
+    # a row whose load the model cannot carry below the search depth is scored at that
+    # depth (a continuous stand-in), so that the fit can move out of it
+    penalty_depth = tm.MAX_SINKAGE_RATIO
+
+    def residuals(x):
+        soil = _decode(x, free, start)
+        p = sw.predict(soil, wheel, trials, clip=True, max_sinkage_ratio=penalty_depth)
+        pred = np.concatenate([p[q] for q in keys])
+        return ((pred - measured) / scale)[use]
+
+    points = [x0]
+    if starts > 1:
+        from scipy.stats import qmc
+        sobol = qmc.Sobol(len(free), scramble=True, seed=seed).random(starts - 1)
+        points += list(lo + sobol * (hi - lo))
+    fit, evaluations = None, 0
+    for x_start in points:
+        trial = optimize.least_squares(residuals, x_start, bounds=(lo, hi), method="trf",
+                                       x_scale="jac", diff_step=1e-3,
+                                       max_nfev=max_evaluations)
+        evaluations += trial.nfev
+        if fit is None or trial.cost < fit.cost:
+            fit = trial
+    soil = dataclasses.replace(_decode(fit.x, free, start), name=name)
+    # linearized covariance in the fitted coordinates, mapped to the parameters
+    dof = max(fit.fun.size - len(free), 1)
+    s2 = float(fit.fun @ fit.fun) / dof
+    try:
+        cov = s2 * np.linalg.pinv(fit.jac.T @ fit.jac)
+        std_x = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    except np.linalg.LinAlgError:
+        std_x = np.full(len(free), np.nan)
+    values, std = {}, {}
+    for f, v, s in zip(free, fit.x, std_x):
+        value = math.exp(v) if f in LOG_PARAMETERS else float(v)
+        values[f] = value
+        std[f] = value * s if f in LOG_PARAMETERS else float(s)   # d exp(v) = exp(v) dv
+    p = sw.predict(soil, wheel, trials)
+    err = sw.errors(p, trials, wheel)
+    return Calibration(
+        soil=soil, free=free, values=values, std=std,
+        mean_abs_error={q: float(np.nanmean(e)) for q, e in err.items()},
+        rows_without_equilibrium=int(np.isnan(p["sinkage_mm"]).sum()),
+        cost=float(fit.cost), evaluations=int(evaluations), message=str(fit.message))

@@ -1,0 +1,153 @@
+"""``terramj validate``: predict every row of a single-wheel CSV with a fixed soil; never fits.
+
+Writes ``validation.json`` (rows in input order, each with its predicted and measured
+longitudinal force, lateral force and sinkage, ``null`` where the model has no
+equilibrium or the CSV has no value; and a summary of mean absolute errors, forces over
+the row's load and sinkage over the wheel radius, by slip angle and over all rows) and one
+figure per quantity: measured points and model lines against slip, a colour per slip angle.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from terramj import singlewheel as sw
+from terramj import terramechanics as tm
+from terramj.soil import Soil
+
+__all__ = ["validate", "summary", "write_validation", "LABELS"]
+
+LABELS = {"longitudinal_force_N": ("longitudinal force", "N"),
+          "lateral_force_N": ("lateral force", "N"),
+          "sinkage_mm": ("sinkage", "mm")}
+#: Keys of the summary's error figures (normalized as the goals state them).
+ERROR_KEYS = {"longitudinal_force_N": "longitudinal_mae_over_load",
+              "lateral_force_N": "lateral_mae_over_load",
+              "sinkage_mm": "sinkage_mae_over_radius"}
+
+
+def _float_or_none(v):
+    return None if not np.isfinite(v) else float(v)
+
+
+def summary(predicted: dict, trials: sw.Trials, wheel: tm.Wheel) -> dict:
+    """Mean absolute errors by slip angle ("all" for every row); NaN rows are counted apart."""
+    err = sw.errors(predicted, trials, wheel)
+    missing = np.isnan(predicted["sinkage_mm"])
+
+    def block(mask):
+        out = {"rows": int(mask.sum()), "rows_without_equilibrium": int((mask & missing).sum())}
+        for q, key in ERROR_KEYS.items():
+            e = err[q][mask]
+            out[key] = _float_or_none(np.nanmean(e)) if np.isfinite(e).any() else None
+        return out
+
+    by_angle = {}
+    for angle in sorted(set(trials.slip_angle_deg.tolist())):
+        by_angle[f"{angle:g}"] = block(trials.slip_angle_deg == angle)
+    return {"all": block(np.ones(len(trials), bool)),
+            "driving": block(trials.slip >= 0),
+            "by_slip_angle_deg": by_angle}
+
+
+def validate(trials: sw.Trials, soil: Soil, wheel: tm.Wheel) -> dict:
+    """The validation.json document for ``trials`` predicted with ``soil`` on ``wheel``."""
+    predicted = sw.predict(soil, wheel, trials)
+    rows = []
+    for i in range(len(trials)):
+        rows.append({
+            "slip_angle_deg": float(trials.slip_angle_deg[i]),
+            "slip": float(trials.slip[i]),
+            "normal_load_N": float(trials.normal_load_N[i]),
+            "predicted": {q: _float_or_none(predicted[q][i]) for q in sw.QUANTITIES},
+            "measured": {q: _float_or_none(trials.measured[q][i]) for q in sw.QUANTITIES},
+        })
+    return {"soil": soil.name or "custom", "model": soil.model,
+            "wheel": {"radius_m": wheel.radius, "width_m": wheel.width},
+            "rows": rows, "summary": summary(predicted, trials, wheel)}
+
+
+def model_lines(soil: Soil, wheel: tm.Wheel, trials: sw.Trials, points: int = 40) -> dict:
+    """Model curves against slip for each slip angle of ``trials`` (its mean carriage speed
+    and load): angle -> (slip grid, {quantity: values})."""
+    lines = {}
+    slips = np.linspace(-1.0, 0.9, points)
+    for angle in sorted(set(trials.slip_angle_deg.tolist())):
+        m = trials.slip_angle_deg == angle
+        V = float(np.mean(trials.carriage_speed_mm_s[m]))
+        rim = np.where(slips < 0, V * (1 + slips), V / (1 - slips))   # the source's slip
+        grid = sw.Trials(np.full(points, angle), np.full(points, V), rim, slips,
+                         np.full(points, float(np.mean(trials.normal_load_N[m]))),
+                         {q: np.full(points, np.nan) for q in sw.QUANTITIES},
+                         np.zeros(points, dtype=np.int64))
+        lines[angle] = (slips, sw.predict(soil, wheel, grid))
+    return lines
+
+
+def _atomic_write(path: Path, write) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def write_validation(out: Path, document: dict, soil: Soil, wheel: tm.Wheel,
+                     trials: sw.Trials) -> list:
+    """Write validation.json and the three figures into ``out``; returns the paths."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    written = []
+    lines = model_lines(soil, wheel, trials)
+    colours = plt.get_cmap("viridis")
+    angles = sorted(lines)
+    for q, (label, unit) in LABELS.items():
+        fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
+        for k, angle in enumerate(angles):
+            colour = colours(k / max(len(angles) - 1, 1))
+            m = trials.slip_angle_deg == angle
+            ax.plot(trials.slip[m], trials.measured[q][m], "o", ms=4, color=colour, alpha=0.8)
+            slips, pred = lines[angle]
+            ax.plot(slips, pred[q], "-", color=colour, label=f"{angle:g} deg")
+        ax.set_xlabel("slip (along the travel)")
+        ax.set_ylabel(f"{label} ({unit})")
+        ax.set_title(f"{label}: measured (points), {document['soil']} (lines)")
+        ax.grid(alpha=0.3)
+        ax.legend(title="slip angle", fontsize=8)
+        fig.tight_layout()
+        path = out / f"validation_{q.rsplit('_', 1)[0]}.png"
+        _atomic_write(path, lambda p: fig.savefig(p, format="png"))
+        plt.close(fig)
+        written.append(path)
+    path = out / "validation.json"
+    _atomic_write(path, lambda p: p.write_text(json.dumps(document, indent=1, allow_nan=False)))
+    written.append(path)
+    return written
+
+
+def format_summary(summary_doc: dict) -> str:
+    """The summary as a text table (the README shows it)."""
+    head = (f"{'slip angle':<12} {'rows':>5} {'no eq.':>6} {'|dFx|/W':>8} {'|dFy|/W':>8} "
+            f"{'|dz|/R':>8}")
+    lines = [head, "-" * len(head)]
+
+    def row(name, b):
+        vals = [b[k] for k in ERROR_KEYS.values()]
+        text = " ".join(f"{v:8.3f}" if v is not None and math.isfinite(v) else f"{'-':>8}"
+                        for v in vals)
+        lines.append(f"{name:<12} {b['rows']:>5} {b['rows_without_equilibrium']:>6} {text}")
+
+    for angle, b in summary_doc["by_slip_angle_deg"].items():
+        row(f"{angle} deg", b)
+    row("driving", summary_doc["driving"])
+    row("all", summary_doc["all"])
+    return "\n".join(lines)

@@ -1,0 +1,139 @@
+"""The extended wheel-soil terms (docs/model.md W8b-W12): limits, an independent quadrature."""
+import math
+
+import numpy as np
+import pytest
+from scipy import integrate
+
+from terramj import terramechanics as tm
+from terramj.soil import PRESETS, Soil
+
+WHEEL = tm.Wheel(0.058, 0.05)
+BASE = Soil(kc=0.0, kphi=8e6, n=1.46, c=1000.0, phi=math.radians(29.0), K=0.021)
+GAMMA = 1330.0 * 9.80665
+TERMS = {"n1": dict(n1=0.3), "n2": dict(n2=0.5), "K_lat": dict(K_lat=0.03),
+         "a1_brake": dict(a1_brake=0.2), "unit_weight": dict(unit_weight=GAMMA)}
+
+
+def contact(soil, h, u, vx, vy, points=tm.DEFAULT_POINTS):
+    x, w = tm.gauss_legendre(points)
+    return np.array(tm._contact(h, u, vx, vy, soil.params()[0], WHEEL.radius, WHEEL.width, x, w))
+
+
+def test_presets_keep_the_classic_model():
+    for name, soil in PRESETS.items():
+        if name != "cmu_sand":
+            assert soil.model == "wong_reece", name
+    assert PRESETS["cmu_sand"].model == "extended"
+
+
+@pytest.mark.parametrize("term", TERMS)
+def test_each_term_vanishes_in_its_limit(term):
+    soil = BASE.replace(**TERMS[term])
+    assert soil.model == "extended"
+    h = 0.02
+    # the limit in which the term must vanish: zero slip and zero slip angle for the
+    # slip-sinkage exponents, zero slip angle for the lateral shear and the side wall,
+    # driving for the braking rule
+    limit = {"n1": (1.0, 1.0, 0.0), "n2": (1.0, 1.0, 0.0), "K_lat": (1.0, 0.7, 0.0),
+             "a1_brake": (1.0, 0.6, 0.0), "unit_weight": (1.0, 0.7, 0.0)}[term]
+    np.testing.assert_allclose(contact(soil, h, *limit), contact(BASE, h, *limit),
+                               rtol=1e-12, atol=1e-12)
+    # away from the limit the term acts
+    away = {"n1": (1.0, 0.6, 0.0), "n2": (0.5, 1.0, 0.0), "K_lat": (1.0, 0.7, 0.5),
+            "a1_brake": (0.6, 1.0, 0.0), "unit_weight": (1.0, 0.7, 0.5)}[term]
+    assert np.max(np.abs(contact(soil, h, *away) - contact(BASE, h, *away))) > 1e-3
+    # and the neutral value of the field is the classic model everywhere
+    neutral = soil.replace(**{term: (None if term == "a1_brake" else 0.0)})
+    np.testing.assert_array_equal(contact(neutral, h, *away), contact(BASE, h, *away))
+
+
+def reference_forces(soil, h, u, vx, vy):
+    """fx, fy, fz of the extended model by scipy's adaptive quadrature, written out from the
+    equations of docs/model.md (W1-W12) independently of the compiled kernel."""
+    R, b = WHEEL.radius, WHEEL.width
+    top = max(u, math.hypot(vx, vy))
+    n = soil.n + (soil.n1 * max(u - vx, 0) + soil.n2 * math.hypot(max(vx - u, 0), vy)) / top
+    ks = (soil.kc / b + soil.kphi) * R ** n
+    te = math.acos(1 - h / R)
+    tr = -math.acos(1 - soil.rebound * h / R) if soil.rebound > 0 else 0.0
+    slip = (u - vx) / max(u, vx)
+    a1 = soil.a1 if slip >= 0 or soil.a1_brake is None else -soil.a1_brake
+    tm_ = min(max((soil.a0 + a1 * slip) * te, tr), te)
+
+    def sigma(th):
+        if th >= tm_:
+            base = math.cos(th) - math.cos(te)
+        else:
+            base = math.cos(te - (th - tr) / (tm_ - tr) * (te - tm_)) - math.cos(te)
+        return ks * max(base, 0.0) ** n
+
+    def shear(th):
+        tmax = soil.c + sigma(th) * math.tan(soil.phi)
+        jx = R * ((te - th) - vx / u * (math.sin(te) - math.sin(th)))
+        jy = R * vy / u * (te - th)
+        if soil.K_lat > 0:
+            return (math.copysign(tmax * (1 - math.exp(-abs(jx) / soil.K)), jx),
+                    math.copysign(tmax * (1 - math.exp(-abs(jy) / soil.K_lat)), jy))
+        j = math.hypot(jx, jy)
+        if j == 0:
+            return 0.0, 0.0
+        t = tmax * (1 - math.exp(-j / soil.K)) / j
+        return t * jx, t * jy
+
+    beta = math.atan2(vy, vx)
+    proj = math.cos(beta) if soil.unit_weight > 0 and vy != 0 else 1.0
+    q = dict(points=[tm_], limit=200, epsabs=1e-10)
+    fx = R * b * (integrate.quad(lambda t: shear(t)[0] * math.cos(t), tr, te, **q)[0]
+                  - proj * integrate.quad(lambda t: sigma(t) * math.sin(t), tr, te, **q)[0])
+    fy = -R * b * integrate.quad(lambda t: shear(t)[1], tr, te, **q)[0]
+    fz = R * b * integrate.quad(lambda t: sigma(t) * math.cos(t) + shear(t)[0] * math.sin(t),
+                                tr, te, **q)[0]
+    if soil.unit_weight > 0 and vy != 0:
+        xc = math.pi / 4 - soil.phi / 2
+        d1 = 1 / math.tan(xc) + math.tan(xc + soil.phi)
+        d2 = 1 / math.tan(xc) + math.tan(soil.phi) / math.tan(xc) ** 2
+
+        def wall(th):
+            hh = R * (math.cos(th) - math.cos(te))
+            return d1 * (soil.c * hh + 0.5 * d2 * soil.unit_weight * hh * hh) * (R - hh * math.cos(th))
+
+        fy -= math.copysign(abs(math.sin(beta)), vy) * integrate.quad(wall, tr, te, **q)[0]
+    return fx, fy, fz
+
+
+FULL = BASE.replace(n1=0.3, n2=0.6, K_lat=0.03, a1_brake=0.2, unit_weight=GAMMA, rebound=0.2)
+
+
+@pytest.mark.parametrize("h,u,vx,vy", [
+    (0.015, 1.0, 1.0, 0.0), (0.02, 1.0, 0.5, 0.3), (0.03, 0.3, 1.0, 0.5),
+    (0.045, 1.0, 0.0, 1.0), (0.07, 1.0, 0.0, 0.1), (0.03, 0.5, 0.866, 0.5)])
+def test_kernel_matches_independent_adaptive_quadrature(h, u, vx, vy):
+    fx, fy, fz = contact(FULL, h, u, vx, vy, points=32)[:3]
+    ref = reference_forces(FULL, h, u, vx, vy)
+    scale = abs(ref[2])
+    for got, want in zip((fx, fy, fz), ref):
+        assert got == pytest.approx(want, abs=2e-3 * scale)
+
+
+@pytest.mark.parametrize("h,u,vx,vy", [
+    (0.015, 1.0, 1.0, 0.0), (0.02, 1.0, 0.5, 0.3), (0.03, 0.3, 1.0, 0.5),
+    (0.045, 1.0, 0.0, 1.0), (0.07, 1.0, 0.0, 0.1), (0.05, 0.0, 1.0, 0.0)])
+def test_quadrature_converged_with_the_new_terms(h, u, vx, vy):
+    coarse = contact(FULL, h, u, vx, vy)
+    fine = contact(FULL, h, u, vx, vy, points=64)
+    scale = abs(fine[2])
+    np.testing.assert_allclose(coarse[:3], fine[:3], atol=5e-3 * scale)
+
+
+def test_side_wall_force_is_odd_and_grows_with_slip_angle():
+    soil = BASE.replace(unit_weight=GAMMA)
+    walls = []
+    for beta in (0.2, 0.6, 1.2):
+        vx, vy = math.cos(beta), math.sin(beta)
+        with_wall = contact(soil, 0.03, 1.0, vx, vy)[1]
+        without = contact(BASE, 0.03, 1.0, vx, vy)[1]
+        mirrored = contact(soil, 0.03, 1.0, vx, -vy)[1]
+        assert mirrored == pytest.approx(-with_wall, rel=1e-12)
+        walls.append(without - with_wall)      # the wall pushes against +vy
+    assert 0 < walls[0] < walls[1] < walls[2]
