@@ -29,25 +29,33 @@ __all__ = ["FREE_PARAMETERS", "BOUNDS", "START", "repeatability", "calibrate", "
 #: The parameters ``calibrate`` fits by default; the others stay at the start soil's values
 #: (for the calibration set: phi from the soil's measured angle of repose, the unit weight
 #: from its bulk density, kc = 0 as in the source's p = k z^n).
-FREE_PARAMETERS = ("kphi", "n", "n1", "n2", "c", "K", "K_lat", "a0", "a1", "a1_brake",
-                   "rebound")
+FREE_PARAMETERS = ("kphi", "n", "n1", "n2", "c", "K", "a0", "a1", "a1_brake", "rebound",
+                   "phi_rim")
 #: Physical bounds of every fittable parameter (SI units, docs/model.md W1-W12).
 BOUNDS = {
     "kc": (0.0, 1e7), "kphi": (1e4, 1e10), "n": (0.3, 3.0), "n1": (0.0, 2.0),
     "n2": (0.0, 2.0), "c": (0.0, 2e4), "phi": (math.radians(10), math.radians(50)),
     "K": (1e-3, 0.2), "K_lat": (1e-3, 0.2), "a0": (0.0, 0.95), "a1": (0.0, 1.0),
     "a1_brake": (0.0, 1.0), "rebound": (0.0, 1.0), "unit_weight": (0.0, 3e4),
+    "phi_rim": (math.radians(3), math.radians(45)),
 }
+#: Relative finite-difference step of the Jacobian. The residuals are piecewise smooth only
+#: (a locked wheel's shear changes sign inside the contact, between quadrature points; near
+#: the deepest sinkage the load balance can lose its root), so the step is wide enough to
+#: see the trend rather than the steps.
+DIFF_STEP = 0.02
 #: Parameters fitted on a log scale (they span decades).
 LOG_PARAMETERS = ("kc", "kphi")
 #: The first start of the fit: the calibration set's source's own hand-tuned values for its
 #: smooth wheel (k = 8000 kN/m^(n+2) with no kc term, n0 = 1.46, n1 = 0.01, n2 = 0.55,
 #: c = 1 kPa, K = 0.021 m), the soil's measured friction angle (29 deg) and unit weight
-#: (1330 kg/m^3 x g), and for our other terms K_lat = K, a0 = 0.4, a1 = a1_brake = 0.3,
-#: no rebound. phi, the unit weight and kc = 0 are not fitted.
+#: (1330 kg/m^3 x g), and for our other terms a0 = 0.4, a1 = a1_brake = 0.3, no rebound,
+#: the rim's friction angle equal to the soil's, isotropic shear (W10: the fit with W11's
+#: separate lateral modulus was no better, see the README). phi, the unit weight and
+#: kc = 0 are not fitted.
 START = Soil(kc=0.0, kphi=8.0e6, n=1.46, c=1000.0, phi=math.radians(29.0), K=0.021,
-             n1=0.01, n2=0.55, K_lat=0.021, a1_brake=0.3, unit_weight=1330.0 * 9.80665,
-             name="cmu_sand_start")
+             n1=0.01, n2=0.55, a1_brake=0.3, unit_weight=1330.0 * 9.80665,
+             phi_rim=math.radians(29.0), name="cmu_sand_start")
 
 
 def repeatability(trials: sw.Trials) -> dict:
@@ -86,7 +94,7 @@ class Calibration:
     def as_dict(self) -> dict:
         fields = {f: getattr(self.soil, f) for f in
                   ("kc", "kphi", "n", "c", "phi", "K", "a0", "a1", "rebound", "n1", "n2",
-                   "K_lat", "a1_brake", "unit_weight")}
+                   "K_lat", "a1_brake", "unit_weight", "phi_rim")}
         return {"soil": fields, "free": list(self.free), "values": self.values,
                 "std": self.std, "mean_abs_error": self.mean_abs_error,
                 "rows_without_equilibrium": self.rows_without_equilibrium,
@@ -104,21 +112,28 @@ def _decode(x, free, start: Soil) -> Soil:
 
 
 def calibrate(trials: sw.Trials, wheel: tm.Wheel, start: Soil = START, free=FREE_PARAMETERS,
-              *, starts: int = 1, max_evaluations: int = 2000, seed: int = 0,
+              *, generations: int = 100, max_evaluations: int = 500, seed: int = 0,
               name: str = "calibrated") -> Calibration:
     """Fit ``free`` parameters of ``start`` to ``trials`` (weighted least squares, V1).
 
-    The fit is not convex: ``starts`` > 1 runs it again from points of a scrambled Sobol
-    sequence over the bounds (seeded) and keeps the lowest cost.
+    The residuals are only piecewise smooth (a locked wheel's shear changes sign between
+    quadrature points; near its deepest sinkage the load balance can lose its root), and the
+    fit has several minima: a global stage (scipy's differential evolution on the same
+    weighted sum of squares, seeded, ``generations`` generations, the start soil in its first
+    population; 0 skips it) finds the basin, and ``least_squares`` (trust-region reflective,
+    at most ``max_evaluations`` evaluations) refines it and gives the Jacobian for the
+    uncertainty.
     """
-    if int(starts) != starts or starts < 1:
-        raise ValueError(f"starts must be an integer >= 1, got {starts!r}")
+    if int(generations) != generations or generations < 0:
+        raise ValueError(f"generations must be an integer >= 0, got {generations!r}")
     free = tuple(free)
     unknown = [f for f in free if f not in BOUNDS]
     if unknown:
         raise ValueError(f"cannot fit {unknown}; fittable parameters: {', '.join(BOUNDS)}")
     if start.a1_brake is None and "a1_brake" in free:
         start = start.replace(a1_brake=start.a1)
+    if start.phi_rim is None and "phi_rim" in free:
+        start = start.replace(phi_rim=start.phi)
     sigma = repeatability(trials)
     keys = list(sw.QUANTITIES)
     measured = np.concatenate([trials.measured[q] for q in keys])
@@ -128,41 +143,44 @@ def calibrate(trials: sw.Trials, wheel: tm.Wheel, start: Soil = START, free=FREE
                    else (-50.0 if f in LOG_PARAMETERS else BOUNDS[f][0]) for f in free])
     hi = np.array([math.log(BOUNDS[f][1]) if f in LOG_PARAMETERS else BOUNDS[f][1]
                    for f in free])
-    x0 = np.clip(_encode(start, free), lo, hi)
+    span = hi - lo
+    # the fit runs in z = (x - lo)/span, every parameter on [0, 1]
+    z0 = np.clip((_encode(start, free) - lo) / span, 0.0, 1.0)
     # a row whose load the model cannot carry below the search depth is scored at that
     # depth (a continuous stand-in), so that the fit can move out of it
     penalty_depth = tm.MAX_SINKAGE_RATIO
 
-    def residuals(x):
-        soil = _decode(x, free, start)
+    def residuals(z):
+        soil = _decode(lo + z * span, free, start)
         p = sw.predict(soil, wheel, trials, clip=True, max_sinkage_ratio=penalty_depth)
         pred = np.concatenate([p[q] for q in keys])
         return ((pred - measured) / scale)[use]
 
-    points = [x0]
-    if starts > 1:
-        from scipy.stats import qmc
-        sobol = qmc.Sobol(len(free), scramble=True, seed=seed).random(starts - 1)
-        points += list(lo + sobol * (hi - lo))
-    fit, evaluations = None, 0
-    for x_start in points:
-        trial = optimize.least_squares(residuals, x_start, bounds=(lo, hi), method="trf",
-                                       x_scale="jac", diff_step=1e-3,
-                                       max_nfev=max_evaluations)
-        evaluations += trial.nfev
-        if fit is None or trial.cost < fit.cost:
-            fit = trial
-    soil = dataclasses.replace(_decode(fit.x, free, start), name=name)
+    evaluations = 0
+    if generations > 0:
+        popsize = 10
+        rng = np.random.default_rng(seed)
+        init = rng.uniform(0.0, 1.0, (popsize * len(free), len(free)))
+        init[0] = z0
+        best = optimize.differential_evolution(
+            lambda z: 0.5 * float(np.sum(residuals(z) ** 2)), [(0.0, 1.0)] * len(free),
+            seed=seed, init=init, maxiter=int(generations), tol=1e-10, polish=False)
+        z0, evaluations = best.x, int(best.nfev)
+    fit = optimize.least_squares(residuals, z0, bounds=(0.0, 1.0), method="trf",
+                                 x_scale=1.0, diff_step=DIFF_STEP, max_nfev=max_evaluations)
+    evaluations += int(fit.nfev)
+    x_fit = lo + fit.x * span
+    soil = dataclasses.replace(_decode(x_fit, free, start), name=name)
     # linearized covariance in the fitted coordinates, mapped to the parameters
     dof = max(fit.fun.size - len(free), 1)
     s2 = float(fit.fun @ fit.fun) / dof
     try:
         cov = s2 * np.linalg.pinv(fit.jac.T @ fit.jac)
-        std_x = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+        std_x = np.sqrt(np.clip(np.diag(cov), 0.0, None)) * span
     except np.linalg.LinAlgError:
         std_x = np.full(len(free), np.nan)
     values, std = {}, {}
-    for f, v, s in zip(free, fit.x, std_x):
+    for f, v, s in zip(free, x_fit, std_x):
         value = math.exp(v) if f in LOG_PARAMETERS else float(v)
         values[f] = value
         std[f] = value * s if f in LOG_PARAMETERS else float(s)   # d exp(v) = exp(v) dv

@@ -126,7 +126,7 @@ def _cmd_calibrate(args) -> int:
     from terramj.validation import _atomic_write
 
     trials, wheel = loaded
-    result = calibrate(trials, wheel, START, FREE_PARAMETERS, starts=args.starts,
+    result = calibrate(trials, wheel, START, FREE_PARAMETERS, generations=args.generations,
                        max_evaluations=args.max_evaluations, seed=args.seed)
     document = result.as_dict()
     document["data"] = str(args.data)
@@ -185,6 +185,17 @@ def _positive(kind):
 
 
 _positive_int, _positive_float = _positive(int), _positive(float)
+
+
+def _nonnegative_int(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0: {text!r}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -246,12 +257,13 @@ def build_parser() -> argparse.ArgumentParser:
                                            "trials; writes the fit, residuals, uncertainty")
     data_options(cal)
     cal.add_argument("--out", required=True, help="JSON file to write")
-    cal.add_argument("--starts", type=_positive_int, default=12,
-                     help="least-squares starts (the first at the documented start soil, "
-                          "the others spread over the bounds; default 12)")
-    cal.add_argument("--max-evaluations", type=_positive_int, default=3000,
-                     help="model evaluations per start (default 3000)")
-    cal.add_argument("--seed", type=int, default=0, help="seed of the spread starts")
+    cal.add_argument("--generations", type=_nonnegative_int, default=100,
+                     help="generations of the global stage (differential evolution; "
+                          "0: least squares from the start soil only; default 100)")
+    cal.add_argument("--max-evaluations", type=_positive_int, default=500,
+                     help="evaluations of the least-squares refinement (default 500)")
+    cal.add_argument("--seed", type=_nonnegative_int, default=0,
+                     help="seed of the global stage (default 0)")
     cal.set_defaults(func=_cmd_calibrate)
     val = sub.add_parser("validate", help="predict every row of a single-wheel CSV with a "
                                           "fixed soil (never fits); validation.json, figures")

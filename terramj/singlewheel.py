@@ -3,7 +3,7 @@
 A trial (one CSV row of ``terramj/data/single_wheel/``) drives a wheel of known radius and
 width through the soil at a carriage speed V along the travel direction, with the wheel
 yawed by the slip angle beta from it and spun at a rim speed R omega; the rig sets the
-normal load W and the wheel sinks freely. In the wheel frame (docs/model.md W13):
+normal load W and the wheel sinks freely. In the wheel frame (docs/model.md V2):
 
     V_x = V cos(beta),  V_y = V sin(beta),  R omega = rim speed,
 
@@ -155,7 +155,7 @@ def _load_balance(loads, u, vx, vy, p, R, b, x, w, h_max, clip, out):
 
 
 def wheel_velocities(trials: Trials):
-    """(u, vx, vy) of every trial in m/s: rim speed and the wheel-frame axle velocity (W13)."""
+    """(u, vx, vy) of every trial in m/s: rim speed and the wheel-frame axle velocity (V2)."""
     beta = np.radians(trials.slip_angle_deg)
     V = trials.carriage_speed_mm_s * 1e-3
     vy = V * np.sin(beta)

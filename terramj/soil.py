@@ -2,26 +2,38 @@
 
 A :class:`Soil` is an immutable record in SI units. ``PRESETS`` holds the soils terramj ships.
 
-Units (REFERENCE.md section 1)
-------------------------------
+Units (docs/model.md W1-W12)
+----------------------------
 ==========  ======================  ==============================================
 field       unit                    meaning
 ==========  ======================  ==============================================
-kc          N/m^(n+1)               Bekker cohesive modulus (E1)
-kphi        N/m^(n+2)               Bekker frictional modulus (E1)
-n           -                       sinkage exponent (E1)
-c           Pa                      cohesion (E2)
-phi         rad                     internal friction angle (E2)
-K           m                       Janosi-Hanamoto shear deformation modulus (E2)
+kc          N/m^(n+1)               Bekker cohesive modulus (W1)
+kphi        N/m^(n+2)               Bekker frictional modulus (W1)
+n           -                       sinkage exponent (W1); n0 of W9
+c           Pa                      cohesion (W2)
+phi         rad                     internal friction angle (W2)
+K           m                       Janosi-Hanamoto shear deformation modulus (W2)
 a0, a1      -                       Wong-Reece coefficients, theta_m = (a0 + a1*S)*theta_e
 rebound     -                       exit-angle rebound ratio lambda in [0, 1]:
                                     theta_r = -acos(1 - lambda*h/R); 0 means theta_r = 0
 ==========  ======================  ==============================================
 
+Extended terms (docs/model.md; each off at its default, the classic Wong-Reece model)
+
+==========  ======================  ==============================================
+n1, n2      -                       slip-sinkage exponent n0 + n1 s_drive + n2 s_push (W9)
+K_lat       m                       lateral shear modulus; > 0: separate lateral and
+                                    longitudinal shear (Ishigami et al. 2007, W11)
+a1_brake    - or None               braking peak rule (a0 + a1_brake |S|) theta_e (W8b)
+unit_weight N/m^3                   soil unit weight; > 0: side-wall bulldozing force
+                                    and travel-resolved compaction resistance (W12)
+phi_rim     rad or None             rim-soil interface friction angle (W2b)
+==========  ======================  ==============================================
+
 Presets
 -------
 ``seed_table1``
-    REFERENCE Table 1 verbatim (cites Dallas et al. 2020): kc 1000, kphi 1528600, n 2.1,
+    The reference paper's Table 1 verbatim (cites Dallas et al. 2020): kc 1000, kphi 1528600, n 2.1,
     c 204 Pa, phi 0.4712 rad, K 0.024 m. Kept as printed; ``terramj soils`` shows what it implies.
 ``seed_sand``
     Table 1 with n = 1.1, the default soil of every scenario. kc and kphi of Table 1 are Wong's
@@ -45,8 +57,20 @@ Presets
     35 deg), Bekker moduli of a loose dry sand (n 1.0, kc 1 kN/m^2, kphi 1200 kN/m^3), K 1.5 cm.
     Replace with a measured set when one is adopted.
 
+``cmu_sand``
+    The loose sand of the single-wheel calibration set (``terramj/data/single_wheel``: a
+    smooth wheel of radius 0.058 m and width 0.05 m, slip -1 to 0.9, slip angles 0-90 deg;
+    Pavlov and Johnson, CMU Robomechanics Lab, MIT license), fitted by
+    ``terramj calibrate --out FILE`` (the default data and options; the fit, its residuals
+    and uncertainties are ``terramj/data/single_wheel/cmu_sand_fit.json``). The extended
+    model: slip-sinkage exponent, braking peak rule, side wall, rim friction (W2b-W12);
+    phi (29 deg, the measured angle of repose), the unit weight (1330 kg/m^3 x g) and kc = 0
+    are the source's, not fitted. kphi and n end at the top of their bounds: the
+    pressure-sinkage law is stretched to give the sinkage that slip and slip angle cause.
+    Meant for wheels like the rig's; the README gives its errors.
+
 a0 = 0.4 and a1 = 0.3 (Wong-Reece's commonly used values, also Table 1's scenario) are used
-for every preset: no better source gives them per soil.
+for every classic preset: no better source gives them per soil.
 """
 from __future__ import annotations
 
@@ -59,10 +83,11 @@ __all__ = ["Soil", "PRESETS", "get"]
 
 #: Order of the soil parameters in the row that the terramechanics kernel reads.
 PARAM_FIELDS = ("kc", "kphi", "n", "c", "phi", "K", "a0", "a1", "rebound",
-                "n1", "n2", "K_lat", "brake_rule", "a1_brake", "unit_weight")
+                "n1", "n2", "K_lat", "brake_rule", "a1_brake", "unit_weight", "phi_rim")
 #: The fields of the extended model terms and their neutral values: at these values each
 #: term vanishes and the wheel model is the classic Wong-Reece model (docs/model.md W8-W12).
-EXTENDED_NEUTRAL = {"n1": 0.0, "n2": 0.0, "K_lat": 0.0, "a1_brake": None, "unit_weight": 0.0}
+EXTENDED_NEUTRAL = {"n1": 0.0, "n2": 0.0, "K_lat": 0.0, "a1_brake": None, "unit_weight": 0.0,
+                    "phi_rim": None}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,11 +108,13 @@ class Soil:
     K_lat: float = 0.0
     a1_brake: float | None = None
     unit_weight: float = 0.0
+    phi_rim: float | None = None
     name: str = dataclasses.field(default="", compare=False)
 
     def __post_init__(self):
         for field in PARAM_FIELDS:
-            if field == "brake_rule" or (field == "a1_brake" and self.a1_brake is None):
+            if field == "brake_rule" or (field in ("a1_brake", "phi_rim")
+                                         and getattr(self, field) is None):
                 continue
             value = getattr(self, field)
             try:
@@ -117,13 +144,17 @@ class Soil:
         for field in ("K_lat", "unit_weight"):
             if getattr(self, field) < 0.0:
                 raise ValueError(f"Soil.{field} must be >= 0, got {getattr(self, field)!r}")
+        if self.phi_rim is not None and not 0.0 < self.phi_rim < math.pi / 2:
+            raise ValueError(f"Soil.phi_rim must be in (0, pi/2) rad or None, got {self.phi_rim!r}")
         if self.a1_brake is not None and not 0.0 <= self.a1_brake <= 1.0:
             raise ValueError(f"Soil.a1_brake must be in [0, 1] or None, got {self.a1_brake!r}")
         if self.n + min(self.n1, 0.0) + min(self.n2, 0.0) <= 0.0:
             raise ValueError("Soil.n + Soil.n1 and Soil.n + Soil.n2 must stay > 0")
-        values = {f: getattr(self, f) for f in PARAM_FIELDS if f not in ("brake_rule", "a1_brake")}
+        values = {f: getattr(self, f) for f in PARAM_FIELDS
+                  if f not in ("brake_rule", "a1_brake", "phi_rim")}
         values["brake_rule"] = 0.0 if self.a1_brake is None else 1.0
         values["a1_brake"] = 0.0 if self.a1_brake is None else self.a1_brake
+        values["phi_rim"] = 0.0 if self.phi_rim is None else self.phi_rim
         row = np.array([values[f] for f in PARAM_FIELDS], dtype=np.float64)[None, :]
         row.setflags(write=False)
         object.__setattr__(self, "_row", row)
@@ -167,6 +198,11 @@ PRESETS: dict[str, Soil] = {
                           name="lunar_nominal"),
     "mars_simulant": Soil(kc=1.0e3, kphi=1200.0e3, n=1.0, c=500.0, phi=_deg(35.0), K=0.015,
                           name="mars_simulant"),
+    # terramj calibrate --out cmu_sand_fit.json (seed 0, 100 generations)
+    "cmu_sand": Soil(kc=0.0, kphi=9.976645e9, n=2.974969, c=813.0010, phi=0.5061454830783556,
+                     K=0.02252506, a0=0.4217315, a1=0.3341605, rebound=0.8058151,
+                     n1=0.1614940, n2=0.5951451, a1_brake=0.2765156, unit_weight=13042.84,
+                     phi_rim=0.3311199, name="cmu_sand"),
 }
 
 

@@ -1,32 +1,39 @@
-"""Rigid wheel on deformable soil: Bekker pressure-sinkage and Wong-Reece stress distribution.
+"""Rigid wheel on deformable soil: Bekker pressure-sinkage, Wong-Reece stresses, and the
+extended terms a real wheel asks for (docs/model.md W1-W14).
 
-Geometry (REFERENCE.md section 1). The contact angle theta is measured from the vertical
-under the axle, positive toward the direction of travel. A wheel of radius R and width b
-sunk by h touches the soil from the exit angle theta_r to the entry angle
-``theta_e = acos(1 - h/R)``; the normal stress peaks at ``theta_m = (a0 + a1*S)*theta_e``.
+Geometry. The contact angle theta is measured from the vertical under the axle, positive
+toward the front. A wheel of radius R and width b sunk by h touches the soil from the exit
+angle theta_r to the entry angle ``theta_e = acos(1 - h/R)``; the normal stress peaks at
+``theta_m = (a0 + a1*S)*theta_e`` (W8).
 
-Stresses
-  * E8  front region (theta_m <= theta <= theta_e): sigma = K_s (cos theta - cos theta_e)^n
-  * E9  rear region (theta_r <= theta < theta_m): sigma = K_s (cos theta* - cos theta_e)^n,
-        theta* = theta_e - (theta - theta_r)/(theta_m - theta_r) * (theta_e - theta_m)
-  * Bekker form of the stiffness: K_s = (kc/b + kphi) R^n
-  * E4  shear displacements, written with the kinematic ratio q = V_x/(R omega):
-        jx = R [(theta_e - theta) - q (sin theta_e - sin theta)],
-        jy = R q (theta_e - theta) tan(alpha).
-        Driving (S >= 0, E6): q = 1 - S, which is E4 as printed. Braking / towed (S < 0, E6's
-        braking definition S = R omega/V_x - 1): q = 1/(1 + S). Both come from integrating the
-        slip velocity over the contact time, as in Wong-Reece part II; in braking jx turns
-        negative over the front of the patch and the shear reverses there. A locked wheel
-        (S = -1, q infinite) develops the full shear strength backward.
-  * E3/E2 j = sqrt(jx^2 + jy^2); tau = (c + sigma tan phi)(1 - exp(-j/K)), acting along the
-        slip-displacement direction: tau_x = tau jx/j, tau_y = tau jy/j.
+Kinematics. The compiled kernel ``_contact`` takes the rim speed u = R omega and the axle's
+wheel-frame velocity (V_x, V_y), scaled by any common factor; ``wheel_forces`` takes E6's
+slip S and E5's slip angle alpha and maps them onto it (``kinematic_ratios``): driving
+u = 1, V_x = 1 - S; braking u = 1 + S, V_x = 1; V_y = V_x tan(alpha). A locked wheel
+(u = 0) mobilizes the full shear strength along its sliding direction.
 
-Forces on the wheel, wheel frame (x forward, y to the wheel's left, z up)
-  * E11 fx = R b int (tau_x cos theta - sigma sin theta) dtheta   (drawbar pull)
-  * E10 fy = -R b int tau_y dtheta   (opposes the lateral velocity: odd in alpha)
+Classic model (every preset but ``cmu_sand``)
+  * W7  sigma = K_s (cos theta - cos theta_e)^n in front of theta_m, the Wong-Reece mapped
+        profile behind it, K_s = (kc/b + kphi) R^n
+  * W3  j_x = R (theta_e - theta) - (V_x/omega)(sin theta_e - sin theta),
+        j_y = (V_y/omega)(theta_e - theta)   (E4 in both E6 branches)
+  * W10 tau = (c + sigma tan phi)(1 - exp(-j/K)) along (j_x, j_y), j = |(j_x, j_y)|
+
+Extended terms, each switched on by a ``Soil`` field away from its neutral value
+  * W2b ``phi_rim``: a smooth rim's interface friction angle in the shear strength
+  * W8b ``a1_brake``: braking moves theta_m forward, (a0 + a1_brake |S|) theta_e
+  * W9  ``n1``, ``n2``: slip-sinkage exponent n = n0 + n1 s_drive + n2 s_push
+  * W11 ``K_lat``: separate longitudinal and lateral shear, each with its own modulus
+  * W12 ``unit_weight``: the side-wall bulldozing force, and the compaction resistance
+        resolved along the travel
+
+Forces on the wheel, wheel frame (x forward, y to the wheel's left, z up), W13
+  * fx = R b int (tau_x cos theta - sigma sin theta) dtheta   (drawbar pull, E11)
+  * fy = -R b int tau_y dtheta (E10) - side wall: opposes the lateral velocity
   * fz = R b int (sigma cos theta + tau_x sin theta) dtheta   (vertical load carried)
   * torque = R^2 b int tau_x dtheta: the soil's reaction torque about the axle that the
-    motor must overcome, positive when driving (N m).
+    motor must overcome, positive when driving (N m)
+  * W14: the lateral force's moments about the axle, which place it ahead of the axle.
 
 The integrals use Gauss-Legendre quadrature on each of the two regions (the stress has a
 kink at theta_m), compiled with numba: the soil forces are evaluated every physics step.
@@ -112,7 +119,8 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
     if h <= 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     kc, kphi, n0, c, phi, K, a0, a1, lam = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8]
-    n1, n2, k_lat, brake_rule, a1b, gamma = p[9], p[10], p[11], p[12], p[13], p[14]
+    n1, n2, k_lat, brake_rule, a1b, gamma, phi_rim = (p[9], p[10], p[11], p[12], p[13],
+                                                      p[14], p[15])
     # slip (W5): E6 on the longitudinal velocity, for the peak-stress angle (W8)
     slip = (u - vx) / max(u, vx) if max(u, vx) > 0.0 else 0.0
     # slip-sinkage (W9): the rim's slip velocity relative to the soil, (u - vx, -vy), over
@@ -127,6 +135,8 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
             n += (n1 * max(u - vx, 0.0) + n2 * math.sqrt(push * push + vy * vy)) / top
     ks = (kc / b + kphi) * R ** n
     tanphi = math.tan(phi)
+    # W2b: a smooth rim slides on the soil at the interface friction angle (0: phi)
+    tan_rim = math.tan(phi_rim) if phi_rim > 0.0 else tanphi
     cos_e = 1.0 - h / R
     te = math.acos(max(cos_e, -1.0))
     sin_e = math.sin(te)
@@ -136,7 +146,8 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
     else:
         tm = (a0 + a1 * slip) * te           # W8 (Wong-Reece)
     tm = min(max(tm, tr), te)
-    # side-wall (W12): passive earth pressure on the leading side face (Ishigami et al. 2007)
+    # side-wall (W12): passive earth pressure on the leading side face (Ishigami et al. 2007),
+    # scaled by sin^2(beta) as the calibration set's authors do
     wall = 0.0
     d1 = 0.0
     d2 = 0.0
@@ -145,7 +156,7 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
         cot_xc = 1.0 / math.tan(xc)
         d1 = cot_xc + math.tan(xc + phi)
         d2 = cot_xc + cot_xc * cot_xc * tanphi
-        wall = abs(vy) / math.sqrt(vx * vx + vy * vy)
+        wall = vy * vy / (vx * vx + vy * vy)      # sin^2(beta), see W12
     ix = 0.0
     ixn = 0.0
     iy = 0.0
@@ -153,6 +164,8 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
     it = 0.0
     imx = 0.0
     imz = 0.0
+    inx = 0.0
+    inz = 0.0
     iw = 0.0
     iwx = 0.0
     iwz = 0.0
@@ -178,7 +191,7 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
             else:
                 base = math.cos(te - span * t * t / (tm - tr) * (te - tm)) - cos_e
             sigma = ks * base ** n if base > 0.0 else 0.0
-            tmax = c + sigma * tanphi
+            tmax = c + sigma * tan_rim
             # shear displacements times u (W3): j = (u (te - th) - vx (sin te - sin th), ...)
             jxs = R * (u * (te - th) - vx * (sin_e - sth))
             jys = R * vy * (te - th)
@@ -207,6 +220,8 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
                     ty = 0.0
             ix += wt * (tx * cth - sigma * sth)
             ixn -= wt * sigma * sth
+            inx -= wt * sigma * sth * sth
+            inz += wt * sigma * sth * cth
             iz += wt * (sigma * cth + tx * sth)
             iy += wt * ty
             it += wt * tx
@@ -220,16 +235,20 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
                 iwx += wt * rb * arm * R * sth
                 iwz -= wt * rb * arm * (R * cth - 0.5 * hh)
     rb_ = R * b
-    if gamma > 0.0 and vy != 0.0:
-        # W12: the bulldozing resistance of the travel is resolved along it: its fore-aft
-        # part (the Wong-Reece asymmetry of sigma) by cos(beta), the side part is the wall
-        proj = vx / math.sqrt(vx * vx + vy * vy)
-        ix += ixn * (proj - 1.0)
-        ixn *= proj
     side = -math.copysign(wall, vy)
     fy = -rb_ * iy + side * iw
     my_lat = -rb_ * R * imx + side * iwx
     mz_lat = -rb_ * R * imz + side * iwz
+    if gamma > 0.0 and vy != 0.0:
+        # W12: the compaction resistance (the fore-aft asymmetry of sigma, -fx_normal)
+        # opposes the travel, at the angle beta to the heading: cos(beta) of it along the
+        # heading, sin(beta) along the axle
+        speed = math.sqrt(vx * vx + vy * vy)
+        ix += ixn * (vx / speed - 1.0)
+        fy += rb_ * ixn * vy / speed
+        my_lat += rb_ * R * inx * vy / speed
+        mz_lat += rb_ * R * inz * vy / speed
+        ixn *= vx / speed
     return rb_ * ix, fy, rb_ * iz, R * rb_ * it, rb_ * ixn, my_lat, mz_lat
 
 

@@ -12,7 +12,8 @@ WHEEL = tm.Wheel(0.058, 0.05)
 BASE = Soil(kc=0.0, kphi=8e6, n=1.46, c=1000.0, phi=math.radians(29.0), K=0.021)
 GAMMA = 1330.0 * 9.80665
 TERMS = {"n1": dict(n1=0.3), "n2": dict(n2=0.5), "K_lat": dict(K_lat=0.03),
-         "a1_brake": dict(a1_brake=0.2), "unit_weight": dict(unit_weight=GAMMA)}
+         "a1_brake": dict(a1_brake=0.2), "unit_weight": dict(unit_weight=GAMMA),
+         "phi_rim": dict(phi_rim=math.radians(15.0))}
 
 
 def contact(soil, h, u, vx, vy, points=tm.DEFAULT_POINTS):
@@ -36,15 +37,19 @@ def test_each_term_vanishes_in_its_limit(term):
     # slip-sinkage exponents, zero slip angle for the lateral shear and the side wall,
     # driving for the braking rule
     limit = {"n1": (1.0, 1.0, 0.0), "n2": (1.0, 1.0, 0.0), "K_lat": (1.0, 0.7, 0.0),
-             "a1_brake": (1.0, 0.6, 0.0), "unit_weight": (1.0, 0.7, 0.0)}[term]
-    np.testing.assert_allclose(contact(soil, h, *limit), contact(BASE, h, *limit),
+             "a1_brake": (1.0, 0.6, 0.0), "unit_weight": (1.0, 0.7, 0.0),
+             "phi_rim": (1.0, 0.7, 0.3)}[term]
+    # the rim friction's limit is the soil's own friction angle
+    at_limit = soil.replace(phi_rim=BASE.phi) if term == "phi_rim" else soil
+    np.testing.assert_allclose(contact(at_limit, h, *limit), contact(BASE, h, *limit),
                                rtol=1e-12, atol=1e-12)
     # away from the limit the term acts
     away = {"n1": (1.0, 0.6, 0.0), "n2": (0.5, 1.0, 0.0), "K_lat": (1.0, 0.7, 0.5),
-            "a1_brake": (0.6, 1.0, 0.0), "unit_weight": (1.0, 0.7, 0.5)}[term]
+            "a1_brake": (0.6, 1.0, 0.0), "unit_weight": (1.0, 0.7, 0.5),
+            "phi_rim": (1.0, 0.7, 0.3)}[term]
     assert np.max(np.abs(contact(soil, h, *away) - contact(BASE, h, *away))) > 1e-3
     # and the neutral value of the field is the classic model everywhere
-    neutral = soil.replace(**{term: (None if term == "a1_brake" else 0.0)})
+    neutral = soil.replace(**{term: (None if term in ("a1_brake", "phi_rim") else 0.0)})
     np.testing.assert_array_equal(contact(neutral, h, *away), contact(BASE, h, *away))
 
 
@@ -69,7 +74,7 @@ def reference_forces(soil, h, u, vx, vy):
         return ks * max(base, 0.0) ** n
 
     def shear(th):
-        tmax = soil.c + sigma(th) * math.tan(soil.phi)
+        tmax = soil.c + sigma(th) * math.tan(soil.phi_rim or soil.phi)
         jx = R * ((te - th) - vx / u * (math.sin(te) - math.sin(th)))
         jy = R * vy / u * (te - th)
         if soil.K_lat > 0:
@@ -87,6 +92,9 @@ def reference_forces(soil, h, u, vx, vy):
     fx = R * b * (integrate.quad(lambda t: shear(t)[0] * math.cos(t), tr, te, **q)[0]
                   - proj * integrate.quad(lambda t: sigma(t) * math.sin(t), tr, te, **q)[0])
     fy = -R * b * integrate.quad(lambda t: shear(t)[1], tr, te, **q)[0]
+    if soil.unit_weight > 0 and vy != 0:
+        fy -= math.sin(beta) * R * b * integrate.quad(lambda t: sigma(t) * math.sin(t),
+                                                       tr, te, **q)[0]
     fz = R * b * integrate.quad(lambda t: sigma(t) * math.cos(t) + shear(t)[0] * math.sin(t),
                                 tr, te, **q)[0]
     if soil.unit_weight > 0 and vy != 0:
@@ -98,11 +106,12 @@ def reference_forces(soil, h, u, vx, vy):
             hh = R * (math.cos(th) - math.cos(te))
             return d1 * (soil.c * hh + 0.5 * d2 * soil.unit_weight * hh * hh) * (R - hh * math.cos(th))
 
-        fy -= math.copysign(abs(math.sin(beta)), vy) * integrate.quad(wall, tr, te, **q)[0]
+        fy -= math.copysign(math.sin(beta) ** 2, vy) * integrate.quad(wall, tr, te, **q)[0]
     return fx, fy, fz
 
 
-FULL = BASE.replace(n1=0.3, n2=0.6, K_lat=0.03, a1_brake=0.2, unit_weight=GAMMA, rebound=0.2)
+FULL = BASE.replace(n1=0.3, n2=0.6, K_lat=0.03, a1_brake=0.2, unit_weight=GAMMA, rebound=0.2,
+                    phi_rim=math.radians(18.0))
 
 
 @pytest.mark.parametrize("h,u,vx,vy", [

@@ -1,0 +1,168 @@
+"""Single-wheel trials: reading, prediction, validate (never fits) and calibrate."""
+import csv
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from terramj import singlewheel as sw
+from terramj.calibration import calibrate, repeatability
+from terramj.cli import main
+from terramj.soil import PRESETS
+from terramj.validation import validate
+
+WHEEL = sw.RIG_WHEEL
+
+
+@pytest.fixture(scope="module")
+def trials():
+    return sw.load_trials()
+
+
+def test_calibration_set_ships_with_its_license(trials):
+    assert len(trials) == 108
+    assert sorted(set(trials.slip_angle_deg.tolist())) == [0.0, 30.0, 60.0, 90.0]
+    assert "MIT" in (sw.DATA_DIR / "LICENSE").read_text() or \
+        "Permission is hereby granted" in (sw.DATA_DIR / "LICENSE").read_text()
+    assert (sw.DATA_DIR / "README.md").exists()
+
+
+def test_row_kinematics_reproduce_the_sources_slip(trials):
+    # V2: the source's slip is E6 on the travel speed |(V_x, V_y)| and the rim speed
+    u, vx, vy = sw.wheel_velocities(trials)
+    V = np.hypot(vx, vy)
+    slip = (u - V) / np.maximum(u, V)
+    np.testing.assert_allclose(slip, trials.slip, atol=0.012)
+
+
+def test_validate_never_reads_the_measurements(trials, tmp_path):
+    """Same predictions whatever the measured columns hold (blank, scrambled, absent)."""
+    rows = list(csv.DictReader(sw.CALIBRATION_CSV.open()))
+    rng = np.random.default_rng(0)
+    for row in rows:
+        row["longitudinal_force_N"] = f"{rng.normal(0, 100):.3f}"
+        row["lateral_force_N"] = ""
+        row["sinkage_mm"] = "1e6"
+    path = tmp_path / "scrambled.csv"
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    soil = PRESETS["cmu_sand"]
+    a = validate(trials, soil, WHEEL)["rows"]
+    b = validate(sw.load_trials(path), soil, WHEEL)["rows"]
+    assert [r["predicted"] for r in a] == [r["predicted"] for r in b]
+    assert all(r["measured"]["lateral_force_N"] is None for r in b)
+
+
+def test_repeatability_is_the_spread_of_repeats(trials):
+    sigma = repeatability(trials)
+    g = trials.group[0]
+    same = trials.group == g
+    spread = np.std(trials.measured["sinkage_mm"][same], ddof=1)
+    assert sigma["sinkage_mm"][0] >= spread - 1e-12
+    assert np.all(np.isfinite(sigma["sinkage_mm"])) and np.all(sigma["sinkage_mm"] > 0)
+
+
+def test_calibrate_recovers_known_parameters_from_synthetic_trials(trials):
+    """Trials predicted with a known soil, then fitted from a wrong start: the fit must
+    find the truth (a second method: the model generated the data)."""
+    truth = PRESETS["cmu_sand"]
+    subset = trials.subset(np.isin(trials.slip_angle_deg, [0.0, 30.0, 60.0]))
+    predicted = sw.predict(truth, WHEEL, subset)
+    synthetic = sw.Trials(subset.slip_angle_deg, subset.carriage_speed_mm_s,
+                          subset.rim_speed_mm_s, subset.slip, subset.normal_load_N,
+                          predicted, subset.group)
+    start = truth.replace(kphi=truth.kphi * 2.0, n1=truth.n1 * 0.5 + 0.05, c=truth.c * 1.5 + 100)
+    fit = calibrate(synthetic, WHEEL, start, free=("kphi", "n1", "c"), generations=0,
+                    max_evaluations=200)
+    assert fit.values["kphi"] == pytest.approx(truth.kphi, rel=0.02)
+    assert fit.values["n1"] == pytest.approx(truth.n1, abs=0.01)
+    assert fit.values["c"] == pytest.approx(truth.c, rel=0.03, abs=10.0)
+    assert max(fit.mean_abs_error.values()) < 1e-3
+
+
+@pytest.mark.parametrize("text,match", [
+    ("slip_angle_deg,slip\n0,0.1\n", "lacks the columns"),
+    ("", "no rows"),
+])
+def test_bad_csv_names_the_problem(tmp_path, text, match):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=match):
+        sw.load_trials(path)
+
+
+def test_bad_csv_value_names_row_and_column(tmp_path):
+    lines = sw.CALIBRATION_CSV.read_text().splitlines()
+    head = lines[0].split(",")
+    row = lines[1].split(",")
+    row[head.index("normal_load_N")] = "heavy"
+    path = tmp_path / "bad.csv"
+    path.write_text("\n".join([lines[0], ",".join(row)]) + "\n")
+    with pytest.raises(ValueError, match=r"row 2: column normal_load_N is not a number"):
+        sw.load_trials(path)
+
+
+def test_validate_command_writes_the_documented_document(tmp_path, capsys):
+    out = tmp_path / "val"
+    assert main(["validate", "--out", str(out)]) == 0
+    doc = json.loads((out / "validation.json").read_text())
+    assert len(doc["rows"]) == 108
+    first = doc["rows"][0]
+    assert set(first) == {"slip_angle_deg", "slip", "normal_load_N", "predicted", "measured"}
+    assert set(first["predicted"]) == {"longitudinal_force_N", "lateral_force_N", "sinkage_mm"}
+    assert doc["summary"]["all"]["rows"] == 108
+    for name in ("longitudinal_force", "lateral_force", "sinkage"):
+        assert (out / f"validation_{name}.png").stat().st_size > 10000
+    # the summary is the mean of the per-row errors the document holds
+    errs = [abs(r["predicted"]["sinkage_mm"] - r["measured"]["sinkage_mm"]) / 58.0
+            for r in doc["rows"] if r["predicted"]["sinkage_mm"] is not None]
+    assert doc["summary"]["all"]["sinkage_mae_over_radius"] == pytest.approx(np.mean(errs))
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_bad_command_input_exits_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["validate", "--out", str(tmp_path), "--soil", "mud"])
+    assert exc.value.code == 2
+    assert "cmu_sand" in capsys.readouterr().err
+    assert main(["validate", "--out", str(tmp_path / "v"), "--data", str(tmp_path / "no.csv")]) == 2
+    assert "cannot read data file" in capsys.readouterr().err
+    assert main(["calibrate", "--out", str(tmp_path / "nofolder" / "fit.json")]) == 2
+    assert not (tmp_path / "nofolder").exists()
+
+
+def test_calibrate_command_writes_fit_and_uncertainty(tmp_path, capsys):
+    small = tmp_path / "small.csv"
+    lines = sw.CALIBRATION_CSV.read_text().splitlines()
+    small.write_text("\n".join(lines[:28]) + "\n")        # the 27 trials at 0 deg
+    out = tmp_path / "fit.json"
+    assert main(["calibrate", "--data", str(small), "--out", str(out), "--generations", "0",
+                 "--max-evaluations", "30"]) == 0
+    doc = json.loads(out.read_text())
+    assert set(doc["values"]) == set(doc["std"]) == set(doc["free"])
+    assert doc["evaluations"] <= 30 + len(doc["free"]) + 1
+    assert all(math.isfinite(v) for v in doc["values"].values())
+
+
+def test_cmu_sand_reproduces_the_calibration_set(trials):
+    """Regression of the shipped fit (README: the errors by slip angle, and the goals of
+    0.06 / 0.08 / 0.06 it does not meet beyond 0 deg). Fails if the model or the preset
+    drift from what was measured."""
+    doc = validate(trials, PRESETS["cmu_sand"], WHEEL)["summary"]
+    assert doc["all"]["rows_without_equilibrium"] == 0
+    assert doc["all"]["longitudinal_mae_over_load"] <= 0.275
+    assert doc["all"]["lateral_mae_over_load"] <= 0.265
+    assert doc["all"]["sinkage_mae_over_radius"] <= 0.105
+    zero = doc["by_slip_angle_deg"]["0"]
+    assert zero["longitudinal_mae_over_load"] <= 0.095
+    assert zero["sinkage_mae_over_radius"] <= 0.05          # within the goal at 0 deg
+    # against the classic model with the source's values, the fit is a real improvement
+    from terramj.calibration import START
+    classic = START.replace(n1=0.0, n2=0.0, a1_brake=None, unit_weight=0.0, phi_rim=None)
+    before = validate(trials, classic, WHEEL)["summary"]["all"]
+    assert doc["all"]["lateral_mae_over_load"] < 0.5 * before["lateral_mae_over_load"]
+    assert doc["all"]["sinkage_mae_over_radius"] < 0.5 * before["sinkage_mae_over_radius"]
