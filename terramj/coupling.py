@@ -63,6 +63,8 @@ STATE_FIELDS = ("sinkage", "slip", "slip_angle", "fx", "fy", "fz", "torque",
 #: Columns of :attr:`SoilCoupling.memory` (per wheel): the shear-displacement states (C3).
 MEMORY_FIELDS = ("slip_state", "sin_slip_angle_state", "travel_state", "direction")
 DEFAULT_VERTICAL_DAMPING = 800.0  # c_d, N s/m per wheel
+#: Default relaxation length of the states over the soil's Janosi-Hanamoto K (C3).
+RELAXATION_OVER_K = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -175,7 +177,7 @@ def _couple(bodies, roots, xpos, xmat, xipos, cvel, subtree_com, xfrc, state, me
                 break
         # shear-displacement states (C3): slip, sideslip and travel relax toward their
         # kinematic values over the relaxation length L; implicit Euler, stable for any dt
-        L = relaxation if relaxation > 0.0 else soil_rows[row, 5]
+        L = relaxation if relaxation > 0.0 else RELAXATION_OVER_K * soil_rows[row, 5]
         speed = math.sqrt(v_long * v_long + v_lat * v_lat)
         ref = max(abs(rim), abs(v_long))
         sx = (memory[k, 0] + dt * (rim - v_long) / L) / (1.0 + dt * ref / L)
@@ -270,6 +272,7 @@ class SoilCoupling:
         self.state = np.zeros((len(ids), len(STATE_FIELDS)))
         self.memory = np.zeros((len(ids), len(MEMORY_FIELDS)))
         self.steps = 0
+        self._views = None
         self.set_soil_map(soil_map or SoilMap())
 
     def set_soil_map(self, soil_map: SoilMap) -> None:
@@ -287,10 +290,15 @@ class SoilCoupling:
         Advances the shear-displacement states by ``dt`` (s; default the model's timestep);
         ``dt=0`` evaluates the forces of the present state without advancing it.
         """
-        dt = self.model.opt.timestep if dt is None else float(dt)
-        _couple(self.bodies, self.roots, data.xpos, data.xmat, data.xipos, data.cvel,
-                data.subtree_com, data.xfrc_applied, self.state, self.memory, self._terrain,
-                self._rows, self._circles, self.wheel.radius, self.wheel.width, dt,
+        if self._views is None or self._views[0] is not data:
+            # MjData's arrays are fixed views of its buffers: build them once per data
+            self._views = (data, (data.xpos, data.xmat, data.xipos, data.cvel,
+                                  data.subtree_com, data.xfrc_applied))
+        xpos, xmat, xipos, cvel, subtree_com, xfrc = self._views[1]
+        _couple(self.bodies, self.roots, xpos, xmat, xipos, cvel, subtree_com, xfrc,
+                self.state, self.memory, self._terrain, self._rows, self._circles,
+                self.wheel.radius, self.wheel.width,
+                self.model.opt.timestep if dt is None else dt,
                 self.relaxation_length or 0.0, self.vertical_damping, self.x, self.w)
         self.steps += 1
 

@@ -102,6 +102,82 @@ def gauss_legendre(points: int) -> tuple[np.ndarray, np.ndarray]:
     return _GAUSS_CACHE[points]
 
 
+@numba.njit(cache=True, nogil=True, fastmath=True, inline="always")
+def _shear_integrals(separate, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, vx, vy, R,
+                     inv_uk, inv_ukl, x, w):
+    """The stress integrals of W13 and W14 over the two regions (``separate``: W11 shear,
+    else W10); a compile-time flag, so that each variant is a loop without the branch."""
+    ix = 0.0
+    ixn = 0.0
+    iy = 0.0
+    iz = 0.0
+    it = 0.0
+    imx = 0.0
+    imz = 0.0
+    npts = x.shape[0]
+    for region in range(2):
+        # Each region is mapped from t in [0, 1] with theta quadratic in t, clustered at the
+        # edge where the stress vanishes like (theta_e - theta)^n (theta_e in front, theta_r
+        # in the rear): the integrand in t is smooth even for n << 1.
+        if region == 0:
+            edge, span = te, tm - te
+        else:
+            edge, span = tr, tm - tr
+        if span == 0.0:
+            continue
+        rear = (te - tm) / (tm - tr) * span if region == 1 else 0.0
+        for k in range(npts):
+            t = 0.5 * (x[k] + 1.0)
+            tt = t * t
+            th = edge + span * tt
+            wt = abs(span) * t * w[k]
+            cth = math.cos(th)
+            sth = math.sin(th)
+            if region == 0:
+                base = cth - cos_e
+            else:
+                base = math.cos(te - rear * tt) - cos_e
+            sigma = ks * base ** n if base > 0.0 else 0.0
+            tmax = c + sigma * tan_rim
+            # shear displacements times u (W3): j = (u (te - th) - vx (sin te - sin th), ...)
+            jxs = R * (u * (te - th) - vx * (sin_e - sth))
+            jys = R * vy * (te - th)
+            if separate:
+                # W11: separate longitudinal and lateral shear, each its own modulus
+                if jxs != 0.0:
+                    mx = 1.0 - math.exp(-abs(jxs) * inv_uk) if u > 0.0 else 1.0
+                    tx = math.copysign(tmax * mx, jxs)
+                else:
+                    tx = 0.0
+                if jys != 0.0:
+                    my = 1.0 - math.exp(-abs(jys) * inv_ukl) if u > 0.0 else 1.0
+                    ty = math.copysign(tmax * my, jys)
+                else:
+                    ty = 0.0
+            else:
+                # W10: one shear along the total displacement (E2-E4)
+                js = math.sqrt(jxs * jxs + jys * jys) if jys != 0.0 else abs(jxs)
+                if js > 0.0:
+                    mob = 1.0 - math.exp(-js * inv_uk) if u > 0.0 else 1.0
+                    tau = tmax * mob / js
+                    tx = tau * jxs
+                    ty = tau * jys
+                else:
+                    tx = 0.0
+                    ty = 0.0
+            ws = wt * sigma
+            wx = wt * tx
+            wy = wt * ty
+            ix += wx * cth - ws * sth
+            ixn -= ws * sth
+            iz += ws * cth + wx * sth
+            iy += wy
+            it += wx
+            imx += wy * sth
+            imz -= wy * cth
+    return ix, ixn, iy, iz, it, imx, imz
+
+
 @numba.njit(cache=True, nogil=True, fastmath=True, error_model="numpy")
 def _contact(h, u, vx, vy, p, R, b, x, w):
     """Soil forces on one wheel from its kinematics (docs/model.md, W1-W12).
@@ -146,108 +222,65 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
     else:
         tm = (a0 + a1 * slip) * te           # W8 (Wong-Reece)
     tm = min(max(tm, tr), te)
-    # side-wall (W12): passive earth pressure on the leading side face (Ishigami et al. 2007),
-    # scaled by sin^2(beta) as the calibration set's authors do
-    wall = 0.0
-    d1 = 0.0
-    d2 = 0.0
+    inv_uk = 1.0 / (u * K) if u > 0.0 else 0.0
+    if k_lat > 0.0:
+        ix, ixn, iy, iz, it, imx, imz = _shear_integrals(
+            True, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, vx, vy, R, inv_uk,
+            1.0 / (u * k_lat) if u > 0.0 else 0.0, x, w)
+    else:
+        ix, ixn, iy, iz, it, imx, imz = _shear_integrals(
+            False, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, vx, vy, R, inv_uk, 0.0,
+            x, w)
+    npts = x.shape[0]
+    rb_ = R * b
+    fy = -rb_ * iy
+    my_lat = -rb_ * R * imx
+    mz_lat = -rb_ * R * imz
     if gamma > 0.0 and vy != 0.0:
+        # W12: the side wall, scaled by sin^2(beta) as the calibration set's authors do, and
+        # the compaction resistance (-fx_normal, the fore-aft asymmetry of sigma) opposing
+        # the travel at the angle beta to the heading: cos(beta) of it along the heading,
+        # sin(beta) along the axle
+        speed = math.sqrt(vx * vx + vy * vy)
         xc = 0.25 * math.pi - 0.5 * phi
         cot_xc = 1.0 / math.tan(xc)
         d1 = cot_xc + math.tan(xc + phi)
         d2 = cot_xc + cot_xc * cot_xc * tanphi
-        wall = vy * vy / (vx * vx + vy * vy)      # sin^2(beta), see W12
-    ix = 0.0
-    ixn = 0.0
-    iy = 0.0
-    iz = 0.0
-    it = 0.0
-    imx = 0.0
-    imz = 0.0
-    inx = 0.0
-    inz = 0.0
-    iw = 0.0
-    iwx = 0.0
-    iwz = 0.0
-    npts = x.shape[0]
-    for region in range(2):
-        # Each region is mapped from t in [0, 1] with theta quadratic in t, clustered at the
-        # edge where the stress vanishes like (theta_e - theta)^n (theta_e in front, theta_r
-        # in the rear): the integrand in t is smooth even for n << 1.
-        if region == 0:
-            edge, span = te, tm - te
-        else:
-            edge, span = tr, tm - tr
-        if span == 0.0:
-            continue
-        for k in range(npts):
-            t = 0.5 * (x[k] + 1.0)
-            th = edge + span * t * t
-            wt = abs(span) * t * w[k]
-            cth = math.cos(th)
-            sth = math.sin(th)
+        iw = 0.0
+        iwx = 0.0
+        iwz = 0.0
+        inx = 0.0
+        inz = 0.0
+        for region in range(2):
             if region == 0:
-                base = cth - cos_e
+                edge, span = te, tm - te
             else:
-                base = math.cos(te - span * t * t / (tm - tr) * (te - tm)) - cos_e
-            sigma = ks * base ** n if base > 0.0 else 0.0
-            tmax = c + sigma * tan_rim
-            # shear displacements times u (W3): j = (u (te - th) - vx (sin te - sin th), ...)
-            jxs = R * (u * (te - th) - vx * (sin_e - sth))
-            jys = R * vy * (te - th)
-            if k_lat > 0.0:
-                # W11: separate longitudinal and lateral shear, each its own modulus
-                if jxs != 0.0:
-                    mx = 1.0 - math.exp(-abs(jxs) / (u * K)) if u > 0.0 else 1.0
-                    tx = math.copysign(tmax * mx, jxs)
-                else:
-                    tx = 0.0
-                if jys != 0.0:
-                    my = 1.0 - math.exp(-abs(jys) / (u * k_lat)) if u > 0.0 else 1.0
-                    ty = math.copysign(tmax * my, jys)
-                else:
-                    ty = 0.0
-            else:
-                # W10: one shear along the total displacement (E2-E4)
-                js = math.sqrt(jxs * jxs + jys * jys)
-                if js > 0.0:
-                    mob = 1.0 - math.exp(-js / (u * K)) if u > 0.0 else 1.0
-                    tau = tmax * mob / js
-                    tx = tau * jxs
-                    ty = tau * jys
-                else:
-                    tx = 0.0
-                    ty = 0.0
-            ix += wt * (tx * cth - sigma * sth)
-            ixn -= wt * sigma * sth
-            inx -= wt * sigma * sth * sth
-            inz += wt * sigma * sth * cth
-            iz += wt * (sigma * cth + tx * sth)
-            iy += wt * ty
-            it += wt * tx
-            imx += wt * ty * sth
-            imz -= wt * ty * cth
-            if wall > 0.0 and cth > cos_e:
-                hh = R * (cth - cos_e)          # depth of the rim below the surface
-                rb = d1 * (c * hh + 0.5 * d2 * gamma * hh * hh)
-                arm = R - hh * cth
-                iw += wt * rb * arm
-                iwx += wt * rb * arm * R * sth
-                iwz -= wt * rb * arm * (R * cth - 0.5 * hh)
-    rb_ = R * b
-    side = -math.copysign(wall, vy)
-    fy = -rb_ * iy + side * iw
-    my_lat = -rb_ * R * imx + side * iwx
-    mz_lat = -rb_ * R * imz + side * iwz
-    if gamma > 0.0 and vy != 0.0:
-        # W12: the compaction resistance (the fore-aft asymmetry of sigma, -fx_normal)
-        # opposes the travel, at the angle beta to the heading: cos(beta) of it along the
-        # heading, sin(beta) along the axle
-        speed = math.sqrt(vx * vx + vy * vy)
+                edge, span = tr, tm - tr
+            if span == 0.0:
+                continue
+            rear = (te - tm) / (tm - tr) * span if region == 1 else 0.0
+            for k in range(npts):
+                t = 0.5 * (x[k] + 1.0)
+                tt = t * t
+                th = edge + span * tt
+                wt = abs(span) * t * w[k]
+                cth = math.cos(th)
+                sth = math.sin(th)
+                base = cth - cos_e if region == 0 else math.cos(te - rear * tt) - cos_e
+                ws = wt * ks * base ** n if base > 0.0 else 0.0
+                inx -= ws * sth * sth
+                inz += ws * sth * cth
+                if cth > cos_e:
+                    hh = R * (cth - cos_e)          # depth of the rim below the surface
+                    rb = wt * d1 * (c * hh + 0.5 * d2 * gamma * hh * hh) * (R - hh * cth)
+                    iw += rb
+                    iwx += rb * R * sth
+                    iwz -= rb * (R * cth - 0.5 * hh)
+        side = -math.copysign(vy * vy / (speed * speed), vy)
+        fy += side * iw + rb_ * ixn * vy / speed
+        my_lat += side * iwx + rb_ * R * inx * vy / speed
+        mz_lat += side * iwz + rb_ * R * inz * vy / speed
         ix += ixn * (vx / speed - 1.0)
-        fy += rb_ * ixn * vy / speed
-        my_lat += rb_ * R * inx * vy / speed
-        mz_lat += rb_ * R * inz * vy / speed
         ixn *= vx / speed
     return rb_ * ix, fy, rb_ * iz, R * rb_ * it, rb_ * ixn, my_lat, mz_lat
 

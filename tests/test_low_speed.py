@@ -34,8 +34,8 @@ def soil_bin(speed, slip, seconds):
 @pytest.mark.parametrize("speed", [0.01, 0.05, 0.5])
 @pytest.mark.parametrize("slip", [0.1, 0.3])
 def test_soil_bin_slip_and_pull_at_rig_speeds(speed, slip):
-    # the states settle over a few relaxation lengths (K = 24 mm): 10 L of travel
-    rig_slip, coupled_slip, pull, expected = soil_bin(speed, slip, max(3.0, 0.24 / speed * 1.2))
+    # the states settle over a few relaxation lengths (0.1 K = 2.4 mm): 30 mm of travel
+    rig_slip, coupled_slip, pull, expected = soil_bin(speed, slip, max(3.0, 0.03 / speed))
     assert rig_slip == pytest.approx(slip, abs=0.02)           # the rig holds its slip
     assert coupled_slip == pytest.approx(rig_slip, rel=0.03)
     assert pull == pytest.approx(expected, rel=0.05)
@@ -68,9 +68,11 @@ def tilted_rover(slope_deg, seconds_settle, seconds):
 
 
 def test_locked_wheels_hold_on_a_20_degree_slope():
-    # the soil takes up the load over a shear displacement of a few K (about 5 cm, within
-    # the first 5 s); after that the rover must not creep (the landed coupling crept 0.52 m)
-    moved, _, slip = tilted_rover(20.0, 5.0, 10.0)
+    # from rest: the take-up of the load and all creep in the first 10 s stay under 5 mm
+    # (the landed coupling crept 0.52 m), and once the load is taken up nothing creeps
+    moved, _, slip = tilted_rover(20.0, 0.0, 10.0)
     assert moved < 0.005
+    creep, _, slip = tilted_rover(20.0, 5.0, 10.0)
+    assert creep < 0.0005
     # held, not sliding: the wheels' slip is the one that carries the slope load, |S| < 1
     assert np.all(np.abs(slip) < 1.0)
