@@ -13,15 +13,16 @@ local y axis is the spin axle):
    V_y = v.l, normal V_n = v.n; rim speed R*omega with omega the wheel's absolute angular
    velocity about its axle.
 3. Slip with memory (docs/model.md C3): three shear-displacement states per wheel relax over
-   a length L (the soil's Janosi-Hanamoto modulus K by default: the shear displacement over
-   which the soil's stress follows a change of slip):
+   a length L (0.1 K by default, K the soil's Janosi-Hanamoto modulus: short enough that the
+   states follow a wheel whose rim speed changes faster than it travels, which a lag of K
+   did not, and that a slope load is taken up within millimetres):
        L dS/dt     = (R omega - V_x) - max(|R omega|, |V_x|) S      -> E6's S, either branch
        L ds_a/dt   = V_y - |(V_x, V_y)| s_a                           -> sin(alpha), E5
        L dpsi/dt   = V_x - |V_x| psi                                  -> sign(V_x): travel
    integrated implicitly (stable for any step). In steady motion they equal E6's slip, E5's
    slip angle and the travel direction at every speed, with no speed threshold; when the
    wheel stops they keep their values, so a wheel at rest holds a tangential load up to the
-   soil's strength (|S| <= 1) after a take-up of about L instead of creeping. The states are
+   soil's strength (|S| <= 1) after a take-up of a few L instead of creeping. The states are
    reset when the wheel leaves the ground. When the wheel rolls backward (R omega + V_x <
    -1 mm/s, held until it rolls forward again) the problem is mirrored (signs of the slip,
    the shear thrust and the torque flipped). The shear forces are scaled by max(|psi|, |S|),
@@ -263,7 +264,7 @@ class SoilCoupling:
         self.bodies = np.array(ids, dtype=np.int64)
         self.roots = np.ascontiguousarray(model.body_rootid, dtype=np.int64)
         self.wheel = wheel
-        #: L of C3 (m); None: the Janosi-Hanamoto K of the soil under each wheel
+        #: L of C3 (m); None: RELAXATION_OVER_K x the K of the soil under each wheel
         self.relaxation_length = relaxation_length
         self.vertical_damping = float(vertical_damping)
         self.terrain = terrain or Terrain()

@@ -146,3 +146,35 @@ def test_side_wall_force_is_odd_and_grows_with_slip_angle():
         assert mirrored == pytest.approx(-with_wall, rel=1e-12)
         walls.append(without - with_wall)      # the wall pushes against +vy
     assert 0 < walls[0] < walls[1] < walls[2]
+
+
+def test_lateral_force_acts_at_its_centroid_ahead_of_the_axle():
+    """W14: the kernel's moment of fy about the axle equals scipy's integral of the lateral
+    shear's moment; for the rover's wheel on seed_sand the centroid is 30-50 mm ahead."""
+    soil, wheel = PRESETS["seed_sand"], tm.Wheel(0.25, 0.15)
+    x, w = tm.gauss_legendre(tm.DEFAULT_POINTS)
+    for h, slip, alpha in ((0.02, 0.2, 0.1), (0.025, -0.05, 0.2), (0.015, 0.5, 0.05)):
+        out = tm._one_wheel(h, slip, math.tan(alpha), soil.params()[0], wheel.radius,
+                            wheel.width, x, w)
+        fy, my = out[1], out[5]
+        R, b = wheel.radius, wheel.width
+        te = math.acos(1 - h / R)
+        tmx = min(max((soil.a0 + soil.a1 * slip) * te, 0.0), te)
+        ks = (soil.kc / b + soil.kphi) * R ** soil.n
+        q = (1 - slip) if slip >= 0 else 1 / (1 + slip)
+
+        def tau_y(th):
+            if th >= tmx:
+                base = math.cos(th) - math.cos(te)
+            else:
+                base = math.cos(te - th / tmx * (te - tmx)) - math.cos(te)
+            sigma = ks * max(base, 0.0) ** soil.n
+            jx = R * ((te - th) - q * (math.sin(te) - math.sin(th)))
+            jy = R * q * (te - th) * math.tan(alpha)
+            j = math.hypot(jx, jy)
+            return (soil.c + sigma * math.tan(soil.phi)) * (1 - math.exp(-j / soil.K)) * jy / j
+
+        num = integrate.quad(lambda t: tau_y(t) * R * math.sin(t), 0, te, points=[tmx])[0]
+        den = integrate.quad(tau_y, 0, te, points=[tmx])[0]
+        assert my / fy == pytest.approx(num / den, rel=2e-3)
+        assert 0.03 < my / fy < 0.05
