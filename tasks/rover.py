@@ -285,6 +285,15 @@ class _RoverTask(base.Task):
         self.start_heading = float(heading)
         super().__init__(random=random)
 
+    def before_step(self, action, physics):
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != (2,):
+            raise ValueError(f"action must be the 2 rear motor commands [left, right], got "
+                             f"shape {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"action must be finite, got {action.tolist()}")
+        super().before_step(action, physics)
+
     def initialize_episode(self, physics):
         physics.set_soil(self.soil_map)
         mj.mj_resetDataKeyframe(physics.model.ptr, physics.data.ptr, 0)
@@ -451,26 +460,46 @@ class FollowPath(_RoverTask):
         return None
 
 
+def _time_limit(time_limit) -> float:
+    """``time_limit`` in s, checked: > 0 (inf: no limit); 0, negatives and nan are refused."""
+    try:
+        limit = float(time_limit)
+    except (TypeError, ValueError):
+        raise ValueError(f"time_limit must be a number of seconds, got {time_limit!r}") from None
+    if not limit > 0:   # nan would never end
+        raise ValueError(f"time_limit must be > 0 s (or inf), got {time_limit!r}")
+    return limit
+
+
 def _environment(physics, task, time_limit, environment_kwargs):
+    time_limit = _time_limit(time_limit)
     environment_kwargs = dict(environment_kwargs or {})
     environment_kwargs.setdefault("control_timestep", CONTROL_TIMESTEP)
     return control.Environment(physics, task, time_limit=time_limit, **environment_kwargs)
 
 
 def _seeded(random):
-    return random if isinstance(random, np.random.RandomState) else np.random.RandomState(random)
+    """A RandomState from ``random``: None, a seed (an integer in [0, 2**32)) or a RandomState."""
+    if random is None or isinstance(random, np.random.RandomState):
+        return random if random is not None else np.random.RandomState()
+    if isinstance(random, bool) or not isinstance(random, (int, np.integer)) or \
+            not 0 <= random < 2 ** 32:
+        raise ValueError(f"random must be None, a seed in [0, 2**32) or a RandomState, "
+                         f"got {random!r}")
+    return np.random.RandomState(int(random))
 
 
 @SUITE.add("benchmarking")
 def drive(time_limit=_DRIVE_TIME_LIMIT, random=None, soil="seed_sand",
           environment_kwargs=None):
     """Drive on flat soil toward +x (``soil``: preset name, Soil or SoilMap)."""
-    return _environment(make_physics(), Drive(soil=soil, random=random), time_limit,
+    return _environment(make_physics(), Drive(soil=soil, random=_seeded(random)), time_limit,
                         environment_kwargs)
 
 
 def _navigate(moving, time_limit, random, soil, layout, n_static, n_moving, n_entrapment,
               speed, entrapment_soil, max_obstacles, world, environment_kwargs):
+    time_limit = _time_limit(time_limit)
     random = _seeded(random)
     if world is None:
         world = obstacles_lib.make_world(

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 
@@ -51,50 +52,60 @@ def _cmd_plan_bench(args) -> int:
     return 0
 
 
-def _writable_dir(path, command):
-    import os
-    import pathlib
+def _in_folder(args, command, outputs, job) -> int:
+    """Run ``job(folder)`` in the claimed --out folder; the exit status of every outcome."""
+    from terramj.outdir import FolderError, claim
 
-    out = pathlib.Path(path)
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        with claim(args.out, outputs, force=getattr(args, "force", False)) as out:
+            return job(out)
+    except FolderError as exc:
+        print(f"terramj {command}: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\nterramj {command}: interrupted; its results were not written",
+              file=sys.stderr)
+        return 130
     except OSError as exc:
-        print(f"terramj {command}: cannot create {out}: {exc.strerror}", file=sys.stderr)
-        return None
-    if not os.access(out, os.W_OK):
-        print(f"terramj {command}: cannot write to {out}", file=sys.stderr)
-        return None
-    return out
+        from terramj.outdir import is_disk_full
+        reason = "the disk is full" if is_disk_full(exc) else (exc.strerror or str(exc))
+        print(f"terramj {command}: writing into {args.out} failed: {reason}", file=sys.stderr)
+        return 1
 
 
 def _cmd_run(args) -> int:
-    out = _writable_dir(args.out, "run")
-    if out is None:
-        return 2
-    from terramj.runner import run_job
+    from terramj.outdir import FolderError, claim
+    from terramj.runner import OUTPUTS, run_job
 
     try:
-        run_job(out, controller=args.controller, soil=args.soil, seed=args.seed,
-                layout=args.layout, video=not args.no_video, duration=args.duration,
-                video_speed=args.video_speed)
+        with claim(args.out, OUTPUTS, force=args.force) as out:
+            run_job(out, controller=args.controller, soil=args.soil, seed=args.seed,
+                    layout=args.layout, video=not args.no_video, duration=args.duration,
+                    video_speed=args.video_speed)
+    except FolderError as exc:
+        print(f"terramj run: {exc}", file=sys.stderr)
+        return 2
     except RuntimeError as exc:
         print(f"terramj run: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("\nterramj run: interrupted; no metrics.json written (what was recorded is in "
+              "run.interrupted.mp4)", file=sys.stderr)
+        return 130
     return 0
 
 
 def _cmd_compare(args) -> int:
-    out = _writable_dir(args.out, "compare")
-    if out is None:
-        return 2
     from terramj.compare import markdown, run_comparison, write_comparison
 
-    comparison = run_comparison(seeds=tuple(range(args.seeds)), soil=args.soil,
-                                layout=args.layout)
-    write_comparison(out, comparison)
-    print(markdown(comparison))
-    print(f"wrote {out / 'comparison.json'} and {out / 'comparison.md'}")
-    return 0
+    def job(out):
+        comparison = run_comparison(seeds=tuple(range(args.seeds)), soil=args.soil,
+                                    layout=args.layout)
+        write_comparison(out, comparison)
+        print(markdown(comparison))
+        print(f"wrote {out / 'comparison.json'} and {out / 'comparison.md'}")
+        return 0
+    return _in_folder(args, "compare", ("comparison.json", "comparison.md"), job)
 
 
 def _data_and_wheel(args, command):
@@ -123,7 +134,7 @@ def _cmd_calibrate(args) -> int:
     if loaded is None:
         return 2
     from terramj.calibration import calibrate, FREE_PARAMETERS, START
-    from terramj.validation import _atomic_write
+    from terramj.outdir import write_atomic
 
     trials, wheel = loaded
     result = calibrate(trials, wheel, START, FREE_PARAMETERS, generations=args.generations,
@@ -131,7 +142,7 @@ def _cmd_calibrate(args) -> int:
     document = result.as_dict()
     document["data"] = str(args.data)
     document["wheel"] = {"radius_m": wheel.radius, "width_m": wheel.width}
-    _atomic_write(out, lambda p: p.write_text(json.dumps(document, indent=1, allow_nan=False)))
+    write_atomic(out, lambda p: p.write_text(json.dumps(document, indent=1, allow_nan=False)))
     print(f"{'parameter':<12} {'value':>14} {'std':>12}")
     for name in result.free:
         print(f"{name:<12} {result.values[name]:14.6g} {result.std[name]:12.3g}")
@@ -143,9 +154,6 @@ def _cmd_calibrate(args) -> int:
 
 
 def _cmd_validate(args) -> int:
-    out = _writable_dir(args.out, "validate")
-    if out is None:
-        return 2
     loaded = _data_and_wheel(args, "validate")
     if loaded is None:
         return 2
@@ -154,11 +162,14 @@ def _cmd_validate(args) -> int:
 
     trials, wheel = loaded
     soil = PRESETS[args.soil]
-    document = validate(trials, soil, wheel)
-    written = write_validation(out, document, soil, wheel, trials)
-    print(format_summary(document["summary"]))
-    print("wrote " + ", ".join(str(p) for p in written))
-    return 0
+
+    def job(out):
+        document = validate(trials, soil, wheel)
+        written = write_validation(out, document, soil, wheel, trials)
+        print(format_summary(document["summary"]))
+        print("wrote " + ", ".join(str(p) for p in written))
+        return 0
+    return _in_folder(args, "validate", ("validation.json", "validation_*.png"), job)
 
 
 def _choice(valid, what):
@@ -171,17 +182,48 @@ def _choice(valid, what):
 
 
 def _positive(kind):
-    """argparse type: a number of ``kind`` (int or float) that is > 0."""
+    """argparse type: a finite number of ``kind`` (int or float) that is > 0."""
     def parse(text: str):
         try:
             value = kind(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"not {'an integer' if kind is int else 'a number'}: "
                                              f"{text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
         if not value > 0:
             raise argparse.ArgumentTypeError(f"must be > 0: {text!r}")
         return value
     return parse
+
+
+def _seed(text: str) -> int:
+    """argparse type: a seed, an integer in [0, 2**32)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= value < 2 ** 32:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2**32): {text!r}")
+    return value
+
+
+def _duration(text: str) -> float:
+    """argparse type: simulated seconds, finite and at least one control step."""
+    from terramj.experiment import CONTROL_PERIOD
+
+    value = _positive_float(text)
+    if value < CONTROL_PERIOD:
+        raise argparse.ArgumentTypeError(f"must be >= {CONTROL_PERIOD} s (one control step): "
+                                         f"{text!r}")
+    return value
+
+
+def _folder(text: str) -> str:
+    """argparse type: a non-empty path."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must not be empty")
+    return text
 
 
 _positive_int, _positive_float = _positive(int), _positive(float)
@@ -199,7 +241,10 @@ def _nonnegative_int(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from terramj import __version__
+
     parser = argparse.ArgumentParser(prog="terramj", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"terramj {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     soils = sub.add_parser("soils", help="mobility table of every soil preset for the rover's wheel")
@@ -223,13 +268,19 @@ def build_parser() -> argparse.ArgumentParser:
     from terramj.soil import PRESETS
     run = sub.add_parser("run", help="the reference scenario end to end: metrics.json, "
                                      "figures and run.mp4")
-    run.add_argument("--out", required=True, help="output folder (created if missing)")
-    run.add_argument("--soil", type=_choice(list(PRESETS), "soil"), default="seed_sand")
+    run.add_argument("--out", required=True, type=_folder,
+                     help="output folder (created if missing)")
+    run.add_argument("--force", action="store_true",
+                     help="replace the results of an earlier run in --out")
+    run.add_argument("--soil", type=_choice(list(PRESETS), "soil"), default="seed_sand",
+                     metavar="NAME", help=f"one of {', '.join(PRESETS)} (default seed_sand)")
     run.add_argument("--controller", type=_choice(list(CONTROLLERS), "controller"),
-                     default="eismc_rbf")
-    run.add_argument("--seed", type=int, default=0)
-    run.add_argument("--layout", type=_choice(list(LAYOUTS), "layout"), default="reference")
-    run.add_argument("--duration", type=_positive_float, default=None,
+                     default="eismc_rbf", metavar="NAME",
+                     help=f"one of {', '.join(CONTROLLERS)} (default eismc_rbf)")
+    run.add_argument("--seed", type=_seed, default=0, help="0 to 2**32 - 1 (default 0)")
+    run.add_argument("--layout", type=_choice(list(LAYOUTS), "layout"), default="reference",
+                     metavar="NAME", help=f"one of {', '.join(LAYOUTS)} (default reference)")
+    run.add_argument("--duration", type=_duration, default=None,
                      help="simulated seconds (default: until the goal)")
     run.add_argument("--no-video", action="store_true", help="skip run.mp4")
     run.add_argument("--video-speed", type=_positive_float, default=2.0,
@@ -237,7 +288,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(func=_cmd_run)
     cmp_ = sub.add_parser("compare", help="every controller on the same scenario and seeds; "
                                           "writes comparison.json and comparison.md")
-    cmp_.add_argument("--out", required=True, help="output folder")
+    cmp_.add_argument("--out", required=True, type=_folder, help="output folder")
+    cmp_.add_argument("--force", action="store_true",
+                      help="replace the results of an earlier comparison in --out")
     cmp_.add_argument("--seeds", type=_positive_int, default=5, help="seeds 0..N-1 (default 5)")
     cmp_.add_argument("--soil", type=_choice(list(PRESETS), "soil"), default="seed_sand")
     cmp_.add_argument("--layout", type=_choice(list(LAYOUTS), "layout"), default="reference")
@@ -269,7 +322,10 @@ def build_parser() -> argparse.ArgumentParser:
                                           "fixed soil (never fits); validation.json, figures")
     data_options(val)
     val.add_argument("--soil", type=_choice(list(PRESETS), "soil"), default="cmu_sand")
-    val.add_argument("--out", required=True, help="output folder (created if missing)")
+    val.add_argument("--out", required=True, type=_folder,
+                     help="output folder (created if missing)")
+    val.add_argument("--force", action="store_true",
+                     help="replace the results of an earlier validation in --out")
     val.set_defaults(func=_cmd_validate)
     return parser
 

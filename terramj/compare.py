@@ -12,6 +12,7 @@ import statistics
 
 from terramj.control import CONTROLLERS
 from terramj.experiment import ExperimentConfig, run_experiment
+from terramj.outdir import write_atomic
 
 #: REFERENCE Table 3 as printed: rms X (m), rms Y (m), time (s).
 REFERENCE_TABLE3 = {"eismc_rbf": (0.07, 0.09, 5.42), "type2_fuzzy": (0.13, 0.11, 5.16),
@@ -77,5 +78,7 @@ def markdown(comparison) -> str:
 
 def write_comparison(out_dir, comparison):
     out = pathlib.Path(out_dir)
-    (out / "comparison.json").write_text(json.dumps(comparison, indent=2))
-    (out / "comparison.md").write_text(markdown(comparison) + "\n")
+    json_text = json.dumps(comparison, indent=2, allow_nan=False)
+    md_text = markdown(comparison) + "\n"
+    write_atomic(out / "comparison.json", lambda p: p.write_text(json_text))
+    write_atomic(out / "comparison.md", lambda p: p.write_text(md_text))

@@ -42,6 +42,10 @@ from terramj.tasks.rover import GOAL_RADIUS, resting_pose
 __all__ = ["ExperimentConfig", "ExperimentResult", "run_experiment", "metrics"]
 
 
+#: The controllers' period (s): 50 Hz, the environment's control timestep.
+CONTROL_PERIOD = 0.02
+
+
 @dataclasses.dataclass(frozen=True)
 class ExperimentConfig:
     controller: str = "eismc_rbf"
@@ -68,8 +72,13 @@ class ExperimentConfig:
             raise ValueError(f"unknown layout {self.layout!r}; valid layouts: {', '.join(LAYOUTS)}")
         if not (self.speed > 0 and self.accel > 0):
             raise ValueError("speed and accel must be > 0")
-        if self.duration is not None and not self.duration > 0:
-            raise ValueError(f"duration must be > 0 s, got {self.duration!r}")
+        if self.duration is not None and not (math.isfinite(self.duration)
+                                              and self.duration >= CONTROL_PERIOD):
+            raise ValueError(f"duration must be finite and >= {CONTROL_PERIOD} s (one control "
+                             f"step), got {self.duration!r}")
+        if isinstance(self.seed, bool) or int(self.seed) != self.seed or \
+                not 0 <= self.seed < 2 ** 32:
+            raise ValueError(f"seed must be an integer in [0, 2**32), got {self.seed!r}")
 
 
 @dataclasses.dataclass
@@ -135,7 +144,8 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
     disturbance_estimator = DisturbanceEstimator(soil_estimator, dt=controller.dt)
     chassis = physics.model.name2id("chassis", "body")
     max_duration = config.duration or 4.0 * reference.end_time + 30.0
-    steps = int(round(max_duration / env.control_timestep()))
+    steps = max(1, int(round(max_duration / env.control_timestep())))
+    start_distance = max(float(np.linalg.norm(np.asarray(world.start) - world.goal)), 1e-9)
     clearance = ROVER_FOOTPRINT + 0.5
     log = {k: [] for k in ("t", "position", "tracking_point", "reference", "heading", "velocity",
                            "yaw_rate", "desired", "action", "motor_torque", "sinkage", "slip",
@@ -198,9 +208,13 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
         diagnostics.append(controller.diagnostics())
         if frame_callback is not None:
             frame_callback(physics)
-        if progress is not None:  # simulated time against the schedule in force
-            progress(min(m.t, reference.end_time), reference.end_time)
-        if np.linalg.norm(m.position - np.asarray(world.goal)) <= GOAL_RADIUS or timestep.last():
+        to_goal = float(np.linalg.norm(m.position - np.asarray(world.goal)))
+        if progress is not None:  # simulated time of --duration, else the way to the goal
+            if config.duration is not None:
+                progress(m.t, config.duration)
+            else:
+                progress(1.0 - max(to_goal - GOAL_RADIUS, 0.0) / start_distance, 1.0)
+        if to_goal <= GOAL_RADIUS or timestep.last():
             break
         if config.duration is None and m.t > reference.end_time + 20.0:
             break  # 20 s past the schedule in force: give up

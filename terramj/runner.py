@@ -18,34 +18,70 @@ __all__ = ["run_job", "Progress"]
 
 
 class Progress:
-    """A one-line text progress bar on stderr."""
+    """A progress bar on stderr that never goes backward.
+
+    On a terminal it redraws one line; elsewhere (a log file, CI) it writes a line at each
+    tenth, so that logs are not flooded with carriage returns.
+    """
 
     def __init__(self, label: str, stream=None, width: int = 30):
         self.label, self.stream, self.width = label, stream or sys.stderr, width
         self.start = time.perf_counter()
-        self._last = -1
+        self.fraction = 0.0
+        self._shown = -1
+        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
 
     def __call__(self, done: float, total: float) -> None:
-        pct = int(100 * done / max(total, 1e-9))
-        if pct == self._last and done < total:
+        fraction = min(max(done / total, 0.0), 1.0) if total > 0 else 1.0
+        self.fraction = max(self.fraction, fraction)
+        step = int(100 * self.fraction) if self._tty else 10 * int(10 * self.fraction)
+        if step == self._shown:
             return
-        self._last = pct
-        filled = int(self.width * done / max(total, 1e-9))
+        self._shown = step
+        filled = int(self.width * self.fraction)
         elapsed = time.perf_counter() - self.start
-        self.stream.write(f"\r{self.label:<10} [{'#' * filled}{'.' * (self.width - filled)}] "
-                          f"{pct:3d}% {elapsed:5.1f} s")
+        line = (f"{self.label:<10} [{'#' * filled}{'.' * (self.width - filled)}] "
+                f"{int(100 * self.fraction):3d}% {elapsed:5.1f} s")
+        self.stream.write(f"\r{line}" if self._tty else f"{line}\n")
         self.stream.flush()
 
     def close(self) -> None:
-        self.stream.write("\n")
-        self.stream.flush()
+        if self._tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+#: What ``terramj run`` writes into its folder (``outdir.claim`` refuses or, with --force,
+#: removes an earlier run's files of these names).
+OUTPUTS = ("metrics.json", "run.mp4", "run.interrupted.mp4", "fig*.png", "wheels_*.png")
+
+
+def _write_failed(what, exc) -> RuntimeError:
+    from terramj.outdir import is_disk_full
+
+    reason = "the disk is full" if is_disk_full(exc) else (exc.strerror or str(exc) or
+                                                           type(exc).__name__)
+    return RuntimeError(f"writing {what} failed: {reason}")
 
 
 def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="reference",
             video=True, duration=None, video_speed=2.0, stream=None) -> dict:
+    """Run the job into ``out_dir`` (claimed by the caller, see ``outdir.claim``).
+
+    ``RuntimeError`` for a failure the user can act on (rendering, a full disk); an
+    interruption (KeyboardInterrupt) propagates after the video is closed, playable, as
+    ``run.interrupted.mp4``. metrics.json is written last and only on success.
+    """
     from terramj.experiment import ExperimentConfig, run_experiment
+    from terramj.outdir import atomic_path, write_atomic
     from terramj.viz.figures import save_figures
 
+    import terramj
+    from terramj.viz.video import FIX
+
+    if video and terramj.RENDERING_PROBLEM:       # before any work, not at the first frame
+        raise RuntimeError(f"offscreen rendering is unavailable: {terramj.RENDERING_PROBLEM}. "
+                           f"{FIX}")
     stream = stream or sys.stdout
     out = pathlib.Path(out_dir)
     metrics_path = out / "metrics.json"
@@ -53,6 +89,7 @@ def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="r
         metrics_path.unlink()  # never leave an old success next to a new attempt
     config = ExperimentConfig(controller=controller, soil=soil, seed=seed, layout=layout,
                               duration=duration)
+    video_path, video_part = out / "run.mp4", atomic_path(out / "run.mp4")
     recorder, progress = None, Progress("simulate")
     wall0 = time.perf_counter()
 
@@ -63,27 +100,48 @@ def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="r
             problem = check_rendering(physics)
             if problem:
                 raise RuntimeError(problem)
-            recorder = VideoRecorder(out / "run.mp4", physics, physics.world, speed=video_speed)
-        recorder(physics)
+            recorder = VideoRecorder(video_part, physics, physics.world, speed=video_speed)
+        try:
+            recorder(physics)
+        except OSError as exc:       # ffmpeg stopped: a full disk, found at the frame
+            raise _write_failed("run.mp4", exc) from None
 
+    stream.write(f"plan       CAPSO on the {layout} layout (seed {seed}), then simulate "
+                 f"{'until the goal' if duration is None else f'{duration:g} s'}\n")
+    stream.flush()
+    finished = False
     try:
         result = run_experiment(config, frame_callback=frames if video else None,
                                 progress=progress)
+        finished = True
     finally:
         progress.close()
         if recorder is not None:
-            recorder.close()
+            try:
+                recorder.close()
+            except OSError as exc:
+                video_part.unlink(missing_ok=True)
+                if finished:
+                    raise _write_failed("run.mp4", exc) from None
+        if not finished and video_part.exists():
+            # keep what was recorded, playable, under a name that claims no success
+            os.replace(video_part, out / "run.interrupted.mp4")
     tic = time.perf_counter()
-    figures = save_figures(result, out)
+    try:
+        figures = save_figures(result, out)
+        metrics = dict(result.metrics)
+        metrics["wall_time_s"] = time.perf_counter() - wall0
+        metrics["video"] = {"path": "run.mp4", "frames": recorder.frames, "fps": 30,
+                            "playback_speed": video_speed} if recorder is not None else None
+        metrics["figures"] = [p.name for p in figures]
+        if recorder is not None:
+            os.replace(video_part, video_path)
+        text = json.dumps(metrics, indent=2, allow_nan=False)
+        write_atomic(metrics_path, lambda p: p.write_text(text))
+    except OSError as exc:
+        video_part.unlink(missing_ok=True)
+        raise _write_failed(f"the results into {out}", exc) from None
     stream.write(f"figures    {len(figures)} PNG files in {time.perf_counter() - tic:.1f} s\n")
-    metrics = dict(result.metrics)
-    metrics["wall_time_s"] = time.perf_counter() - wall0
-    metrics["video"] = {"path": "run.mp4", "frames": recorder.frames, "fps": 30,
-                        "playback_speed": video_speed} if recorder is not None else None
-    metrics["figures"] = [p.name for p in figures]
-    tmp = out / "metrics.json.tmp"
-    tmp.write_text(json.dumps(metrics, indent=2))
-    os.replace(tmp, metrics_path)
     m = metrics
     stream.write(
         f"summary    {m['controller']} on {m['soil']}, seed {m['seed']}: goal "

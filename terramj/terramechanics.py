@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numba
 import numpy as np
@@ -55,6 +56,13 @@ __all__ = ["Wheel", "WheelForces", "wheel_forces", "static_sinkage", "drawbar_pu
 #: Gauss-Legendre points per stress region (front and rear). ``tests`` show that doubling
 #: them changes fx, fz and torque by well under 0.1 %.
 DEFAULT_POINTS = 8
+#: LLVM fast-math flags of the kernels: no reassociation and no contraction, the flags whose
+#: effect depends on how the code was inlined, so that a freshly compiled kernel and one
+#: loaded from numba's cache give the same bits (a first run equals every later run).
+FASTMATH = {"nnan", "ninf", "nsz", "arcp", "contract"}
+#: Most Gauss-Legendre points per region a call may ask for (beyond it nothing converges
+#: further, and the nodes' accuracy, not the integrand, limits the result).
+MAX_POINTS = 256
 #: Deepest sinkage (x R) the load balance of :mod:`terramj.singlewheel` searches: a wheel
 #: ploughing sideways sinks past its axle (the entry angle then exceeds 90 degrees).
 MAX_SINKAGE_RATIO = 1.5
@@ -95,14 +103,18 @@ _GAUSS_CACHE: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 def gauss_legendre(points: int) -> tuple[np.ndarray, np.ndarray]:
     """Gauss-Legendre nodes and weights on [-1, 1] (cached)."""
     if points not in _GAUSS_CACHE:
-        if int(points) != points or points < 2:
-            raise ValueError(f"points must be an integer >= 2, got {points!r}")
+        try:
+            whole = int(points) == points
+        except (TypeError, ValueError, OverflowError):
+            whole = False
+        if not whole or not 2 <= points <= MAX_POINTS:
+            raise ValueError(f"points must be an integer in [2, {MAX_POINTS}], got {points!r}")
         x, w = np.polynomial.legendre.leggauss(int(points))
         _GAUSS_CACHE[points] = (np.ascontiguousarray(x), np.ascontiguousarray(w))
     return _GAUSS_CACHE[points]
 
 
-@numba.njit(cache=True, nogil=True, fastmath=True, inline="always")
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline="always")
 def _shear_integrals(separate, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, vx, vy, R,
                      inv_uk, inv_ukl, x, w):
     """The stress integrals of W13 and W14 over the two regions (``separate``: W11 shear,
@@ -178,7 +190,7 @@ def _shear_integrals(separate, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, v
     return ix, ixn, iy, iz, it, imx, imz
 
 
-@numba.njit(cache=True, nogil=True, fastmath=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
 def _contact(h, u, vx, vy, p, R, b, x, w):
     """Soil forces on one wheel from its kinematics (docs/model.md, W1-W12).
 
@@ -328,8 +340,44 @@ def _forces_into(out, sinkage, slip, slip_angle, soil_rows, R, b, x, w):
 forces_into = numba.njit(cache=True, nogil=True, error_model="numpy")(_forces_into)
 #: Multi-threaded kernel for large batches (compiled on first use, not cached on disk).
 forces_into_parallel = numba.njit(parallel=True, error_model="numpy")(_forces_into)
-#: Batch size from which ``wheel_forces`` uses the multi-threaded kernel.
+#: Batch size from which ``wheel_forces`` considers the multi-threaded kernel.
 PARALLEL_MIN_WHEELS = 2048
+#: How long (s) a measured choice between the serial and the threaded kernel holds.
+RECHECK_SECONDS = 5.0
+#: The last choice: {"parallel": bool or None, "time": monotonic seconds}.
+_CHOICE = {"parallel": None, "time": -math.inf}
+
+
+def _batch(out, sinkage, slip, slip_angle, rows, R, b, x, w) -> None:
+    """Fill ``out`` with the serial or the threaded kernel, whichever is faster now.
+
+    Threads pay off only when the cores are free: on a shared machine the threaded kernel
+    was measured four times slower than one thread. So a large batch is split, its first
+    half computed serially and its second half threaded, and the faster rate decides the
+    next batches for RECHECK_SECONDS; no work is done twice, and no batch runs much slower
+    than serial.
+    """
+    n = out.shape[0]
+    if n < PARALLEL_MIN_WHEELS or numba.get_num_threads() < 2:
+        forces_into(out, sinkage, slip, slip_angle, rows, R, b, x, w)
+        return
+    now = time.monotonic()
+    if _CHOICE["parallel"] is not None and now - _CHOICE["time"] < RECHECK_SECONDS:
+        kernel = forces_into_parallel if _CHOICE["parallel"] else forces_into
+        kernel(out, sinkage, slip, slip_angle, rows, R, b, x, w)
+        return
+    half = n // 2
+
+    def part(a, lo, hi):
+        return a[lo:hi] if a.shape[0] > 1 else a
+    rates = []
+    for kernel, lo, hi in ((forces_into, 0, half), (forces_into_parallel, half, n)):
+        tic = time.perf_counter()
+        kernel(out[lo:hi], part(sinkage, lo, hi), part(slip, lo, hi), part(slip_angle, lo, hi),
+               part(rows, lo, hi), R, b, x, w)
+        rates.append((hi - lo) / max(time.perf_counter() - tic, 1e-12))
+    _CHOICE["parallel"] = rates[1] > rates[0]
+    _CHOICE["time"] = now
 
 
 @numba.njit(cache=True, nogil=True)
@@ -401,8 +449,7 @@ def wheel_forces(soil: Soil, wheel: Wheel, sinkage, slip, slip_angle=0.0, *,
         raise ValueError(_INPUT_ERRORS[code])
     out = np.empty((max(v.size for v in flat), 4))
     x, w = gauss_legendre(points)
-    kernel = forces_into if out.shape[0] < PARALLEL_MIN_WHEELS else forces_into_parallel
-    kernel(out, flat[0], flat[1], flat[2], soil.params(), wheel.radius, wheel.width, x, w)
+    _batch(out, flat[0], flat[1], flat[2], soil.params(), wheel.radius, wheel.width, x, w)
     if shape == ():
         return WheelForces(float(out[0, 0]), float(out[0, 1]), float(out[0, 2]), float(out[0, 3]))
     return WheelForces(*(out[:, k].reshape(shape) for k in range(4)))
@@ -416,8 +463,12 @@ def static_sinkage(soil: Soil, wheel: Wheel, load, slip=0.0, *, points: int = DE
     """
     load_arr = _as_float_array("load", load)
     slip_arr = _as_float_array("slip", slip)
+    if not np.all(np.isfinite(load_arr)):
+        raise ValueError("load must be finite")
     if np.any(load_arr <= 0.0):
         raise ValueError("load must be > 0 N")
+    if not np.all(np.isfinite(slip_arr)) or np.any((slip_arr < -1.0) | (slip_arr >= 1.0)):
+        raise ValueError("slip must be finite and in [-1, 1)")
     shape = np.broadcast_shapes(load_arr.shape, slip_arr.shape)
     loads = np.broadcast_to(load_arr, shape).ravel()
     slips = np.broadcast_to(slip_arr, shape).ravel()

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
 from terramj import singlewheel as sw
 from terramj import terramechanics as tm
+from terramj.outdir import write_atomic
 from terramj.soil import Soil
 
 __all__ = ["validate", "summary", "write_validation", "LABELS"]
@@ -88,16 +88,6 @@ def model_lines(soil: Soil, wheel: tm.Wheel, trials: sw.Trials, points: int = 40
     return lines
 
 
-def _atomic_write(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 def write_validation(out: Path, document: dict, soil: Soil, wheel: tm.Wheel,
                      trials: sw.Trials) -> list:
     """Write validation.json and the three figures into ``out``; returns the paths."""
@@ -125,11 +115,11 @@ def write_validation(out: Path, document: dict, soil: Soil, wheel: tm.Wheel,
         ax.legend(title="slip angle", fontsize=8)
         fig.tight_layout()
         path = out / f"validation_{q.rsplit('_', 1)[0]}.png"
-        _atomic_write(path, lambda p: fig.savefig(p, format="png"))
+        write_atomic(path, lambda p: fig.savefig(p, format="png"))
         plt.close(fig)
         written.append(path)
     path = out / "validation.json"
-    _atomic_write(path, lambda p: p.write_text(json.dumps(document, indent=1, allow_nan=False)))
+    write_atomic(path, lambda p: p.write_text(json.dumps(document, indent=1, allow_nan=False)))
     written.append(path)
     return written
 

@@ -56,13 +56,13 @@ def test_unwritable_output_is_an_error_before_any_work(tmp_path, capsys):
     assert "cannot" in capsys.readouterr().err
 
 
-def test_interrupted_run_leaves_no_metrics(tmp_path, monkeypatch):
+def test_interrupted_run_leaves_no_metrics(tmp_path, monkeypatch, capsys):
     (tmp_path / "metrics.json").write_text('{"reached_goal": true}')  # a stale success
     import terramj.experiment
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
     monkeypatch.setattr(terramj.experiment, "run_experiment", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        main(["run", "--out", str(tmp_path), "--no-video"])
+    assert main(["run", "--out", str(tmp_path), "--no-video", "--force"]) == 130
+    assert "interrupted" in capsys.readouterr().err
     assert not (tmp_path / "metrics.json").exists()

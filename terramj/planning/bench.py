@@ -183,14 +183,30 @@ def format_summary(summary) -> str:
                      f"{fmt(s['min_clearance_m'], '7.2f')} {fmt(s['cost_median'], '8.4f')} "
                      f"{s['time_s_median']:7.2f}")
     for key, s in summary.items():
-        if "capso_vs" in key:
+        if "capso_vs" in key and s["fields_both_succeed"]:
             lines.append(f"{key}: CAPSO lower cost on {s['capso_lower_cost']} of "
                          f"{s['fields_both_succeed']} fields, median cost ratio "
                          f"{fmt(s['cost_ratio_median'], '.4f')}")
     return "\n".join(lines)
 
 
-def main(out_path, n_fields=20, ompl_seconds=1.0):
+def missing_baselines() -> dict:
+    """The comparison baselines whose packages are not installed: name -> how to get them."""
+    import importlib.util
+
+    missing = {}
+    for name, module in (("pyswarms", "pyswarms"), ("ompl_rrtstar", "ompl")):
+        if importlib.util.find_spec(module) is None:
+            missing[name] = f"the {module} package is not installed (pip install \".[bench]\")"
+    return missing
+
+
+def main(out_path, n_fields=20, ompl_seconds=1.0, stream=None):
+    import sys
+
+    stream = stream or sys.stderr
+    for name, why in missing_baselines().items():
+        stream.write(f"terramj plan-bench: {name} left out: {why}\n")
     result = run_plan_bench(n_fields=n_fields, ompl_seconds=ompl_seconds)
     with open(out_path, "w") as f:
         json.dump(result, f, indent=2)

@@ -15,6 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from terramj.outdir import write_atomic  # noqa: E402
+
 FIGURES = ("fig04_goal_cost", "fig05_risk_field", "fig06_combined_cost", "fig07_planned_path",
            "fig08_convergence", "fig09_followed_path", "fig10_yaw_and_error",
            "fig11_n_estimate", "fig12_c_estimate", "fig13_disturbance", "wheels_slip_sinkage")
@@ -65,8 +67,11 @@ def save_figures(result, out_dir) -> list[pathlib.Path]:
 
     def save(fig, name):
         path = out / f"{name}.png"
-        fig.savefig(path, dpi=90, bbox_inches="tight")
-        plt.close(fig)
+        try:                                     # written aside, then moved into place
+            write_atomic(path, lambda p: fig.savefig(p, dpi=90, bbox_inches="tight",
+                                                     format="png"))
+        finally:
+            plt.close(fig)
         paths.append(path)
 
     fig, ax = plt.subplots(figsize=(6, 5))

@@ -1,8 +1,10 @@
-"""Offscreen video of a run: the chase camera with an overhead minimap, through mediapy.
+"""Offscreen video of a run: the chase camera with an overhead minimap.
 
-mediapy writes through ffmpeg; imageio-ffmpeg ships the binary, so no system package is
-needed. Frames are streamed to the encoder (never held in memory). Shadows are switched off
-for the video: with Mesa's software renderer they cost three times the frame time.
+Frames are streamed (never held in memory) to ffmpeg through imageio-ffmpeg, which ships
+the binary, so no system package is needed, and starts ffmpeg in its own process group: a
+Ctrl-C in the terminal reaches terramj only, which then closes the file properly. Shadows
+are switched off for the video: with Mesa's software renderer they cost three times the
+frame time.
 """
 from __future__ import annotations
 
@@ -12,21 +14,30 @@ import numpy as np
 
 WIDTH, HEIGHT, FPS = 640, 480, 30
 MINIMAP = 160
+TRAIL_COLOUR = (255, 220, 0)
 
 __all__ = ["VideoRecorder", "check_rendering", "WIDTH", "HEIGHT", "FPS"]
+
+
+FIX = ("Install an EGL or OSMesa library (Debian: libegl1 or libosmesa6), set MUJOCO_GL=egl "
+       "or osmesa, or run with --no-video.")
 
 
 def check_rendering(physics) -> str | None:
     """None if offscreen rendering works, else a message saying what to do."""
     import os
+
+    import terramj
+
+    if terramj.RENDERING_PROBLEM:
+        return f"offscreen rendering is unavailable: {terramj.RENDERING_PROBLEM}. {FIX}"
     try:
         frame = physics.render(24, 32, camera_id="chase")
         if frame.shape != (24, 32, 3):
             raise RuntimeError("unexpected frame shape")
     except Exception as exc:  # no GL backend
         return (f"offscreen rendering failed with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} "
-                f"({type(exc).__name__}: {exc}). Install an EGL or OSMesa library (Debian: "
-                "libegl1 or libosmesa6), set MUJOCO_GL=egl or osmesa, or run with --no-video.")
+                f"({type(exc).__name__}: {exc}). {FIX}")
     return None
 
 
@@ -38,9 +49,7 @@ class VideoRecorder:
 
     def __init__(self, path, physics, world, fps=FPS, speed=2.0, width=WIDTH, height=HEIGHT):
         import imageio_ffmpeg
-        import mediapy
 
-        mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
         self.physics, self.world = physics, world
         self.width, self.height = width, height
         self.period = speed / fps
@@ -51,9 +60,11 @@ class VideoRecorder:
         cam = physics.model.camera("overhead")   # looks straight down
         self._centre = cam.pos[:2].copy()
         self._half = float(cam.pos[2] * math.tan(math.radians(cam.fovy[0] / 2)))
-        self._trail = []
-        self._writer = mediapy.VideoWriter(str(path), shape=(height, width), fps=fps)
-        self._writer.__enter__()
+        self._trail_layer = np.zeros((MINIMAP, MINIMAP), dtype=bool)
+        self._writer = imageio_ffmpeg.write_frames(
+            str(path), (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
+            quality=7, macro_block_size=16, output_params=["-f", "mp4"])
+        self._writer.send(None)                 # starts ffmpeg
 
     def _to_pixel(self, xy):
         u = (xy[0] - self._centre[0]) / self._half * (MINIMAP / 2) + MINIMAP / 2
@@ -61,14 +72,15 @@ class VideoRecorder:
         return int(round(u)), int(round(v))
 
     def _minimap(self):
+        """The overhead map with the trail, the moving obstacles and the rover. The trail is a
+        layer that each frame adds one point to, so a frame costs the same at any length."""
         img = self._background.copy()
         t = self.physics.data.time
+        img[self._trail_layer] = TRAIL_COLOUR
 
         def dot(xy, color, r):
             u, v = self._to_pixel(xy)
             img[max(v - r, 0):v + r + 1, max(u - r, 0):u + r + 1] = color
-        for p in self._trail:
-            dot(p, (255, 220, 0), 0)
         pos, _ = self.world.obstacle_states(t)
         for i, o in enumerate(self.world.obstacles):
             if not o.is_static:
@@ -80,11 +92,16 @@ class VideoRecorder:
         if physics.data.time + 1e-9 < self.next_time:
             return
         self.next_time += self.period
-        self._trail.append(physics.chassis_position()[:2])
+        u, v = self._to_pixel(physics.chassis_position()[:2])
+        if 0 <= u < MINIMAP and 0 <= v < MINIMAP:
+            self._trail_layer[v, u] = True
         frame = physics.render(self.height, self.width, camera_id="chase")
         frame[4:4 + MINIMAP, -4 - MINIMAP:-4] = self._minimap()
-        self._writer.add_image(frame)
+        self._writer.send(np.ascontiguousarray(frame))
         self.frames += 1
 
     def close(self) -> None:
-        self._writer.__exit__(None, None, None)
+        """Finish the file (ffmpeg writes the index); a second call does nothing."""
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            writer.close()

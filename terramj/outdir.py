@@ -1,0 +1,108 @@
+"""Output folders of the commands: claimed by one job at a time, written atomically.
+
+``claim(folder, outputs, force)`` makes the folder, takes its lock file (``.terramj.lock``,
+holding the owner's pid: a lock whose process is gone is stale and taken over, so a crashed
+run never leaves a folder stuck), and refuses a folder that already holds results of an
+earlier job unless ``force`` (which then removes them first, so that nothing old is left
+beside the new results). ``atomic_path(path)`` gives the temporary name a file is written
+under before ``os.replace`` moves it into place.
+"""
+from __future__ import annotations
+
+import contextlib
+import errno
+import fnmatch
+import os
+import pathlib
+
+__all__ = ["FolderError", "claim", "atomic_path", "write_atomic", "is_disk_full", "LOCK_NAME"]
+
+LOCK_NAME = ".terramj.lock"
+
+
+class FolderError(Exception):
+    """The folder cannot be used (message says why and what to do); exit status 2."""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _take_lock(lock: pathlib.Path) -> None:
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                owner = int(lock.read_text().strip() or "0")
+            except (OSError, ValueError):
+                owner = 0
+            if owner and owner != os.getpid() and _alive(owner):
+                raise FolderError(f"{lock.parent} is in use by another terramj job (pid "
+                                  f"{owner}); wait for it or choose another --out") from None
+            lock.unlink(missing_ok=True)          # stale: its process is gone
+            continue
+        with os.fdopen(fd, "w") as f:
+            f.write(str(os.getpid()))
+        return
+    raise FolderError(f"cannot take the lock {lock}")
+
+
+@contextlib.contextmanager
+def claim(folder, outputs, force: bool = False):
+    """Context manager: the claimed folder (a Path) for the duration of a job.
+
+    ``outputs``: glob patterns of the files the job writes (e.g. ``metrics.json``, ``*.png``).
+    """
+    out = pathlib.Path(folder)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise FolderError(f"cannot create {out}: {exc.strerror or exc}") from None
+    if not os.access(out, os.W_OK):
+        raise FolderError(f"cannot write to {out}")
+    lock = out / LOCK_NAME
+    _take_lock(lock)
+    try:
+        old = sorted(p for p in out.iterdir()
+                     if p.is_file() and any(fnmatch.fnmatch(p.name, g) for g in outputs))
+        if old and not force:
+            names = ", ".join(p.name for p in old[:4]) + (" ..." if len(old) > 4 else "")
+            raise FolderError(f"{out} holds results of an earlier run ({names}); pass --force "
+                              "to replace them, or choose another --out")
+        for p in old:
+            p.unlink()
+        for p in out.glob(".*.part*"):            # leftovers of an interrupted write
+            p.unlink()
+        yield out
+    finally:
+        lock.unlink(missing_ok=True)
+
+
+def atomic_path(path) -> pathlib.Path:
+    """The temporary name ``path`` is written under (same folder, hidden, per process)."""
+    path = pathlib.Path(path)
+    return path.with_name(f".{path.stem}.part{os.getpid()}{path.suffix}")
+
+
+def write_atomic(path, write) -> None:
+    """``write(tmp)`` to the temporary name of ``path``, then move it into place; nothing is
+    left under either name if ``write`` fails."""
+    path = pathlib.Path(path)
+    tmp = atomic_path(path)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def is_disk_full(exc: BaseException) -> bool:
+    """True for the errors a full disk (or quota) raises."""
+    return isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT)
