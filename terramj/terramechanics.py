@@ -367,6 +367,10 @@ def _batch(out, sinkage, slip, slip_angle, rows, R, b, x, w) -> None:
         kernel(out, sinkage, slip, slip_angle, rows, R, b, x, w)
         return
     half = n // 2
+    if not getattr(forces_into_parallel, "signatures", True):
+        # compile the threaded kernel first, so that the measurement is of running it
+        forces_into_parallel(out[:1], sinkage[:1], slip[:1], slip_angle[:1], rows[:1], R, b,
+                             x, w)
 
     def part(a, lo, hi):
         return a[lo:hi] if a.shape[0] > 1 else a

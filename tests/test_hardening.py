@@ -155,13 +155,11 @@ def test_minimap_trail_layer_equals_a_full_redraw():
     rec.physics, rec.world = physics, physics.world
     rec._background = np.zeros((MINIMAP, MINIMAP, 3), dtype=np.uint8)
     rec._centre, rec._half = np.array([52.5, 52.5]), 60.0
-    rec._trail_layer = np.zeros((MINIMAP, MINIMAP), dtype=bool)
+    rec._map = rec._background.copy()
     rng = np.random.default_rng(0)
     points = rng.uniform(0, 105, (500, 2))
-    for p in points:
-        u, v = rec._to_pixel(p)
-        if 0 <= u < MINIMAP and 0 <= v < MINIMAP:
-            rec._trail_layer[v, u] = True
+    for p in points:                                     # what each frame adds
+        rec._mark(p)
     img = rec._minimap()
     expected = np.zeros((MINIMAP, MINIMAP), dtype=bool)
     for p in points:                                     # the old full redraw of the trail

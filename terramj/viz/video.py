@@ -60,7 +60,7 @@ class VideoRecorder:
         cam = physics.model.camera("overhead")   # looks straight down
         self._centre = cam.pos[:2].copy()
         self._half = float(cam.pos[2] * math.tan(math.radians(cam.fovy[0] / 2)))
-        self._trail_layer = np.zeros((MINIMAP, MINIMAP), dtype=bool)
+        self._map = self._background.copy()      # the background with the trail drawn in
         self._writer = imageio_ffmpeg.write_frames(
             str(path), (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
             quality=7, macro_block_size=16, output_params=["-f", "mp4"])
@@ -71,12 +71,17 @@ class VideoRecorder:
         v = (self._centre[1] - xy[1]) / self._half * (MINIMAP / 2) + MINIMAP / 2
         return int(round(u)), int(round(v))
 
+    def _mark(self, xy) -> None:
+        """Add a point to the trail drawn in the map (once: no frame redraws the trail)."""
+        u, v = self._to_pixel(xy)
+        if 0 <= u < MINIMAP and 0 <= v < MINIMAP:
+            self._map[v, u] = TRAIL_COLOUR
+
     def _minimap(self):
-        """The overhead map with the trail, the moving obstacles and the rover. The trail is a
-        layer that each frame adds one point to, so a frame costs the same at any length."""
-        img = self._background.copy()
+        """The overhead map with the trail, the moving obstacles and the rover. The trail is
+        drawn into the map one point a frame, so a frame costs the same at any length."""
+        img = self._map.copy()
         t = self.physics.data.time
-        img[self._trail_layer] = TRAIL_COLOUR
 
         def dot(xy, color, r):
             u, v = self._to_pixel(xy)
@@ -92,9 +97,7 @@ class VideoRecorder:
         if physics.data.time + 1e-9 < self.next_time:
             return
         self.next_time += self.period
-        u, v = self._to_pixel(physics.chassis_position()[:2])
-        if 0 <= u < MINIMAP and 0 <= v < MINIMAP:
-            self._trail_layer[v, u] = True
+        self._mark(physics.chassis_position()[:2])
         frame = physics.render(self.height, self.width, camera_id="chase")
         frame[4:4 + MINIMAP, -4 - MINIMAP:-4] = self._minimap()
         self._writer.send(np.ascontiguousarray(frame))
