@@ -115,6 +115,30 @@ def gauss_legendre(points: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline="always")
+def _node(region, k, te, tm, tr, cos_e, x, w):
+    """Quadrature node k of a stress region (0: front, theta_m..theta_e; 1: rear,
+    theta_r..theta_m): (theta, weight, cos theta, sin theta, the base of W7's power).
+
+    Each region is mapped from t in [0, 1] with theta quadratic in t, clustered at the edge
+    where the stress vanishes like (theta_e - theta)^n (theta_e in front, theta_r in the
+    rear): the integrand in t is smooth even for n << 1.
+    """
+    if region == 0:
+        edge, span = te, tm - te
+    else:
+        edge, span = tr, tm - tr
+    t = 0.5 * (x[k] + 1.0)
+    tt = t * t
+    th = edge + span * tt
+    cth = math.cos(th)
+    if region == 0:
+        base = cth - cos_e
+    else:
+        base = math.cos(te - (te - tm) / (tm - tr) * span * tt) - cos_e
+    return th, abs(span) * t * w[k], cth, math.sin(th), base
+
+
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline="always")
 def _shear_integrals(separate, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, vx, vy, R,
                      inv_uk, inv_ukl, x, w):
     """The stress integrals of W13 and W14 over the two regions (``separate``: W11 shear,
@@ -128,27 +152,10 @@ def _shear_integrals(separate, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, v
     imz = 0.0
     npts = x.shape[0]
     for region in range(2):
-        # Each region is mapped from t in [0, 1] with theta quadratic in t, clustered at the
-        # edge where the stress vanishes like (theta_e - theta)^n (theta_e in front, theta_r
-        # in the rear): the integrand in t is smooth even for n << 1.
-        if region == 0:
-            edge, span = te, tm - te
-        else:
-            edge, span = tr, tm - tr
-        if span == 0.0:
+        if (tm - te if region == 0 else tm - tr) == 0.0:
             continue
-        rear = (te - tm) / (tm - tr) * span if region == 1 else 0.0
         for k in range(npts):
-            t = 0.5 * (x[k] + 1.0)
-            tt = t * t
-            th = edge + span * tt
-            wt = abs(span) * t * w[k]
-            cth = math.cos(th)
-            sth = math.sin(th)
-            if region == 0:
-                base = cth - cos_e
-            else:
-                base = math.cos(te - rear * tt) - cos_e
+            th, wt, cth, sth, base = _node(region, k, te, tm, tr, cos_e, x, w)
             sigma = ks * base ** n if base > 0.0 else 0.0
             tmax = c + sigma * tan_rim
             # shear displacements times u (W3): j = (u (te - th) - vx (sin te - sin th), ...)
@@ -264,21 +271,10 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
         inx = 0.0
         inz = 0.0
         for region in range(2):
-            if region == 0:
-                edge, span = te, tm - te
-            else:
-                edge, span = tr, tm - tr
-            if span == 0.0:
+            if (tm - te if region == 0 else tm - tr) == 0.0:
                 continue
-            rear = (te - tm) / (tm - tr) * span if region == 1 else 0.0
             for k in range(npts):
-                t = 0.5 * (x[k] + 1.0)
-                tt = t * t
-                th = edge + span * tt
-                wt = abs(span) * t * w[k]
-                cth = math.cos(th)
-                sth = math.sin(th)
-                base = cth - cos_e if region == 0 else math.cos(te - rear * tt) - cos_e
+                th, wt, cth, sth, base = _node(region, k, te, tm, tr, cos_e, x, w)
                 ws = wt * ks * base ** n if base > 0.0 else 0.0
                 inx -= ws * sth * sth
                 inz += ws * sth * cth
