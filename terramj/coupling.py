@@ -205,27 +205,21 @@ def _couple(bodies, roots, xpos, xmat, xipos, cvel, subtree_com, xfrc, state, me
         my_lat *= direction * rolling
         mz_lat *= rolling
         fz = max(fz - damping * v_norm, 0.0)
-        # wrench at the body's centre of mass; the lateral force acts at its centroid
-        # (my_lat / fy ahead of the axle along t, mz_lat / fy above it along u)
-        Fax = fx * tx + fz * nx
-        Fay = fx * ty + fz * ny
-        Faz = fx * tz + fz * nz
-        Flx, Fly, Flz = fy * lx, fy * ly, fy * lz
+        # wrench at the body's centre of mass: fx t + fz n + fy l at the axle centre c, plus
+        # the moment that places fy at its centroid, (m_x t + m_z u) x l, and the torque
+        Fx_ = fx * tx + fz * nx + fy * lx
+        Fy_ = fx * ty + fz * ny + fy * ly
+        Fz_ = fx * tz + fz * nz + fy * lz
         ox, oy, oz = cx - xipos[bid, 0], cy - xipos[bid, 1], cz - xipos[bid, 2]
-        # moment of the lateral force about the axle: (my t + mz u) x l
         mx_ = my_lat * tx + mz_lat * ux
         my_ = my_lat * ty + mz_lat * uy
         mz_ = my_lat * tz + mz_lat * uz
-        px, py, pz = ox, oy, oz
-        xfrc[bid, 0] = Fax + Flx
-        xfrc[bid, 1] = Fay + Fly
-        xfrc[bid, 2] = Faz + Flz
-        xfrc[bid, 3] = (oy * Faz - oz * Fay + py * Flz - pz * Fly - torque * ax
-                        + my_ * lz - mz_ * ly)
-        xfrc[bid, 4] = (oz * Fax - ox * Faz + pz * Flx - px * Flz - torque * ay
-                        + mz_ * lx - mx_ * lz)
-        xfrc[bid, 5] = (ox * Fay - oy * Fax + px * Fly - py * Flx - torque * az
-                        + mx_ * ly - my_ * lx)
+        xfrc[bid, 0] = Fx_
+        xfrc[bid, 1] = Fy_
+        xfrc[bid, 2] = Fz_
+        xfrc[bid, 3] = oy * Fz_ - oz * Fy_ + my_ * lz - mz_ * ly - torque * ax
+        xfrc[bid, 4] = oz * Fx_ - ox * Fz_ + mz_ * lx - mx_ * lz - torque * ay
+        xfrc[bid, 5] = ox * Fy_ - oy * Fx_ + mx_ * ly - my_ * lx - torque * az
         state[k, 0] = h
         state[k, 1] = slip
         state[k, 2] = math.asin(sy)

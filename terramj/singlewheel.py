@@ -7,7 +7,7 @@ normal load W and the wheel sinks freely. In the wheel frame (docs/model.md V2):
 
     V_x = V cos(beta),  V_y = V sin(beta),  R omega = rim speed,
 
-which is what :func:`terramj.terramechanics.forces_from_velocity` takes, so every row,
+which is what the compiled kernel (``terramechanics._contact``) takes, so every row,
 90 degrees and a locked wheel included, maps onto the model without a slip definition of
 our own. The predicted sinkage is the one at which the model carries the measured load
 (``fz == W``); the predicted forces are fx (along the wheel's heading) and fy (along its
