@@ -33,14 +33,14 @@ from terramj import coupling as coupling_lib
 from terramj import obstacles as obstacles_lib
 from terramj import soil as soil_lib
 from terramj.assets import SCENE_XML
-from terramj.rover import ROVER
+from terramj.rover import CONTROL_PERIOD, ROVER
 from terramj.terramechanics import static_sinkage
 
 SUITE = containers.TaggedTasks()
 
 WHEELS = ("rear_left_wheel", "rear_right_wheel", "front_left_wheel", "front_right_wheel")
 SPIN_JOINTS = ("rear_left_spin", "rear_right_spin", "front_left_spin", "front_right_spin")
-CONTROL_TIMESTEP = 0.02  # s
+CONTROL_TIMESTEP = CONTROL_PERIOD  # s
 _DRIVE_TIME_LIMIT = 20.0
 _NAVIGATE_TIME_LIMIT = 90.0
 _FOLLOW_TIME_LIMIT = 40.0

@@ -210,7 +210,7 @@ def _seed(text: str) -> int:
 
 def _duration(text: str) -> float:
     """argparse type: simulated seconds, finite and at least one control step."""
-    from terramj.experiment import CONTROL_PERIOD
+    from terramj.rover import CONTROL_PERIOD
 
     value = _positive_float(text)
     if value < CONTROL_PERIOD:

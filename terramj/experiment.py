@@ -34,16 +34,12 @@ from terramj.estimation import DisturbanceEstimator, SoilEstimator
 from terramj.obstacles import LAYOUTS, surface_distance
 from terramj.planning import plan, replan
 from terramj.planning.cost import ROVER_FOOTPRINT
-from terramj.rover import ROVER
+from terramj.rover import CONTROL_PERIOD, ROVER
 from terramj.sensing import measure
 from terramj.soil import get as get_soil
 from terramj.tasks.rover import GOAL_RADIUS, resting_pose
 
 __all__ = ["ExperimentConfig", "ExperimentResult", "run_experiment", "metrics"]
-
-
-#: The controllers' period (s): 50 Hz, the environment's control timestep.
-CONTROL_PERIOD = 0.02
 
 
 @dataclasses.dataclass(frozen=True)

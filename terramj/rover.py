@@ -20,6 +20,9 @@ import dataclasses
 
 from terramj.terramechanics import Wheel
 
+#: The control period of every task and controller (s): 50 Hz.
+CONTROL_PERIOD = 0.02
+
 __all__ = ["RoverParams", "ROVER", "GRAVITY"]
 
 GRAVITY = 9.81  # m/s^2

@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
 
@@ -21,9 +22,12 @@ from terramj.terramechanics import Wheel, static_sinkage, wheel_forces
 
 
 def terramj(*args, env=None, cwd=None, timeout=300):
+    """``python -m terramj ARGS`` run outside the source tree (so that the installed package,
+    not the checkout's ``terramj/`` folder, is what ``-m`` finds)."""
     full = dict(os.environ, **(env or {}))
     return subprocess.run([sys.executable, "-m", "terramj", *args], capture_output=True,
-                          text=True, env=full, cwd=cwd, timeout=timeout)
+                          text=True, env=full, cwd=cwd or tempfile.gettempdir(),
+                          timeout=timeout)
 
 
 # 1. an unusable MUJOCO_GL breaks only the drawing of a frame
@@ -45,7 +49,7 @@ def test_unusable_mujoco_gl_breaks_only_rendering(tmp_path, backend):
 def test_ctrl_c_exits_130_and_keeps_a_playable_video(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "terramj", "run", "--out", str(tmp_path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, cwd=tmp_path)
     deadline = time.time() + 120
     part = None
     while time.time() < deadline:       # wait until frames are being written
@@ -185,7 +189,7 @@ def test_first_run_equals_later_runs(tmp_path):
     """)
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
     runs = [subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                           env=env, check=True).stdout for _ in range(2)]
+                           env=env, check=True, cwd=tmp_path).stdout for _ in range(2)]
     assert runs[0] == runs[1]
     assert any((tmp_path / "numba").rglob("*.nbc"))   # the second run did load a cache
 
