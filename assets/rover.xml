@@ -1,7 +1,7 @@
 <!--
   terramj rover: four wheels, two motor-driven rear wheels, two passive castering front wheels.
 
-  REFERENCE.md Table 2: total mass 60 kg, yaw inertia 6 kg m^2 about the C.G., wheel radius
+  docs/model.md (the rover data, E12-E25): total mass 60 kg, yaw inertia 6 kg m^2 about the C.G., wheel radius
   0.25 m, half track e = 0.2 m, rear axle d = 0.2 m behind the C.G., driven-wheel spin inertia
   0.2 kg m^2 (motor included: wheel 0.0625 + joint armature 0.1375), gear ratio 80, tracking
   site d_o = 0.3 m ahead of the C.G.

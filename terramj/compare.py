@@ -14,7 +14,7 @@ from terramj.control import CONTROLLERS
 from terramj.experiment import ExperimentConfig, run_experiment
 from terramj.outdir import write_atomic
 
-#: REFERENCE Table 3 as printed: rms X (m), rms Y (m), time (s).
+#: The reference's Table 3 as printed (docs/model.md): rms X (m), rms Y (m), time (s).
 REFERENCE_TABLE3 = {"eismc_rbf": (0.07, 0.09, 5.42), "type2_fuzzy": (0.13, 0.11, 5.16),
                     "gwnn": (0.21, 0.18, 6.03), "kanayama": (None, None, None)}
 METRICS = ("rms_x_m", "rms_y_m", "max_error_m", "time_to_goal_s", "control_effort",

@@ -1,7 +1,7 @@
 """External disturbance on the rover: an exponentially decaying, slowly varying harmonic force.
 
-REFERENCE section 5: "an exponentially decaying, slowly varying harmonic force of 150 N peak
-applied at the C.G.". Profile (N), along the rover's lateral axis (body y):
+The reference scenario (docs/model.md): "an exponentially decaying, slowly varying
+harmonic force of 150 N peak applied at the C.G.". Profile (N), along the rover's lateral axis (body y):
 
     F(t) = A exp(-(t - t_on)/tau) sin(2 pi f (t - t_on) + pi/2)   for t >= t_on, else 0,
 

@@ -2,7 +2,7 @@
 
 One model shared by the dm_control task, the planner and the plots, so all three see the same
 world. Lengths in m, speeds in m/s, times in s; the field spans [0, X_max] x [0, Y_max] with
-its origin at a corner (REFERENCE.md section 5: about 105 m x 105 m).
+its origin at a corner (docs/model.md, scenario: about 105 m x 105 m).
 
 * :class:`Obstacle`: a cylinder or cone of ``radius`` (its footprint), static
   (``velocity == (0, 0)``), moving at constant velocity and reflecting at the field border

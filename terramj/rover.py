@@ -1,4 +1,5 @@
-"""Rover parameters: REFERENCE.md Table 2 plus the choices the reference leaves open.
+"""Rover parameters: the reference rover data (docs/model.md, E12-E25) plus the choices the
+reference leaves open.
 
 Table 2: total mass m = 60 kg, yaw inertia I_z = 6 kg m^2 about the C.G., wheel radius
 R = 0.25 m, half track e = 0.2 m, rear axle d = 0.2 m behind the C.G., wheel spin inertia
@@ -45,7 +46,7 @@ class RoverParams:
     motor_stall_torque: float = 0.5        # N m at the motor for action 1 (choice)
     motor_back_emf: float = 1.0416667e-4   # N m s/rad at the motor: no-load 60 rad/s at the wheel
 
-    # E25 (our reading, REFERENCE section 2): r' = a_r + b_r u2, v_x' = a_v + b_v u1 with
+    # E25 (our reading, docs/model.md): r' = a_r + b_r u2, v_x' = a_v + b_v u1 with
     # u1 = T_l + T_r, u2 = T_r - T_l (motor torques, z-up yaw convention).
     @property
     def d1(self) -> float:

@@ -99,3 +99,20 @@ def test_every_subpackage_is_packaged():
              for p in (ROOT / "terramj").rglob("__init__.py")}
     assert found <= listed, found - listed
     assert {"terramj.tasks", "terramj.assets"} <= listed
+
+
+def test_every_cited_document_is_in_the_repository():
+    """Citations point into the repository (docs/model.md), never at a file a clone lacks."""
+    outside = ("REFERENCE" + ".md", "../" + "shared")
+    sources = [p for folder in ("terramj", "tasks", "assets", "tests", "docs")
+               for p in (ROOT / folder).rglob("*") if p.suffix in (".py", ".xml", ".md")]
+    sources.append(ROOT / "README.md")
+    cited = set()
+    for path in sources:
+        text = path.read_text(errors="replace")
+        for mark in outside:
+            assert mark not in text, f"{path.relative_to(ROOT)} cites {mark}"
+        cited.update(re.findall(r"\bdocs/[\w.-]+\.(?:md|png)", text))
+    assert "docs/model.md" in cited
+    missing = sorted(c for c in cited if not (ROOT / c).exists())
+    assert not missing, missing

@@ -14,7 +14,7 @@ LOAD = 147.0
 
 
 def reference_forces(soil, wheel, h, slip, alpha=0.0):
-    """E8-E11 straight from REFERENCE.md with scipy's adaptive quadrature (independent code)."""
+    """E8-E11 as printed (docs/model.md W1-W13) with scipy's adaptive quadrature (independent code)."""
     R, b = wheel.radius, wheel.width
     te = math.acos(1 - h / R)
     tr = -math.acos(1 - soil.rebound * h / R) if soil.rebound else 0.0
@@ -129,7 +129,7 @@ def test_drawbar_pull_seed_sand_against_independent_figures():
 
 @pytest.mark.parametrize("width,best_ratio", [(0.1, 0.0), (0.15, 0.0), (0.2, 0.001)])
 def test_table1_soil_immobilizes_the_rover(width, best_ratio):
-    """REFERENCE Table 1 verbatim (n = 2.1): ~0.1 m sinkage, no drawbar pull at any slip.
+    """The reference's Table 1 verbatim (n = 2.1): ~0.1 m sinkage, no drawbar pull at any slip.
 
     At b = 0.2 m the best pull is +0.03 % of the load near S = 0.25: nil, not negative.
     """

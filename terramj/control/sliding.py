@@ -1,6 +1,7 @@
 """Adaptive integral sliding-mode inner loops: EISMC + RBF, IT2 fuzzy SMC, Gaussian-wavelet NN.
 
-All three act on the inner channels y = (v_x, r) with the E25 model (REFERENCE section 4):
+All three act on the inner channels y = (v_x, r) with the E25 model (docs/model.md,
+control):
 
     y' = a(y) + b * u + f,   a = (m d r^2 R^2/D2, -m d v_x r R^2/D1),  b = (b_v, b_r),
 

@@ -1,4 +1,5 @@
-"""Two-stage swarm path planner (REFERENCE.md section 3) and receding-horizon re-planning.
+"""Two-stage swarm path planner (docs/model.md, planning E26-E31) and receding-horizon
+re-planning.
 
 Stage 1 (global): a swarm minimizes E26 (``cost.PlanningProblem``) among the static
 obstacles and entrapment regions. Stage 2 (local): the time-parameterized stage-1 path is
