@@ -62,10 +62,10 @@ def _in_folder(args, command, outputs, job) -> int:
     except FolderError as exc:
         print(f"terramj {command}: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print(f"\nterramj {command}: interrupted; its results were not written",
               file=sys.stderr)
-        return 130
+        return _interrupted_status(exc)
     except OSError as exc:
         from terramj.outdir import is_disk_full
         reason = "the disk is full" if is_disk_full(exc) else (exc.strerror or str(exc))
@@ -88,10 +88,10 @@ def _cmd_run(args) -> int:
     except RuntimeError as exc:
         print(f"terramj run: {exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print("\nterramj run: interrupted; no metrics.json written (what was recorded is in "
               "run.interrupted.mp4)", file=sys.stderr)
-        return 130
+        return _interrupted_status(exc)
     return 0
 
 
@@ -330,13 +330,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as an interruption (exit status 143 instead of 130)."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _interrupted_status(exc: KeyboardInterrupt) -> int:
+    return 143 if isinstance(exc, Terminated) else 130
+
+
 def main(argv=None) -> int:
+    import signal
+    import threading
+
     args = build_parser().parse_args(argv)
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return args.func(args)
     except BrokenPipeError:  # e.g. piped into `head`
         sys.stderr.close()
         return 0
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -45,8 +45,9 @@ def test_unusable_mujoco_gl_breaks_only_rendering(tmp_path, backend):
     assert not (tmp_path / "b" / "metrics.json").exists()
 
 
-# 2. Ctrl-C: exit 130, no metrics.json, the video closed and playable
-def test_ctrl_c_exits_130_and_keeps_a_playable_video(tmp_path):
+# 2. Ctrl-C (and SIGTERM): exit 130 (143), no metrics.json, the video closed and playable
+@pytest.mark.parametrize("signum,status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_interruption_exits_and_keeps_a_playable_video(tmp_path, signum, status):
     proc = subprocess.Popen([sys.executable, "-m", "terramj", "run", "--out", str(tmp_path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, cwd=tmp_path)
@@ -59,9 +60,9 @@ def test_ctrl_c_exits_130_and_keeps_a_playable_video(tmp_path):
             break
         time.sleep(0.2)
     assert part is not None, "the run never started its video"
-    os.killpg(proc.pid, signal.SIGINT)   # what a terminal's Ctrl-C does: the whole group
+    os.killpg(proc.pid, signum)   # what a terminal's Ctrl-C does: the whole group
     out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err[-2000:]
+    assert proc.returncode == status, err[-2000:]
     assert "interrupted" in err and "Traceback" not in err
     assert not (tmp_path / "metrics.json").exists() and not (tmp_path / "run.mp4").exists()
     frames, _ = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "run.interrupted.mp4"))
