@@ -34,6 +34,7 @@ from terramj import obstacles as obstacles_lib
 from terramj import soil as soil_lib
 from terramj.assets import SCENE_XML
 from terramj.rover import CONTROL_PERIOD, ROVER
+from terramj.seeds import check_seed
 from terramj.terramechanics import static_sinkage
 
 SUITE = containers.TaggedTasks()
@@ -482,11 +483,7 @@ def _seeded(random):
     """A RandomState from ``random``: None, a seed (an integer in [0, 2**32)) or a RandomState."""
     if random is None or isinstance(random, np.random.RandomState):
         return random if random is not None else np.random.RandomState()
-    if isinstance(random, bool) or not isinstance(random, (int, np.integer)) or \
-            not 0 <= random < 2 ** 32:
-        raise ValueError(f"random must be None, a seed in [0, 2**32) or a RandomState, "
-                         f"got {random!r}")
-    return np.random.RandomState(int(random))
+    return np.random.RandomState(check_seed(random, "random"))
 
 
 @SUITE.add("benchmarking")

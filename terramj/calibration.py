@@ -22,7 +22,7 @@ from scipy import optimize
 
 from terramj import singlewheel as sw
 from terramj import terramechanics as tm
-from terramj.soil import Soil
+from terramj.soil import PARAM_FIELDS, Soil
 
 __all__ = ["FREE_PARAMETERS", "BOUNDS", "START", "repeatability", "calibrate", "Calibration"]
 
@@ -86,17 +86,18 @@ class Calibration:
     values: dict                 # fitted value of each free parameter
     std: dict                    # its linearized standard deviation (NaN if not identifiable)
     mean_abs_error: dict         # QUANTITIES key -> mean |error| (forces / load, sinkage / R)
+    residuals: dict              # QUANTITIES key -> per-row model minus measurement (N, mm)
     rows_without_equilibrium: int
     cost: float
     evaluations: int
     message: str
 
     def as_dict(self) -> dict:
-        fields = {f: getattr(self.soil, f) for f in
-                  ("kc", "kphi", "n", "c", "phi", "K", "a0", "a1", "rebound", "n1", "n2",
-                   "K_lat", "a1_brake", "unit_weight", "phi_rim")}
+        fields = {f: getattr(self.soil, f) for f in PARAM_FIELDS}
         return {"soil": fields, "free": list(self.free), "values": self.values,
                 "std": self.std, "mean_abs_error": self.mean_abs_error,
+                "residuals": {q: [None if not math.isfinite(v) else float(v) for v in r]
+                              for q, r in self.residuals.items()},
                 "rows_without_equilibrium": self.rows_without_equilibrium,
                 "cost": self.cost, "evaluations": self.evaluations, "message": self.message}
 
@@ -189,5 +190,6 @@ def calibrate(trials: sw.Trials, wheel: tm.Wheel, start: Soil = START, free=FREE
     return Calibration(
         soil=soil, free=free, values=values, std=std,
         mean_abs_error={q: float(np.nanmean(e)) for q, e in err.items()},
+        residuals={q: p[q] - trials.measured[q] for q in keys},
         rows_without_equilibrium=int(np.isnan(p["sinkage_mm"]).sum()),
         cost=float(fit.cost), evaluations=int(evaluations), message=str(fit.message))

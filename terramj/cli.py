@@ -37,13 +37,21 @@ def _cmd_bench(args) -> int:
     return 0
 
 
-def _cmd_plan_bench(args) -> int:
+def _output_file(path, command):
+    """``path`` as a Path if a file can be written there, else None after a message."""
     import pathlib
 
-    out = pathlib.Path(args.out)
+    out = pathlib.Path(path)
     if not out.parent.exists() or out.is_dir():
-        print(f"terramj plan-bench: cannot write {out} (no such folder, or it is a folder)",
+        print(f"terramj {command}: cannot write {out} (no such folder, or it is a folder)",
               file=sys.stderr)
+        return None
+    return out
+
+
+def _cmd_plan_bench(args) -> int:
+    out = _output_file(args.out, "plan-bench")
+    if out is None:
         return 2
     from terramj.planning.bench import main as plan_bench_main
 
@@ -52,9 +60,11 @@ def _cmd_plan_bench(args) -> int:
     return 0
 
 
-def _in_folder(args, command, outputs, job) -> int:
-    """Run ``job(folder)`` in the claimed --out folder; the exit status of every outcome."""
-    from terramj.outdir import FolderError, claim
+def _in_folder(args, command, outputs, job, interrupted="its results were not written") -> int:
+    """Run ``job(folder)`` in the claimed --out folder; the exit status of every outcome:
+    2 for a folder it may not use, 1 for a failure (RuntimeError, a failed write), 130 / 143
+    for an interruption."""
+    from terramj.outdir import FolderError, claim, write_error_reason
 
     try:
         with claim(args.out, outputs, force=getattr(args, "force", False)) as out:
@@ -62,37 +72,28 @@ def _in_folder(args, command, outputs, job) -> int:
     except FolderError as exc:
         print(f"terramj {command}: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:
+        print(f"terramj {command}: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt as exc:
-        print(f"\nterramj {command}: interrupted; its results were not written",
-              file=sys.stderr)
+        print(f"\nterramj {command}: interrupted; {interrupted}", file=sys.stderr)
         return _interrupted_status(exc)
     except OSError as exc:
-        from terramj.outdir import is_disk_full
-        reason = "the disk is full" if is_disk_full(exc) else (exc.strerror or str(exc))
-        print(f"terramj {command}: writing into {args.out} failed: {reason}", file=sys.stderr)
+        print(f"terramj {command}: writing into {args.out} failed: {write_error_reason(exc)}",
+              file=sys.stderr)
         return 1
 
 
 def _cmd_run(args) -> int:
-    from terramj.outdir import FolderError, claim
     from terramj.runner import OUTPUTS, run_job
 
-    try:
-        with claim(args.out, OUTPUTS, force=args.force) as out:
-            run_job(out, controller=args.controller, soil=args.soil, seed=args.seed,
-                    layout=args.layout, video=not args.no_video, duration=args.duration,
-                    video_speed=args.video_speed)
-    except FolderError as exc:
-        print(f"terramj run: {exc}", file=sys.stderr)
-        return 2
-    except RuntimeError as exc:
-        print(f"terramj run: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt as exc:
-        print("\nterramj run: interrupted; no metrics.json written (what was recorded is in "
-              "run.interrupted.mp4)", file=sys.stderr)
-        return _interrupted_status(exc)
-    return 0
+    def job(out):
+        run_job(out, controller=args.controller, soil=args.soil, seed=args.seed,
+                layout=args.layout, video=not args.no_video, duration=args.duration,
+                video_speed=args.video_speed)
+        return 0
+    return _in_folder(args, "run", OUTPUTS, job, interrupted="no metrics.json written (what "
+                      "was recorded is in run.interrupted.mp4)")
 
 
 def _cmd_compare(args) -> int:
@@ -125,10 +126,8 @@ def _data_and_wheel(args, command):
 def _cmd_calibrate(args) -> int:
     import pathlib
 
-    out = pathlib.Path(args.out)
-    if out.is_dir() or not out.parent.exists():
-        print(f"terramj calibrate: cannot write {out} (no such folder, or it is a folder)",
-              file=sys.stderr)
+    out = _output_file(args.out, "calibrate")
+    if out is None:
         return 2
     loaded = _data_and_wheel(args, "calibrate")
     if loaded is None:
@@ -140,7 +139,10 @@ def _cmd_calibrate(args) -> int:
     result = calibrate(trials, wheel, START, FREE_PARAMETERS, generations=args.generations,
                        max_evaluations=args.max_evaluations, seed=args.seed)
     document = result.as_dict()
-    document["data"] = str(args.data)
+    from terramj.singlewheel import CALIBRATION_CSV
+
+    shipped = pathlib.Path(args.data).resolve() == CALIBRATION_CSV
+    document["data"] = "terramj/data/single_wheel/calibration.csv" if shipped else str(args.data)
     document["wheel"] = {"radius_m": wheel.radius, "width_m": wheel.width}
     write_atomic(out, lambda p: p.write_text(json.dumps(document, indent=1, allow_nan=False)))
     print(f"{'parameter':<12} {'value':>14} {'std':>12}")
@@ -197,15 +199,28 @@ def _positive(kind):
     return parse
 
 
+def _int_in(low, high=None, high_text=None):
+    """argparse type: an integer in [low, high) (no upper bound if high is None)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if high is None and value < low:
+            raise argparse.ArgumentTypeError(f"must be >= {low}: {text!r}")
+        if high is not None and not low <= value < high:
+            raise argparse.ArgumentTypeError(f"must be in [{low}, {high_text or high}): "
+                                             f"{text!r}")
+        return value
+    return parse
+
+
 def _seed(text: str) -> int:
-    """argparse type: a seed, an integer in [0, 2**32)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if not 0 <= value < 2 ** 32:
-        raise argparse.ArgumentTypeError(f"must be in [0, 2**32): {text!r}")
-    return value
+    """argparse type: a seed (``terramj.seeds.check_seed``)."""
+    from terramj.seeds import SEED_LIMIT
+
+    return _int_in(0, SEED_LIMIT, "2**32")(text)
+_nonnegative_int = _int_in(0)
 
 
 def _duration(text: str) -> float:
@@ -227,17 +242,6 @@ def _folder(text: str) -> str:
 
 
 _positive_int, _positive_float = _positive(int), _positive(float)
-
-
-def _nonnegative_int(text: str) -> int:
-    """argparse type: an integer >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0: {text!r}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -315,7 +319,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "0: least squares from the start soil only; default 100)")
     cal.add_argument("--max-evaluations", type=_positive_int, default=500,
                      help="evaluations of the least-squares refinement (default 500)")
-    cal.add_argument("--seed", type=_nonnegative_int, default=0,
+    cal.add_argument("--seed", type=_seed, default=0,
                      help="seed of the global stage (default 0)")
     cal.set_defaults(func=_cmd_calibrate)
     val = sub.add_parser("validate", help="predict every row of a single-wheel CSV with a "

@@ -24,12 +24,12 @@ local y axis is the spin axle):
    wheel stops they keep their values, so a wheel at rest holds a tangential load up to the
    soil's strength (|S| <= 1) after a take-up of a few L instead of creeping. The states are
    reset when the wheel leaves the ground. When the wheel rolls backward (R omega + V_x <
-   -1 mm/s, held until it rolls forward again) the problem is mirrored (signs of the slip,
-   the shear thrust and the torque flipped). The shear forces are scaled by max(|psi|, |S|),
-   zero for a wheel that has neither rolled nor slipped since it touched the soil (a rover
-   at rest stays at rest); the normal-stress part of fx (compaction resistance,
-   fx_normal <= 0) opposes the travel, scaled by psi.
-4. Forces: ``terramechanics`` (E8-E11) at the soil under the wheel (:class:`SoilMap`: a base
+   -REVERSAL_SPEED = -2 cm/s, held until it rolls forward faster than that) the problem is
+   mirrored (signs of the slip, the shear thrust and the torque flipped). The shear forces
+   are scaled by max(|psi|, |S|), zero for a wheel that has neither rolled nor slipped since
+   it touched the soil (a rover at rest stays at rest); the normal-stress part of fx
+   (compaction resistance, fx_normal <= 0) opposes the travel, scaled by psi.
+4. Forces: ``terramechanics`` (W1-W14) at the soil under the wheel (:class:`SoilMap`: a base
    soil and circular patches of other soil). Vertical damping for soil plasticity:
    fz += c_d * (sinkage rate), never below 0 (the soil does not pull); c_d = 800 N s/m, about
    critical for a 15 kg wheel share on seed_sand (k = dfz/dh = 11 kN/m).
@@ -66,6 +66,9 @@ MEMORY_FIELDS = ("slip_state", "sin_slip_angle_state", "travel_state", "directio
 DEFAULT_VERTICAL_DAMPING = 800.0  # c_d, N s/m per wheel
 #: Default relaxation length of the states over the soil's Janosi-Hanamoto K (C3).
 RELAXATION_OVER_K = 0.1
+#: |R omega + V_x| (m/s) beyond which the rolling direction is taken as changed (C3); below
+#: it the last direction holds, so that a wheel at rest does not flip its mirrored states.
+REVERSAL_SPEED = 0.02
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,7 +192,7 @@ def _couple(bodies, roots, xpos, xmat, xipos, cvel, subtree_com, xfrc, state, me
         memory[k, 0] = sx
         memory[k, 1] = sy
         memory[k, 2] = psi
-        if abs(rim + v_long) > 0.02:
+        if abs(rim + v_long) > REVERSAL_SPEED:
             memory[k, 3] = 1.0 if rim + v_long > 0.0 else -1.0
         direction = -1.0 if memory[k, 3] < 0.0 else 1.0
         slip = min(max(direction * sx, -1.0), 1.0 - 1e-9)

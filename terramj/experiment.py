@@ -35,6 +35,7 @@ from terramj.obstacles import LAYOUTS, surface_distance
 from terramj.planning import plan, replan
 from terramj.planning.cost import ROVER_FOOTPRINT
 from terramj.rover import CONTROL_PERIOD, ROVER
+from terramj.seeds import check_seed
 from terramj.sensing import measure
 from terramj.soil import get as get_soil
 from terramj.tasks.rover import GOAL_RADIUS, resting_pose
@@ -72,9 +73,7 @@ class ExperimentConfig:
                                               and self.duration >= CONTROL_PERIOD):
             raise ValueError(f"duration must be finite and >= {CONTROL_PERIOD} s (one control "
                              f"step), got {self.duration!r}")
-        if isinstance(self.seed, bool) or int(self.seed) != self.seed or \
-                not 0 <= self.seed < 2 ** 32:
-            raise ValueError(f"seed must be an integer in [0, 2**32), got {self.seed!r}")
+        check_seed(self.seed)
 
 
 @dataclasses.dataclass

@@ -15,7 +15,8 @@ import fnmatch
 import os
 import pathlib
 
-__all__ = ["FolderError", "claim", "atomic_path", "write_atomic", "is_disk_full", "LOCK_NAME"]
+__all__ = ["FolderError", "claim", "atomic_path", "write_atomic", "write_error_reason",
+           "LOCK_NAME"]
 
 LOCK_NAME = ".terramj.lock"
 
@@ -92,8 +93,8 @@ def atomic_path(path) -> pathlib.Path:
 
 
 def write_atomic(path, write) -> None:
-    """``write(tmp)`` to the temporary name of ``path``, then move it into place; nothing is
-    left under either name if ``write`` fails."""
+    """``write(tmp)`` to the temporary name of ``path``, then move it into place. If ``write``
+    fails, the temporary file is removed and ``path`` keeps what it held before."""
     path = pathlib.Path(path)
     tmp = atomic_path(path)
     try:
@@ -103,6 +104,9 @@ def write_atomic(path, write) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def is_disk_full(exc: BaseException) -> bool:
-    """True for the errors a full disk (or quota) raises."""
-    return isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT)
+def write_error_reason(exc: OSError) -> str:
+    """What a failed write's OSError means, in words: "the disk is full" for a full disk or
+    quota, else the system's reason."""
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return "the disk is full"
+    return exc.strerror or str(exc) or type(exc).__name__

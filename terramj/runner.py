@@ -57,11 +57,9 @@ OUTPUTS = ("metrics.json", "run.mp4", "run.interrupted.mp4", "fig*.png", "wheels
 
 
 def _write_failed(what, exc) -> RuntimeError:
-    from terramj.outdir import is_disk_full
+    from terramj.outdir import write_error_reason
 
-    reason = "the disk is full" if is_disk_full(exc) else (exc.strerror or str(exc) or
-                                                           type(exc).__name__)
-    return RuntimeError(f"writing {what} failed: {reason}")
+    return RuntimeError(f"writing {what} failed: {write_error_reason(exc)}")
 
 
 def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="reference",
@@ -76,12 +74,11 @@ def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="r
     from terramj.outdir import atomic_path, write_atomic
     from terramj.viz.figures import save_figures
 
-    import terramj
-    from terramj.viz.video import FIX
+    from terramj.viz.video import rendering_unavailable
 
-    if video and terramj.RENDERING_PROBLEM:       # before any work, not at the first frame
-        raise RuntimeError(f"offscreen rendering is unavailable: {terramj.RENDERING_PROBLEM}. "
-                           f"{FIX}")
+    problem = rendering_unavailable() if video else None
+    if problem:                                  # before any work, not at the first frame
+        raise RuntimeError(problem)
     stream = stream or sys.stdout
     out = pathlib.Path(out_dir)
     metrics_path = out / "metrics.json"

@@ -130,24 +130,21 @@ def _load_balance(loads, u, vx, vy, p, R, b, x, w, h_max, clip, out):
                 hi = h
                 break
             lo = h
-        if hi < 0.0 and clip:
-            r = tm._contact(h_max, u[i], vx[i], vy[i], p, R, b, x, w)
-            out[i, 0] = r[0]
-            out[i, 1] = r[1]
-            out[i, 2] = h_max
-            continue
-        if hi < 0.0:
+        if hi < 0.0 and not clip:
             out[i, 0] = np.nan
             out[i, 1] = np.nan
             out[i, 2] = np.nan
             continue
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if tm._contact(mid, u[i], vx[i], vy[i], p, R, b, x, w)[2] >= W:
-                hi = mid
-            else:
-                lo = mid
-        h = 0.5 * (lo + hi)
+        if hi < 0.0:
+            h = h_max
+        else:
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                if tm._contact(mid, u[i], vx[i], vy[i], p, R, b, x, w)[2] >= W:
+                    hi = mid
+                else:
+                    lo = mid
+            h = 0.5 * (lo + hi)
         r = tm._contact(h, u[i], vx[i], vy[i], p, R, b, x, w)
         out[i, 0] = r[0]
         out[i, 1] = r[1]

@@ -61,8 +61,9 @@ Presets
     The loose sand of the single-wheel calibration set (``terramj/data/single_wheel``: a
     smooth wheel of radius 0.058 m and width 0.05 m, slip -1 to 0.9, slip angles 0-90 deg;
     Pavlov and Johnson, CMU Robomechanics Lab, MIT license), fitted by
-    ``terramj calibrate --out FILE`` (the default data and options; the fit, its residuals
-    and uncertainties are ``terramj/data/single_wheel/cmu_sand_fit.json``). The extended
+    ``terramj calibrate --out FILE`` (the default data and options: seed 0, 100 generations);
+    the preset is read from that command's output, ``terramj/data/single_wheel/
+    cmu_sand_fit.json``, with its residuals and uncertainties. The extended
     model: slip-sinkage exponent, braking peak rule, side wall, rim friction (W2b-W12);
     phi (29 deg, the measured angle of repose), the unit weight (1330 kg/m^3 x g) and kc = 0
     are the source's, not fitted. kphi and n end at the top of their bounds: the
@@ -82,12 +83,15 @@ import numpy as np
 __all__ = ["Soil", "PRESETS", "get"]
 
 #: Order of the soil parameters in the row that the terramechanics kernel reads.
+#: In the row, a1_brake None is -1 and phi_rim None is 0 (the kernel's "off").
 PARAM_FIELDS = ("kc", "kphi", "n", "c", "phi", "K", "a0", "a1", "rebound",
-                "n1", "n2", "K_lat", "brake_rule", "a1_brake", "unit_weight", "phi_rim")
+                "n1", "n2", "K_lat", "a1_brake", "unit_weight", "phi_rim")
 #: The fields of the extended model terms and their neutral values: at these values each
-#: term vanishes and the wheel model is the classic Wong-Reece model (docs/model.md W8-W12).
+#: term vanishes and the wheel model is the classic Wong-Reece model (docs/model.md W2b-W12).
 EXTENDED_NEUTRAL = {"n1": 0.0, "n2": 0.0, "K_lat": 0.0, "a1_brake": None, "unit_weight": 0.0,
                     "phi_rim": None}
+#: Fields that may be None, and the value that stands for None in the kernel's row.
+_OPTIONAL = {"a1_brake": -1.0, "phi_rim": 0.0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,8 +117,7 @@ class Soil:
 
     def __post_init__(self):
         for field in PARAM_FIELDS:
-            if field == "brake_rule" or (field in ("a1_brake", "phi_rim")
-                                         and getattr(self, field) is None):
+            if field in _OPTIONAL and getattr(self, field) is None:
                 continue
             value = getattr(self, field)
             try:
@@ -150,18 +153,15 @@ class Soil:
             raise ValueError(f"Soil.a1_brake must be in [0, 1] or None, got {self.a1_brake!r}")
         if self.n + min(self.n1, 0.0) + min(self.n2, 0.0) <= 0.0:
             raise ValueError("Soil.n + Soil.n1 and Soil.n + Soil.n2 must stay > 0")
-        values = {f: getattr(self, f) for f in PARAM_FIELDS
-                  if f not in ("brake_rule", "a1_brake", "phi_rim")}
-        values["brake_rule"] = 0.0 if self.a1_brake is None else 1.0
-        values["a1_brake"] = 0.0 if self.a1_brake is None else self.a1_brake
-        values["phi_rim"] = 0.0 if self.phi_rim is None else self.phi_rim
-        row = np.array([values[f] for f in PARAM_FIELDS], dtype=np.float64)[None, :]
+        row = np.array([_OPTIONAL[f] if f in _OPTIONAL and getattr(self, f) is None
+                        else getattr(self, f) for f in PARAM_FIELDS],
+                       dtype=np.float64)[None, :]
         row.setflags(write=False)
         object.__setattr__(self, "_row", row)
 
     @property
     def model(self) -> str:
-        """``"wong_reece"`` (the classic model) or ``"extended"`` (any W8b-W12 term active)."""
+        """``"wong_reece"`` (the classic model) or ``"extended"`` (any W2b-W12 term active)."""
         neutral = all(getattr(self, f) == v for f, v in EXTENDED_NEUTRAL.items())
         return "wong_reece" if neutral else "extended"
 
@@ -170,12 +170,22 @@ class Soil:
         return dataclasses.replace(self, **changes)
 
     def params(self) -> np.ndarray:
-        """The (1, len(PARAM_FIELDS)) read-only parameter row (``PARAM_FIELDS`` order) the kernels read."""
+        """The (1, len(PARAM_FIELDS)) read-only row (``PARAM_FIELDS`` order) the kernels read."""
         return self._row
 
 
 def _deg(x: float) -> float:
     return math.radians(x)
+
+
+def _fitted(name: str) -> Soil:
+    """A preset whose values are the output of ``terramj calibrate``, read from the fit it
+    wrote (``terramj/data/single_wheel/<name>_fit.json``): the one copy of those numbers."""
+    import json
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parent / "data" / "single_wheel" / f"{name}_fit.json"
+    return Soil(**json.loads(path.read_text())["soil"], name=name)
 
 
 _TABLE1 = dict(kc=1000.0, kphi=1528600.0, c=204.0, phi=0.4712, K=0.024)
@@ -198,11 +208,7 @@ PRESETS: dict[str, Soil] = {
                           name="lunar_nominal"),
     "mars_simulant": Soil(kc=1.0e3, kphi=1200.0e3, n=1.0, c=500.0, phi=_deg(35.0), K=0.015,
                           name="mars_simulant"),
-    # terramj calibrate --out cmu_sand_fit.json (seed 0, 100 generations)
-    "cmu_sand": Soil(kc=0.0, kphi=9.976645e9, n=2.974969, c=813.0010, phi=0.5061454830783556,
-                     K=0.02252506, a0=0.4217315, a1=0.3341605, rebound=0.8058151,
-                     n1=0.1614940, n2=0.5951451, a1_brake=0.2765156, unit_weight=13042.84,
-                     phi_rim=0.3311199, name="cmu_sand"),
+    "cmu_sand": _fitted("cmu_sand"),
 }
 
 

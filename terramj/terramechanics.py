@@ -214,8 +214,7 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
     if h <= 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     kc, kphi, n0, c, phi, K, a0, a1, lam = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8]
-    n1, n2, k_lat, brake_rule, a1b, gamma, phi_rim = (p[9], p[10], p[11], p[12], p[13],
-                                                      p[14], p[15])
+    n1, n2, k_lat, a1b, gamma, phi_rim = p[9], p[10], p[11], p[12], p[13], p[14]
     # slip (W5): E6 on the longitudinal velocity, for the peak-stress angle (W8)
     slip = (u - vx) / max(u, vx) if max(u, vx) > 0.0 else 0.0
     # slip-sinkage (W9): the rim's slip velocity relative to the soil, (u - vx, -vy), over
@@ -236,7 +235,7 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
     te = math.acos(max(cos_e, -1.0))
     sin_e = math.sin(te)
     tr = -math.acos(1.0 - lam * h / R) if lam > 0.0 else 0.0
-    if slip < 0.0 and brake_rule > 0.0:
+    if slip < 0.0 and a1b >= 0.0:            # a1_brake None is -1 in the row
         tm = (a0 - a1b * slip) * te          # W8b: braking moves the peak forward
     else:
         tm = (a0 + a1 * slip) * te           # W8 (Wong-Reece)
@@ -265,6 +264,7 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
         cot_xc = 1.0 / math.tan(xc)
         d1 = cot_xc + math.tan(xc + phi)
         d2 = cot_xc + cot_xc * cot_xc * tanphi
+        # (a pass of its own, so that the classic model's loop carries none of this)
         iw = 0.0
         iwx = 0.0
         iwz = 0.0

@@ -16,21 +16,31 @@ WIDTH, HEIGHT, FPS = 640, 480, 30
 MINIMAP = 160
 TRAIL_COLOUR = (255, 220, 0)
 
-__all__ = ["VideoRecorder", "check_rendering", "WIDTH", "HEIGHT", "FPS"]
+__all__ = ["VideoRecorder", "check_rendering", "rendering_unavailable", "WIDTH", "HEIGHT",
+           "FPS"]
 
 
 FIX = ("Install an EGL or OSMesa library (Debian: libegl1 or libosmesa6), set MUJOCO_GL=egl "
        "or osmesa, or run with --no-video.")
 
 
-def check_rendering(physics) -> str | None:
-    """None if offscreen rendering works, else a message saying what to do."""
-    import os
-
+def rendering_unavailable() -> str | None:
+    """The message for a MUJOCO_GL that failed when terramj was imported, else None (asks
+    nothing of OpenGL: safe before any work)."""
     import terramj
 
     if terramj.RENDERING_PROBLEM:
         return f"offscreen rendering is unavailable: {terramj.RENDERING_PROBLEM}. {FIX}"
+    return None
+
+
+def check_rendering(physics) -> str | None:
+    """None if offscreen rendering works, else a message saying what to do."""
+    import os
+
+    problem = rendering_unavailable()
+    if problem:
+        return problem
     try:
         frame = physics.render(24, 32, camera_id="chase")
         if frame.shape != (24, 32, 3):
