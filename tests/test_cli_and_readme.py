@@ -99,6 +99,15 @@ def test_every_subpackage_is_packaged():
              for p in (ROOT / "terramj").rglob("__init__.py")}
     assert found <= listed, found - listed
     assert {"terramj.tasks", "terramj.assets"} <= listed
+    # every data file the package reads at run time is package data (the fit behind
+    # cmu_sand was not, and a non-editable install could not import terramj.soil)
+    import fnmatch
+    globs = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][
+        "package-data"]["terramj"]
+    data = [p.relative_to(ROOT / "terramj").as_posix()
+            for p in (ROOT / "terramj" / "data").rglob("*")
+            if p.is_file() and "__pycache__" not in p.parts]
+    assert data and all(any(fnmatch.fnmatch(d, g) for g in globs) for d in data), data
 
 
 def test_every_cited_document_is_in_the_repository():
