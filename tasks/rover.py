@@ -47,6 +47,7 @@ _NAVIGATE_TIME_LIMIT = 90.0
 _FOLLOW_TIME_LIMIT = 40.0
 _DRIVE_TARGET_SPEED = 2.0  # m/s
 GOAL_RADIUS = 1.5           # m
+PLACEMENT_HORIZON = 120.0   # s, moving obstacles keep clear of start and goal this long
 OBSTACLE_MASS = 500.0       # kg, moving obstacles
 _OBSTACLE_RGBA = (0.55, 0.27, 0.2, 1.0)
 _MOVING_RGBA = (0.8, 0.15, 0.15, 1.0)
@@ -495,14 +496,16 @@ def drive(time_limit=_DRIVE_TIME_LIMIT, random=None, soil="seed_sand",
 
 
 def _navigate(moving, time_limit, random, soil, layout, n_static, n_moving, n_entrapment,
-              speed, entrapment_soil, max_obstacles, world, environment_kwargs):
+              speed, entrapment_soil, max_obstacles, world, environment_kwargs,
+              placement_horizon=None):
     time_limit = _time_limit(time_limit)
     random = _seeded(random)
     if world is None:
         world = obstacles_lib.make_world(
             seed=random.randint(2 ** 31), layout=layout, n_static=n_static,
             n_moving=n_moving if moving else 0, n_entrapment=n_entrapment, speed=speed,
-            entrapment_soil=entrapment_soil, horizon=time_limit)
+            entrapment_soil=entrapment_soil,
+            horizon=PLACEMENT_HORIZON if placement_horizon is None else placement_horizon)
     elif not isinstance(world, obstacles_lib.World):
         raise ValueError(f"world must be a terramj.obstacles.World, got {type(world).__name__}")
     task = Navigate(world, soil=soil, max_obstacles=max_obstacles, random=random)
@@ -525,10 +528,16 @@ def navigate_static(time_limit=_NAVIGATE_TIME_LIMIT, random=None, soil="seed_san
 def navigate_dynamic(time_limit=_NAVIGATE_TIME_LIMIT, random=None, soil="seed_sand",
                      layout="random", n_static=8, n_moving=3, n_entrapment=3,
                      speed=(0.3, 1.0), entrapment_soil="snow", max_obstacles=None,
-                     world=None, environment_kwargs=None):
-    """``navigate_static`` plus moving obstacles (speeds in ``speed`` = (min, max) m/s)."""
+                     world=None, environment_kwargs=None, placement_horizon=None):
+    """``navigate_static`` plus moving obstacles (speeds in ``speed`` = (min, max) m/s).
+
+    placement_horizon: s over which the moving obstacles keep clear of the start and goal
+    (default PLACEMENT_HORIZON), a parameter of the world, never the episode's time limit:
+    the same seed and layout give the same world whatever the time limit.
+    """
     return _navigate(True, time_limit, random, soil, layout, n_static, n_moving, n_entrapment,
-                     speed, entrapment_soil, max_obstacles, world, environment_kwargs)
+                     speed, entrapment_soil, max_obstacles, world, environment_kwargs,
+                     placement_horizon)
 
 
 @SUITE.add("benchmarking")

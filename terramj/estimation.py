@@ -35,7 +35,7 @@ from terramj.terramechanics import wheel_forces
 
 __all__ = ["SoilEstimator", "DisturbanceEstimator", "wheel_loads", "CG_HEIGHT"]
 
-CG_HEIGHT = 0.316  # m above the ground at rest (from the MJCF)
+CG_HEIGHT = ROVER.cg_height  # m above the ground at rest (RoverParams, tied to the MJCF)
 
 
 def wheel_loads(m, rover: RoverParams = ROVER) -> np.ndarray:

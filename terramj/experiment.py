@@ -29,10 +29,12 @@ import numpy as np
 
 from terramj import tasks
 from terramj.control import Reference, make
-from terramj.disturbance import NO_DISTURBANCE, HarmonicDisturbance
+from terramj import disturbance as disturbance_lib
+from terramj import trajectory
+from terramj.mobility import envelope
 from terramj.estimation import DisturbanceEstimator, SoilEstimator
 from terramj.obstacles import LAYOUTS, surface_distance
-from terramj.planning import plan, replan
+from terramj.planning import PlanningError, plan, replan
 from terramj.planning.cost import ROVER_FOOTPRINT
 from terramj.rover import CONTROL_PERIOD, ROVER
 from terramj.seeds import check_seed
@@ -52,12 +54,18 @@ class ExperimentConfig:
     speed: float = 2.0             # m/s, nominal travel speed of the plan (see README)
     accel: float = 0.5             # m/s^2, schedule's acceleration from rest
     duration: float | None = None  # s; default: until 20 s past the schedule in force
-    disturbance: bool = True
+    disturbance: object = "default"  # a name of disturbance.DISTURBANCES or a Disturbance
+    governor: bool = True          # smoothed, envelope-timed path on a governed clock (R1-R3);
+    #                                False: the polyline on a fixed schedule, re-timed when
+    #                                the rover is retime_error m behind (the former loop)
     n_moving: int = 3
     replan: bool = True
     replan_period: float = 1.0     # s
     lookahead: float = 15.0        # s of reference checked against moving obstacles
     retime_error: float = 3.0      # m
+    accel_margin: float = 0.7      # share of the envelope's acceleration the schedule uses
+    brake_margin: float = 0.3      # ... of its braking
+    lateral_margin: float = 0.5    # ... of its lateral acceleration (the push shares it)
 
     def __post_init__(self):
         from terramj.control import CONTROLLERS
@@ -74,6 +82,12 @@ class ExperimentConfig:
             raise ValueError(f"duration must be finite and >= {CONTROL_PERIOD} s (one control "
                              f"step), got {self.duration!r}")
         check_seed(self.seed)
+        if isinstance(self.disturbance, bool):   # the former flag: on = the default push
+            object.__setattr__(self, "disturbance", "default" if self.disturbance else "none")
+        disturbance_lib.get(self.disturbance)
+        for name in ("accel_margin", "brake_margin", "lateral_margin"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in (0, 1], got {getattr(self, name)!r}")
 
 
 @dataclasses.dataclass
@@ -84,7 +98,8 @@ class ExperimentResult:
     log: dict
     metrics: dict
     references: list
-    disturbance: HarmonicDisturbance
+    disturbance: disturbance_lib.Disturbance
+    envelope: object = None
 
 
 def _remaining(reference: Reference, t: float, point) -> np.ndarray:
@@ -102,6 +117,18 @@ def _conflict(reference, world, t, lookahead, clearance):
     return bool(d.min() < clearance)
 
 
+def _reference(path, config, limits, t0=0.0, start_speed=0.0, obstacles=()):
+    """The reference for ``path``: smoothed and envelope-timed (governor on), else the
+    polyline's acceleration-limited schedule."""
+    if not config.governor:
+        return Reference.from_path(path, config.speed, config.accel, t0=t0,
+                                   start_speed=start_speed)
+    accel, brake, lateral = limits
+    points, curvature = trajectory.smooth_path(path, config.speed ** 2 / lateral, obstacles)
+    return trajectory.timed_reference(points, curvature, config.speed, accel, brake, lateral,
+                                      t0=t0, start_speed=start_speed)
+
+
 def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
                    progress=None, **overrides) -> ExperimentResult:
     """Run the closed loop; ``frame_callback(physics)`` is called every control step."""
@@ -115,7 +142,12 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
     physics = env.physics
     world = physics.world
     obstacles = list(world.obstacles) + list(world.entrapments)
-    disturbance = HarmonicDisturbance() if config.disturbance else NO_DISTURBANCE
+    static = [o for o in world.obstacles if o.is_static]
+    disturbance = disturbance_lib.get(config.disturbance)
+    limits_of = envelope(soil, speed=config.speed)
+    limits = (config.accel_margin * max(limits_of.accel_mps2, 0.05),
+              config.brake_margin * limits_of.brake_mps2,
+              config.lateral_margin * max(limits_of.lateral_accel_mps2, 0.05))
     d_o = ROVER.tracking_offset
     tic = time.perf_counter()
     first = plan(world.start, world.goal, obstacles, world.bounds, seed=config.seed,
@@ -131,62 +163,88 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
     m = measure(physics)
     path = first.waypoints.copy()
     path[0] = m.tracking_point(d_o)
-    reference = Reference.from_path(path, config.speed, config.accel)
-    references = [reference]
-    controller = make(config.controller)
+    base = _reference(path, config, limits, obstacles=static)
+    reference = trajectory.GovernedReference(base) if config.governor else base
+    references = [base]
+    controller = make(config.controller, soil=soil)
     controller.reset(reference)
     soil_estimator = SoilEstimator(soil, dt=controller.dt)
     disturbance_estimator = DisturbanceEstimator(soil_estimator, dt=controller.dt)
+    traction_n = soil.n
     chassis = physics.model.name2id("chassis", "body")
-    max_duration = config.duration or 4.0 * reference.end_time + 30.0
-    steps = max(1, int(round(max_duration / env.control_timestep())))
+    nominal_time = base.end_time
+
+    def give_up_time():        # one rule: 20 s past the schedule in force, at the latest
+        # 2x the first schedule + 30 s (a governed clock that waits would never end)
+        end = reference.reference.end_time if config.governor else reference.end_time
+        return min(max(end, nominal_time) + 20.0, 2.0 * nominal_time + 30.0)
+
     start_distance = max(float(np.linalg.norm(np.asarray(world.start) - world.goal)), 1e-9)
     clearance = ROVER_FOOTPRINT + 0.5
     log = {k: [] for k in ("t", "position", "tracking_point", "reference", "heading", "velocity",
                            "yaw_rate", "desired", "action", "motor_torque", "sinkage", "slip",
-                           "n_hat", "c_hat", "force_hat", "force_true", "clearance")}
+                           "n_hat", "c_hat", "force_hat", "force_true", "clearance", "contour",
+                           "along_track", "cross_track", "governor_rate", "governor_delay")}
     diagnostics = []
     replans = retimes = 0
     next_check = config.replan_period
+    steps = (int(round(config.duration / env.control_timestep())) if config.duration
+             else 10 ** 9)
     for k in range(steps):
         m = measure(physics)
         soil_estimator.update(m)
         force_hat = disturbance_estimator.update(m)
-        if config.replan and world.moving_obstacles and m.t >= next_check:
+        here = m.tracking_point(d_o)
+        if m.t >= next_check:
             next_check += config.replan_period
-            if _conflict(reference, world, m.t, config.lookahead, clearance):
-                here = m.tracking_point(d_o)
+            if abs(soil_estimator.n - traction_n) > 0.02 * traction_n:   # K1 from the estimate
+                traction_n = soil_estimator.n
+                controller.set_soil(soil.replace(n=traction_n))
+            if (config.replan and world.moving_obstacles
+                    and _conflict(reference, world, m.t, config.lookahead, clearance)):
                 tic = time.perf_counter()
                 try:
                     new = replan(first, here, m.t, obstacles, goal=world.goal,
                                  bounds=world.bounds, seed=config.seed + k, speed=config.speed)
-                except Exception:  # no safe path now: keep the current one, try again later
+                except PlanningError:  # no safe path now: keep the current one, try later
                     new = None
                 planner_time += time.perf_counter() - tic
                 if new is not None:
-                    reference = Reference.from_path(new.waypoints, config.speed, config.accel,
-                                                    t0=m.t, start_speed=max(m.velocity[0], 0.0))
+                    base = _reference(new.waypoints, config, limits, t0=m.t, obstacles=static,
+                                      start_speed=max(m.velocity[0], 0.0))
+                    reference = trajectory.GovernedReference(base) if config.governor else base
+                    controller.reference = reference
+                    references.append(base)
+                    replans += 1
+        if config.governor:
+            reference.advance(m.t, here)
+        else:
+            error = np.linalg.norm(reference.position(m.t) - here)
+            if error > config.retime_error and m.t < reference.end_time:
+                rest = _remaining(reference, m.t, here)
+                if len(rest) >= 2 and np.linalg.norm(rest[-1] - rest[0]) > 1e-6:
+                    reference = Reference.from_path(rest, config.speed, config.accel, t0=m.t,
+                                                    start_speed=max(m.velocity[0], 0.0))
                     controller.reference = reference
                     references.append(reference)
-                    replans += 1
-        error = np.linalg.norm(reference.position(m.t) - m.tracking_point(d_o))
-        if error > config.retime_error and m.t < reference.end_time:
-            rest = _remaining(reference, m.t, m.tracking_point(d_o))
-            if len(rest) >= 2 and np.linalg.norm(rest[-1] - rest[0]) > 1e-6:
-                reference = Reference.from_path(rest, config.speed, config.accel, t0=m.t,
-                                                start_speed=max(m.velocity[0], 0.0))
-                controller.reference = reference
-                references.append(reference)
-                retimes += 1
+                    retimes += 1
         action = controller(m)
-        physics.data.xfrc_applied[chassis, :3] = disturbance.world_force(m.t, m.heading)
+        disturbance.apply(physics.data, chassis, m.t, m.heading)
         timestep = env.step(action)
         m = measure(physics)
+        here = m.tracking_point(d_o)
         surface = float(world.clearance(m.position, m.t))
+        ref_point = reference.position(m.t)
+        tangent = reference.velocity(m.t)
+        speed = float(np.linalg.norm(tangent))
+        tangent = tangent / speed if speed > 1e-9 else np.array([math.cos(m.heading),
+                                                                 math.sin(m.heading)])
+        err = ref_point - here
+        near = int(np.searchsorted(base.times, getattr(reference, "tau", m.t)))
         log["t"].append(m.t)
         log["position"].append(m.position)
-        log["tracking_point"].append(m.tracking_point(d_o))
-        log["reference"].append(reference.position(m.t))
+        log["tracking_point"].append(here)
+        log["reference"].append(ref_point)
         log["heading"].append(m.heading)
         log["velocity"].append(m.velocity)
         log["yaw_rate"].append(m.yaw_rate)
@@ -198,8 +256,13 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
         log["n_hat"].append(soil_estimator.n)
         log["c_hat"].append(soil_estimator.c)
         log["force_hat"].append(force_hat[1])
-        log["force_true"].append(float(disturbance.lateral_force(m.t)))
+        log["force_true"].append(float(disturbance.lateral_force(m.t, m.heading)))
         log["clearance"].append(surface - ROVER_FOOTPRINT)
+        log["contour"].append(trajectory.contour_error(here, base.waypoints, near))
+        log["along_track"].append(float(err @ tangent))
+        log["cross_track"].append(float(err[0] * tangent[1] - err[1] * tangent[0]))
+        log["governor_rate"].append(getattr(reference, "rate", 1.0))
+        log["governor_delay"].append(getattr(reference, "delay", 0.0))
         diagnostics.append(controller.diagnostics())
         if frame_callback is not None:
             frame_callback(physics)
@@ -211,12 +274,13 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
                 progress(1.0 - max(to_goal - GOAL_RADIUS, 0.0) / start_distance, 1.0)
         if to_goal <= GOAL_RADIUS or timestep.last():
             break
-        if config.duration is None and m.t > reference.end_time + 20.0:
-            break  # 20 s past the schedule in force: give up
+        if config.duration is None and m.t > give_up_time():
+            break
     log = {k: np.asarray(v) for k, v in log.items()}
     for key in (diagnostics[0] if diagnostics else {}):
         log[f"ctl_{key}"] = np.array([d[key] for d in diagnostics])
-    result = ExperimentResult(config, world, first, log, {}, references, disturbance)
+    result = ExperimentResult(config, world, first, log, {}, references, disturbance,
+                              limits_of)
     result.metrics = metrics(result, soil, planner_time=planner_time,
                              wall_time=time.perf_counter() - wall0, collisions=physics.collisions,
                              replans=replans, retimes=retimes)
@@ -232,6 +296,10 @@ def _band_fraction(log, disturbance, settle=1.0):
         return None
     err = np.abs(log["force_hat"][on] - log["force_true"][on])
     return float(np.mean(err <= 0.1 * disturbance.amplitude))
+
+
+def _rms(values) -> float:
+    return float(np.sqrt(np.mean(np.square(values))))
 
 
 def metrics(result: ExperimentResult, soil, planner_time, wall_time, collisions, replans,
@@ -258,6 +326,18 @@ def metrics(result: ExperimentResult, soil, planner_time, wall_time, collisions,
         "path_length_m": driven,
         "planned_length_m": float(result.initial_plan.length),
         "time_to_goal_s": float(t[-1]) if reached else None,
+        "contour_rms_m": _rms(log["contour"]),
+        "contour_max_m": float(np.max(log["contour"])),
+        "along_track_rms_m": _rms(log["along_track"]),
+        "cross_track_rms_m": _rms(log["cross_track"]),
+        "governor_delay_s": float(log["governor_delay"][-1]),
+        "nominal_speed_mps": float(result.config.speed),
+        "nominal_time_s": float(result.references[0].end_time),
+        "slip_mean": float(np.mean(np.abs(log["slip"][:, :2]))),
+        "slip_max": float(np.max(np.abs(log["slip"][:, :2]))),
+        "disturbance": (result.config.disturbance if isinstance(result.config.disturbance, str)
+                        else "custom"),
+        "disturbance_peak_N": float(result.disturbance.amplitude),
         "control_effort": float(np.mean(np.sum(log["motor_torque"] ** 2, axis=1))),
         "replans": int(replans),
         "retimes": int(retimes),

@@ -8,16 +8,18 @@ negative at every slip means it cannot even propel itself.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from scipy import optimize
 
-from terramj.rover import ROVER, RoverParams
+from terramj.rover import GRAVITY, ROVER, RoverParams
 from terramj.soil import PRESETS, Soil
-from terramj.terramechanics import Wheel, drawbar_pull, static_sinkage, wheel_forces
+from terramj.terramechanics import (Wheel, contact_at_load, drawbar_pull, static_sinkage,
+                                    wheel_forces)
 
 __all__ = ["MOBILITY_SLIPS", "MobilityRow", "mobility_row", "mobility_table", "format_table",
-           "towed_slip", "rover_net_pull"]
+           "towed_slip", "rover_net_pull", "Envelope", "envelope", "useful_slip"]
 
 MOBILITY_SLIPS = (0.0, 0.1, 0.2, 0.4, 0.6)
 TORQUE_SLIP = 0.2
@@ -89,3 +91,281 @@ def rover_net_pull(soil: Soil, rover: RoverParams = ROVER) -> float:
     wheel = rover.wheel
     rear_best = max(drawbar_pull(soil, wheel, rear, s) for s in np.linspace(0.0, 0.95, 20))
     return 2.0 * rear_best + 2.0 * drawbar_pull(soil, wheel, front, towed_slip(soil, wheel, front))
+
+
+# --- the traction envelope (docs/model.md, M1-M4) -------------------------------------------
+#: Slips searched for the best driving / braking force of a driven wheel.
+DRIVE_SLIPS = np.linspace(0.0, 0.9, 46)
+BRAKE_SLIPS = np.linspace(-0.9, 0.0, 46)
+#: The useful peak: the smallest slip at which the drawbar pull reaches this fraction of its
+#: best over DRIVE_SLIPS (beyond it a wheel digs in for a few per cent more pull).
+USEFUL_FRACTION = 0.95
+#: Largest body sideslip (deg) with which the rover still counts as holding its heading.
+MAX_SIDESLIP_DEG = 15.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Envelope:
+    """What the rover as built can do on one soil, at one speed (SI units).
+
+    accel_mps2: steady forward acceleration from the driven wheels at their best slip (motor
+    and traction limits, load transfer); brake_mps2: deceleration braking the driven wheels
+    (a positive number); max_push_N: the largest push of the given direction and point the
+    rover resists while holding its speed and heading; lateral_accel_mps2: the largest
+    steady lateral acceleration (a push at the C.G. by the inertial force of a turn);
+    max_slope_deg: the steepest slope it climbs straight up at ``speed``; peak_slip: the
+    useful peak slip of a rear wheel at its static load (USEFUL_FRACTION of the best pull).
+    """
+
+    soil: str
+    speed: float
+    accel_mps2: float
+    brake_mps2: float
+    max_push_N: float
+    lateral_accel_mps2: float
+    max_slope_deg: float
+    peak_slip: float
+    push_direction_deg: float
+    push_point: tuple
+
+
+def _towed(soil, wheel, load):
+    """(fx, slip) of a free-rolling wheel at ``load``: axle torque zero (M1)."""
+    def torque(slip):
+        return contact_at_load(soil, wheel, load, slip).torque
+    slip = optimize.brentq(torque, -0.95, 0.5, xtol=1e-9)
+    return contact_at_load(soil, wheel, load, slip).fx, slip
+
+
+class _Rover:
+    """The envelope's quasi-static rover: loads, towed front wheels, motor limits."""
+
+    def __init__(self, soil, rover, speed, max_sideslip=math.radians(15.0)):
+        self.soil, self.rover, self.speed = soil, rover, float(speed)
+        self.max_sideslip = float(max_sideslip)
+        self.wheel = rover.wheel
+        self.wheelbase = rover.front_axle + rover.rear_axle
+        front, rear = rover.static_wheel_load
+        self.front, self.rear = front, rear
+        self.axle_height = rover.wheel_radius - static_sinkage(soil, self.wheel, rear)
+        # towed resistance against load, tabulated once (it is smooth in the load)
+        loads = np.linspace(0.15, 1.85, 18) * front
+        self._towed_loads = loads
+        self._towed_fx = np.array([_towed(soil, self.wheel, w)[0] for w in loads])
+
+    def pitch_loads(self, rear_forces, front_fx, normal, moment=0.0):
+        """(rear, front) load per wheel (N) from the pitch balance about the C.G. (M1).
+
+        The coupling applies each wheel's fx at its axle and the soil's torque about it, so
+        a driven wheel's torque T pitches the rover nose-up: d N_r - x_f N_f = -M_y with
+        M_y = sum(-z_cg fx - T) + ``moment`` (N m, nose-down positive), N_r + N_f =
+        ``normal`` (both axles' share of the weight, per wheel summed over the rover).
+        rear_forces: [(fx, torque)] of the two rear wheels; front_fx: the front wheels' fx.
+        """
+        rover = self.rover
+        my = moment - sum(rover.cg_above_axle * fx + tq for fx, tq in rear_forces)
+        my -= rover.cg_above_axle * sum(front_fx)
+        rear = (rover.front_axle * normal - my) / self.wheelbase
+        return 0.5 * rear, 0.5 * (normal - rear)
+
+    def towed_fx(self, load):
+        """fx (N, negative: resistance) of a towed front wheel at ``load`` (N)."""
+        if not self._towed_loads[0] <= load <= self._towed_loads[-1]:
+            return _towed(self.soil, self.wheel, load)[0]
+        return float(np.interp(load, self._towed_loads, self._towed_fx))
+
+    def torque_ok(self, contact, slip, wheel_accel=0.0):
+        """The motor gives the soil torque plus the spin-up torque at the wheel's speed."""
+        R = self.rover.wheel_radius
+        omega = self.speed / (R * (1.0 - slip)) if slip >= 0 else self.speed * (1 + slip) / R
+        lo, hi = self.rover.motor_torque_range(omega)
+        need = contact.torque + self.rover.wheel_inertia * wheel_accel
+        return lo <= need <= hi
+
+    def best_rear(self, load, slips, accel=0.0, sign=1.0):
+        """(fx, torque) of a driven wheel at ``load`` at the slip of ``slips`` with the best
+        sign * fx within the motor's torque at ``accel`` (m/s^2); None when none is."""
+        best = None
+        R = self.rover.wheel_radius
+        for s in slips:
+            c = contact_at_load(self.soil, self.wheel, load, s)
+            spin = accel / (R * (1.0 - s)) if s >= 0 else accel * (1 + s) / R
+            if self.torque_ok(c, s, spin) and (best is None or sign * c.fx > sign * best[0]):
+                best = (c.fx, c.torque)
+        return best
+
+
+def _accel(r: _Rover, sign: float) -> float:
+    """Steady forward acceleration (sign 1) or braking deceleration (sign -1), m/s^2 (M2).
+
+    a = (2 F_rear(a) + 2 F_front(a) - 2 I_f a / R^2) / m, the loads shifted by m a h / L
+    between the axles; solved as a fixed point by Brent's method.
+    """
+    rover = r.rover
+    m, R = rover.mass, rover.wheel_radius
+    slips = DRIVE_SLIPS if sign > 0 else BRAKE_SLIPS
+
+    def residual(a):                       # a: signed acceleration
+        rear, front = r.rear, r.front
+        for _ in range(4):                 # loads <-> forces, a fixed point (M1)
+            if min(rear, front) <= 0.0:
+                return -a                  # a wheel lifts off: beyond any steady state
+            best = r.best_rear(rear, slips, a, sign)
+            if best is None:
+                return -a                  # the motors cannot give it
+            fx, torque = best
+            f_front = r.towed_fx(front)
+            rear, front = r.pitch_loads([(fx, torque)] * 2, [f_front] * 2, m * GRAVITY)
+        force = 2.0 * fx + 2.0 * f_front - 2.0 * rover.front_wheel_inertia * a / R ** 2
+        return force / m - a
+
+    if sign > 0:
+        if residual(0.0) <= 0.0:
+            return float(residual(0.0))     # cannot even hold its speed: the net deceleration
+        return float(optimize.brentq(residual, 0.0, 20.0, xtol=1e-4))
+    return float(-optimize.brentq(residual, -20.0, 0.0, xtol=1e-4))
+
+
+def _hold(r: _Rover, push, direction, point, guess):
+    """Rear slips and body sideslip (s_l, s_r, beta) that hold speed and heading against a
+    push (M3), with |beta| <= r.max_sideslip; None when there are none."""
+    rover = r.rover
+    d, e, xf = rover.rear_axle, rover.half_track, rover.front_axle
+    px, py = push * math.cos(direction), push * math.sin(direction)
+    xp, yp, zp = point
+    roll = py * (r.axle_height + zp) / (2.0 * e)    # load onto the left wheels (N)
+    share = r.rear / (r.rear + r.front)
+    weight = rover.mass * GRAVITY
+
+    def residual(z):
+        sl, sr, beta = (float(v) for v in z)
+        if not (-0.95 <= sl <= 0.95 and -0.95 <= sr <= 0.95 and abs(beta) < 1.2):
+            return np.full(3, 1e3)
+        rear, front = r.rear, r.front
+        try:
+            for _ in range(3):             # loads <-> forces (M1)
+                loads = (rear + share * roll, rear - share * roll,
+                         front + (1 - share) * roll, front - (1 - share) * roll)
+                if min(loads) <= 0.0:
+                    return np.full(3, 1e3)
+                cl = contact_at_load(r.soil, r.wheel, loads[0], sl, beta)
+                cr = contact_at_load(r.soil, r.wheel, loads[1], sr, beta)
+                f_front = (r.towed_fx(loads[2]), r.towed_fx(loads[3]))
+                rear, front = r.pitch_loads([(cl.fx, cl.torque), (cr.fx, cr.torque)], f_front,
+                                            weight, moment=(zp - rover.cg_above_axle) * px)
+        except ValueError:
+            return np.full(3, 1e3)
+        ff = f_front[0] + f_front[1]
+        fx = cl.fx + cr.fx + ff * math.cos(beta) + px
+        fy = cl.fy + cr.fy + ff * math.sin(beta) + py
+        mz = (-d * cl.fy - e * cl.fx + cl.yaw_moment - d * cr.fy + e * cr.fx + cr.yaw_moment
+              + xf * math.sin(beta) * ff + e * math.cos(beta) * (f_front[1] - f_front[0])
+              + xp * py - yp * px)
+        residual.loads = loads
+        return np.array([fx / 10.0, fy / 10.0, mz / 2.0])
+
+    sol = optimize.root(residual, guess, method="hybr", options={"xtol": 1e-8})
+    if not sol.success or np.max(np.abs(residual(sol.x))) > 1e-4:
+        return None
+    sl, sr, beta = sol.x
+    if abs(beta) > r.max_sideslip:
+        return None
+    residual(sol.x)
+    for s, load in ((sl, residual.loads[0]), (sr, residual.loads[1])):
+        if abs(s) > 0.9 or not r.torque_ok(contact_at_load(r.soil, r.wheel, load, s, beta), s):
+            return None
+    return sol.x
+
+
+def _max_push(r: _Rover, direction, point, tol=0.25) -> float:
+    """Largest push (N) ``_hold`` balances: bisection from the unpushed state (M3)."""
+    guess = _hold(r, 0.0, direction, point, np.array([0.2, 0.2, 0.0]))
+    if guess is None:
+        return 0.0
+    lo, hi = 0.0, 20.0
+    while True:                        # bracket
+        z = _hold(r, hi, direction, point, guess)
+        if z is None:
+            break
+        lo, guess, hi = hi, z, 2.0 * hi
+        if hi > 1e4:
+            return math.inf
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        z = _hold(r, mid, direction, point, guess)
+        if z is None:
+            hi = mid
+        else:
+            lo, guess = mid, z
+    return lo
+
+
+def _max_slope(r: _Rover) -> float:
+    """Steepest slope (deg) climbed straight up at the envelope's speed (M4)."""
+    rover = r.rover
+    m, g = rover.mass, GRAVITY
+
+    def surplus(theta):
+        c, s = math.cos(theta), math.sin(theta)
+        rear, front = r.rear * c, r.front * c
+        for _ in range(4):                 # loads <-> forces (M1)
+            if min(rear, front) <= 0.0:
+                return -1e3
+            best = r.best_rear(rear, DRIVE_SLIPS)
+            if best is None:
+                return -1e3
+            f_front = r.towed_fx(front)
+            rear, front = r.pitch_loads([best] * 2, [f_front] * 2, m * g * c)
+        return 2.0 * best[0] + 2.0 * f_front - m * g * s
+
+    if surplus(0.0) <= 0.0:
+        return 0.0
+    hi = math.radians(60.0)
+    if surplus(hi) > 0.0:
+        return 60.0
+    return math.degrees(optimize.brentq(surplus, 0.0, hi, xtol=1e-5))
+
+
+def useful_slip(soil: Soil, wheel: Wheel, load: float) -> float:
+    """The useful peak slip: the smallest slip of DRIVE_SLIPS whose drawbar pull at ``load``
+    reaches USEFUL_FRACTION of the best (interpolated)."""
+    pull = np.array([contact_at_load(soil, wheel, load, s).fx for s in DRIVE_SLIPS])
+    best = pull.max()
+    target = best - (1.0 - USEFUL_FRACTION) * abs(best)
+    k = int(np.argmax(pull >= target))
+    if k == 0:
+        return float(DRIVE_SLIPS[0])
+    s0, s1, p0, p1 = DRIVE_SLIPS[k - 1], DRIVE_SLIPS[k], pull[k - 1], pull[k]
+    return float(s0 + (target - p0) / (p1 - p0) * (s1 - s0))
+
+
+def envelope(soil, speed: float = 1.0, rover: RoverParams = ROVER,
+             push_direction_deg: float = 90.0, push_point=None,
+             max_sideslip_deg: float = MAX_SIDESLIP_DEG) -> Envelope:
+    """The traction envelope of ``rover`` on ``soil`` at ``speed`` (m/s) (M1-M4).
+
+    push_direction_deg: of the push in the body frame (90 = toward the left); push_point:
+    (forward, left, up) from the C.G. frame, m, default the chassis body's centre of mass
+    (where ``xfrc_applied`` acts on it). Holding the heading allows a body sideslip (the
+    angle between the velocity and the heading: the rover crabs) of at most
+    ``max_sideslip_deg``; beyond it a path follower has to turn into the push. The lateral push is resisted either way; its
+    magnitude is the same toward the right by symmetry.
+    """
+    from terramj import soil as soil_lib
+
+    soil = soil_lib.get(soil)
+    if not (math.isfinite(speed) and speed >= 0.0):
+        raise ValueError(f"speed must be finite and >= 0 m/s, got {speed!r}")
+    point = tuple(float(v) for v in (rover.chassis_com if push_point is None else push_point))
+    if len(point) != 3 or not all(math.isfinite(v) for v in point):
+        raise ValueError(f"push_point must be (forward, left, up) in m, got {push_point!r}")
+    if not (math.isfinite(max_sideslip_deg) and 0.0 < max_sideslip_deg < 60.0):
+        raise ValueError(f"max_sideslip_deg must be in (0, 60), got {max_sideslip_deg!r}")
+    r = _Rover(soil, rover, speed, math.radians(max_sideslip_deg))
+    direction = math.radians(push_direction_deg)
+    return Envelope(
+        soil=soil.name, speed=float(speed), accel_mps2=_accel(r, 1.0), brake_mps2=_accel(r, -1.0),
+        max_push_N=_max_push(r, direction, point),
+        lateral_accel_mps2=_max_push(r, math.pi / 2, (0.0, 0.0, 0.0)) / rover.mass,
+        max_slope_deg=_max_slope(r), peak_slip=useful_slip(soil, r.wheel, r.rear),
+        push_direction_deg=float(push_direction_deg), push_point=point)

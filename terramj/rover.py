@@ -45,6 +45,11 @@ class RoverParams:
     tracking_offset: float = 0.3  # d_o, m ahead of the C.G.
     motor_stall_torque: float = 0.5        # N m at the motor for action 1 (choice)
     motor_back_emf: float = 1.0416667e-4   # N m s/rad at the motor: no-load 60 rad/s at the wheel
+    front_wheel_inertia: float = 0.1       # spin inertia of a caster wheel, kg m^2 (MJCF)
+    cg_height: float = 0.316               # C.G. above the ground at rest on seed_sand, m (MJCF)
+    cg_above_axle: float = 0.0867          # C.G. above the axles' plane, m (MJCF masses)
+    chassis_com: tuple = (-0.0441, 0.0, 0.1)  # chassis body's centre of mass from the C.G.
+    #                                           frame (forward, left, up), m (MJCF inertial)
 
     # E25 (our reading, docs/model.md): r' = a_r + b_r u2, v_x' = a_v + b_v u1 with
     # u1 = T_l + T_r, u2 = T_r - T_l (motor torques, z-up yaw convention).
@@ -71,6 +76,13 @@ class RoverParams:
         """E25 A terms (a_v, a_r): m d r^2 R^2/D2 and -m d v_x r R^2/D1."""
         k = self.mass * self.rear_axle * self.wheel_radius ** 2
         return k * r * r / self.d2, -k * vx * r / self.d1
+
+    def motor_torque_range(self, wheel_speed):
+        """(lowest, highest) wheel torque (N m, through the gear) the motor gives at
+        ``wheel_speed`` (rad/s): +-stall torque minus the back EMF (the MJCF motor line)."""
+        emf = self.motor_back_emf * self.gear_ratio * wheel_speed
+        return (self.gear_ratio * (-self.motor_stall_torque - emf),
+                self.gear_ratio * (self.motor_stall_torque - emf))
 
     def motor_action(self, torque, wheel_speed):
         """Normalized motor command that yields motor ``torque`` (N m) at ``wheel_speed`` (rad/s)."""

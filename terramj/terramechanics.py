@@ -50,8 +50,8 @@ from scipy import optimize
 
 from terramj.soil import Soil
 
-__all__ = ["Wheel", "WheelForces", "wheel_forces", "static_sinkage", "drawbar_pull",
-           "DEFAULT_POINTS"]
+__all__ = ["Wheel", "WheelForces", "WheelContact", "wheel_forces", "static_sinkage",
+           "drawbar_pull", "contact_at_load", "DEFAULT_POINTS"]
 
 #: Gauss-Legendre points per stress region (front and rear). ``tests`` show that doubling
 #: them changes fx, fz and torque by well under 0.1 %.
@@ -494,3 +494,49 @@ def drawbar_pull(soil: Soil, wheel: Wheel, load, slip, *, points: int = DEFAULT_
     """
     h = static_sinkage(soil, wheel, load, slip, points=points)
     return wheel_forces(soil, wheel, h, slip, points=points).fx
+
+
+@dataclasses.dataclass(frozen=True)
+class WheelContact:
+    """One wheel carrying a load: its sinkage (m), forces (N, wheel frame), axle torque (N m)
+    and ``yaw_moment`` (N m), the moment of fy about the vertical through the axle (W14:
+    fy acts yaw_moment / fy ahead of the axle)."""
+
+    sinkage: float
+    fx: float
+    fy: float
+    fz: float
+    torque: float
+    yaw_moment: float
+
+
+def contact_at_load(soil: Soil, wheel: Wheel, load: float, slip: float,
+                    slip_angle: float = 0.0, *, points: int = DEFAULT_POINTS) -> WheelContact:
+    """The wheel at ``slip`` and ``slip_angle`` (rad) sunk until fz == ``load`` (N).
+
+    The scalar, fast form of :func:`static_sinkage` followed by :func:`wheel_forces`, that
+    also takes the slip angle (with W9's slip-sinkage the sinkage depends on it) and gives
+    the lateral force's moment. ``ValueError`` when the soil cannot carry the load above the
+    axle, or for a non-positive load.
+    """
+    load, slip, slip_angle = float(load), float(slip), float(slip_angle)
+    if not (math.isfinite(load) and load > 0.0):
+        raise ValueError(f"load must be finite and > 0 N, got {load!r}")
+    if not (math.isfinite(slip) and -1.0 <= slip < 1.0):
+        raise ValueError(f"slip must be in [-1, 1), got {slip!r}")
+    if not (math.isfinite(slip_angle) and abs(slip_angle) < 0.5 * math.pi):
+        raise ValueError(f"slip_angle must be in (-pi/2, pi/2), got {slip_angle!r}")
+    x, w = gauss_legendre(points)
+    row = soil.params()[0]
+    R, b, tan_a = wheel.radius, wheel.width, math.tan(slip_angle)
+
+    def residual(h):
+        return _one_wheel(h, slip, tan_a, row, R, b, x, w)[2] - load
+
+    h_max = R * (1.0 - 1e-9)
+    if residual(h_max) < 0.0:
+        raise ValueError(f"load {load:.1f} N exceeds the bearing capacity of soil "
+                         f"{soil.name or soil!r} for this wheel (sinks to the axle)")
+    h = optimize.brentq(residual, 0.0, h_max, xtol=1e-10, rtol=1e-10)
+    fx, fy, fz, torque, _, my_lat, _ = _one_wheel(h, slip, tan_a, row, R, b, x, w)
+    return WheelContact(h, fx, fy, fz, torque, my_lat)

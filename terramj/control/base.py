@@ -30,7 +30,7 @@ import numpy as np
 DEFAULT_SLIP_SPEED = 0.1
 from terramj.rover import ROVER, RoverParams
 
-__all__ = ["Measurement", "Reference", "Controller", "wheel_kinematics"]
+__all__ = ["Measurement", "Reference", "Controller", "TractionLimit", "wheel_kinematics"]
 
 
 @dataclasses.dataclass
@@ -150,6 +150,32 @@ class Reference:
         return (self.waypoints[k + 1] - self.waypoints[k]) / (self.times[k + 1] - self.times[k])
 
 
+@dataclasses.dataclass(frozen=True)
+class TractionLimit:
+    """K1's numbers: useful peak slip s*, the wheel torque (N m) that holds it at the wheel's
+    static load, the wheel-speed gain (N m per rad/s) and the speed v0 (m/s) below which
+    omega* is taken at v0 (a standing start may spin the wheel up to s* at v0).
+
+    The default (no soil known) holds slip 0.6 by feedback alone."""
+
+    peak_slip: float = 0.6
+    hold_torque: float = 0.0
+    gain: float = 4.0
+    min_speed: float = 0.3
+
+    @classmethod
+    def for_soil(cls, soil, rover: RoverParams = ROVER) -> "TractionLimit":
+        from terramj.mobility import useful_slip
+        from terramj.soil import get as get_soil
+        from terramj.terramechanics import contact_at_load
+
+        soil = get_soil(soil)
+        rear = rover.static_wheel_load[1]
+        s_star = useful_slip(soil, rover.wheel, rear)
+        hold = contact_at_load(soil, rover.wheel, rear, s_star).torque
+        return cls(peak_slip=s_star, hold_torque=max(hold, 0.0))
+
+
 class Controller:
     """Base class: outer tracking-point loop, motor conversion, shared state."""
 
@@ -157,7 +183,7 @@ class Controller:
 
     def __init__(self, rover: RoverParams = ROVER, rate_hz: float = 50.0, k_position=1.2,
                  max_speed=6.0, max_yaw_rate=2.0, catch_up_speed=1.0, derivative_filter=0.1,
-                 max_slip=0.6, max_error=2.0):
+                 max_error=2.0, soil=None):
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
         self.rover = rover
@@ -167,7 +193,7 @@ class Controller:
         self.max_speed = float(max_speed)
         self.max_yaw_rate = float(max_yaw_rate)
         self.catch_up_speed = float(catch_up_speed)  # m/s above the reference speed
-        self.max_slip = float(max_slip)
+        self.traction = TractionLimit() if soil is None else TractionLimit.for_soil(soil, rover)
         self.max_error = float(max_error)
         self.saturated = False   # the last command was cut by the motor or slip limits
         self.derivative_filter = float(derivative_filter)  # s, time constant of y_d'
@@ -199,17 +225,32 @@ class Controller:
                            rover.motor_action(torque[1], m.wheel_speed[1])])
         return np.clip(action, -1.0, 1.0)
 
-    def limit_slip(self, torque: np.ndarray, m: Measurement) -> np.ndarray:
-        """Traction control: a driven wheel slipping beyond ``max_slip`` gets less torque.
+    def set_soil(self, soil) -> None:
+        """The soil the traction control assumes (the survey soil, then the online estimate):
+        its useful peak slip and the wheel torque that holds it (docs/model.md, K1)."""
+        self.traction = TractionLimit.for_soil(soil, self.rover)
 
-        A wheel spinning near S = 1 on loose sand digs in and gives neither traction nor
-        steering; the torque of a wheel whose measured slip (encoders and body velocity)
-        exceeds max_slip is scaled down linearly, to zero at S = 1.
+    def limit_slip(self, torque: np.ndarray, m: Measurement) -> np.ndarray:
+        """Traction control: a driving wheel's torque is capped so its slip stays at the peak.
+
+        K1: the cap is the torque the soil takes at the useful peak slip s* (from the wheel
+        model at the wheel's share of the load), plus a wheel-speed feedback
+        k (omega* - omega) with omega* = max(v, v0) / (R (1 - s*)), the spin rate of slip s*
+        at the wheel centre's speed v. A wheel spinning faster than omega* gets less than the
+        holding torque and slows to s*; one below it may take more and spin up. Braking
+        torque is not limited.
         """
-        slip = wheel_kinematics(m, self.rover)[0][:2]
-        over = np.clip((slip - self.max_slip) / (1.0 - self.max_slip), 0.0, 1.0)
-        driving = torque * np.sign(m.wheel_speed[:2] + 1e-9) > 0
-        return np.where(driving, torque * (1.0 - over), torque)
+        tc = self.traction
+        rover = self.rover
+        pos = _wheel_positions(rover)[:2]
+        v = m.velocity[0] - m.yaw_rate * pos[:, 1]
+        direction = np.where(m.wheel_speed[:2] >= 0.0, 1.0, -1.0)
+        speed = np.maximum(direction * v, tc.min_speed)
+        omega_star = speed / (rover.wheel_radius * (1.0 - tc.peak_slip))
+        cap = tc.hold_torque + tc.gain * (omega_star - direction * m.wheel_speed[:2])
+        cap = np.maximum(cap, 0.0) / rover.gear_ratio       # at the motor
+        driving = torque * direction > 0
+        return np.where(driving, direction * np.minimum(np.abs(torque), cap), torque)
 
     def allocate(self, torque: np.ndarray, m: Measurement) -> np.ndarray:
         """Fit (T_l, T_r) into the motors' limits at their speeds, yaw first.

@@ -1,0 +1,232 @@
+"""From the planner's polyline to a reference the rover can follow (docs/model.md, R1-R4).
+
+* :func:`smooth_path`: each corner of the polyline becomes a circular arc (a fillet) tangent
+  to both segments, of the radius the lateral-acceleration limit asks for at the nominal
+  speed, shrunk where the segments are short or where the arc would come closer to an
+  obstacle than the polyline's own clearance there (R1). Sampled every ``spacing`` m.
+* :func:`timed_reference`: a forward-backward pass over the samples (R2): the speed never
+  exceeds the nominal speed nor sqrt(a_lat / curvature), grows at most at ``accel`` and falls
+  at most at ``brake`` (m/s^2), starts at the rover's speed and ends at rest.
+* :class:`GovernedReference`: the reference governor (R3): the reference clock tau runs at a
+  rate g in [0, 1 + catch_up] of real time. When the tracking point falls behind along the
+  track by more than ``lag_start`` m the rate falls linearly, to 0 at ``lag_start +
+  lag_span``; when the rover keeps up and the clock is late, it runs faster, by at most
+  ``catch_up`` and never above the path's curvature and nominal speed limits. The clock
+  never runs backward; with the rover on schedule it adds no delay.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from terramj.control.base import Reference
+
+__all__ = ["smooth_path", "timed_reference", "GovernedReference", "path_speed_limit",
+           "contour_error"]
+
+
+def _obstacle_distance(points, obstacles) -> np.ndarray:
+    """Distance (m) from each point to the nearest static obstacle's footprint edge."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    static = [o for o in obstacles if getattr(o, "is_static", True)]
+    if not static:
+        return np.full(len(points), np.inf)
+    centres = np.array([o.center for o in static])
+    radii = np.array([o.radius for o in static])
+    d = np.linalg.norm(points[:, None, :] - centres[None], axis=2) - radii
+    return d.min(axis=1)
+
+
+def _segment_samples(a, b, spacing):
+    n = max(int(math.ceil(np.linalg.norm(b - a) / spacing)), 1)
+    return a + (b - a) * (np.arange(n) / n)[:, None]
+
+
+def smooth_path(waypoints, radius: float, obstacles=(), spacing: float = 0.1,
+                min_radius: float = 0.5, clearance: float = 1.4):
+    """(points (N, 2), curvature (N,)) of the polyline with its corners filleted (R1).
+
+    radius: the fillet radius wanted (m); each corner gets the largest radius <= ``radius``
+    whose tangent points stay within half of each adjacent segment and whose arc comes no
+    closer to the static ``obstacles`` (objects with ``center``, ``radius``) than
+    ``clearance`` m or, where the polyline itself passes closer, than the polyline's two
+    segments at that corner; a corner that allows less than ``min_radius`` stays sharp (its
+    point gets curvature 1 / min_radius: the timing slows there). Curvature is signed (left
+    turns positive).
+    """
+    pts = np.asarray(waypoints, dtype=np.float64)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
+    pts = pts[keep]
+    if len(pts) < 2:
+        raise ValueError("the path needs at least two distinct points")
+    if not (math.isfinite(radius) and radius > 0):
+        raise ValueError(f"radius must be finite and > 0 m, got {radius!r}")
+    seg = np.diff(pts, axis=0)
+    length = np.linalg.norm(seg, axis=1)
+    unit = seg / length[:, None]
+    # each interior corner: (tangent-in point, arc samples, tangent-out point)
+    pieces = []
+    for k in range(1, len(pts) - 1):
+        u0, u1 = unit[k - 1], unit[k]
+        cross = u0[0] * u1[1] - u0[1] * u1[0]
+        turn = math.atan2(cross, float(u0 @ u1))      # signed turning angle
+        if abs(turn) < 1e-6:
+            continue
+        half = 0.5 * abs(turn)
+        r = min(radius, 0.5 * min(length[k - 1], length[k]) / math.tan(half))
+        near = np.vstack([_segment_samples(pts[k - 1], pts[k], spacing),
+                          _segment_samples(pts[k], pts[k + 1], spacing)])
+        corner_clearance = min(float(_obstacle_distance(near, obstacles).min()), clearance)
+        filleted = False
+        while r >= min_radius:
+            tangent = r * math.tan(half)
+            start = pts[k] - u0 * tangent
+            normal = np.array([-u0[1], u0[0]]) * math.copysign(1.0, turn)
+            centre = start + normal * r
+            a0 = math.atan2(start[1] - centre[1], start[0] - centre[0])
+            n = max(int(math.ceil(r * abs(turn) / spacing)), 2)
+            ang = a0 + turn * np.arange(n) / n
+            arc = centre + r * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+            if _obstacle_distance(arc, obstacles).min() >= corner_clearance - 1e-9:
+                pieces.append((k, start, arc, pts[k] + u1 * tangent, math.copysign(1 / r, turn)))
+                filleted = True
+                break
+            r *= 0.8
+        if not filleted:          # a sharp corner: through its point, slowly
+            pieces.append((k, pts[k], pts[k:k + 1], pts[k], math.copysign(1 / min_radius, turn)))
+    out, curv = [], []
+    here = pts[0]
+    for k, start, arc, end, kappa in pieces:
+        line = _segment_samples(here, start, spacing)
+        out += [line, arc]
+        curv += [np.zeros(len(line)), np.full(len(arc), kappa)]
+        here = end
+    line = _segment_samples(here, pts[-1], spacing)
+    out += [line, pts[-1:]]
+    curv += [np.zeros(len(line)), np.zeros(1)]
+    points, kappa = np.vstack(out), np.concatenate(curv)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-9])
+    return points[keep], kappa[keep]
+
+
+def path_speed_limit(curvature, speed: float, lateral_accel: float) -> np.ndarray:
+    """min(speed, sqrt(lateral_accel / |curvature|)) at each sample, m/s (R2)."""
+    k = np.abs(np.asarray(curvature, dtype=np.float64))
+    with np.errstate(divide="ignore"):
+        return np.minimum(speed, np.sqrt(lateral_accel / np.maximum(k, 1e-12)))
+
+
+def timed_reference(points, curvature, speed: float, accel: float, brake: float,
+                    lateral_accel: float, t0: float = 0.0, start_speed: float = 0.0,
+                    min_speed: float = 0.05) -> Reference:
+    """The samples timed by the forward-backward pass (R2); a :class:`Reference`.
+
+    ``speed_limit`` (the curvature and nominal limits, without the acceleration phases) is
+    kept on the result for the governor's catch-up.
+    """
+    for name, value in (("speed", speed), ("accel", accel), ("brake", brake),
+                        ("lateral_accel", lateral_accel)):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+    pts = np.asarray(points, dtype=np.float64)
+    ds = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    limit = path_speed_limit(curvature, speed, lateral_accel)
+    v = limit.copy()
+    v[0] = min(max(start_speed, 0.0), v[0])
+    v[-1] = 0.0
+    for i in range(1, len(v)):                     # accelerate
+        v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2.0 * accel * ds[i - 1]))
+    for i in range(len(v) - 2, -1, -1):            # brake
+        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * brake * ds[i]))
+    v_mean = np.maximum(0.5 * (v[1:] + v[:-1]), min_speed)
+    times = t0 + np.concatenate([[0.0], np.cumsum(ds / v_mean)])
+    reference = Reference(pts, times)
+    reference.speed = v
+    reference.speed_limit = limit
+    reference.curvature = np.asarray(curvature, dtype=np.float64)
+    return reference
+
+
+class GovernedReference:
+    """A :class:`Reference` on a clock that waits for the rover (R3).
+
+    ``advance(t, point)`` once per control step moves the clock; ``position(t)`` and
+    ``velocity(t)`` then answer for times near t as the governed reference (the clock runs
+    on at the current rate), so a controller uses it as it would a plain Reference.
+    """
+
+    def __init__(self, reference: Reference, lag_start: float = 0.05, lag_span: float = 0.3,
+                 catch_up: float = 0.2):
+        self.reference = reference
+        self.lag_start, self.lag_span, self.catch_up = float(lag_start), float(lag_span), float(catch_up)
+        self.tau = float(reference.times[0])
+        self.now = float(reference.times[0])
+        self.rate = 1.0
+        self.delay = 0.0          # s of real time the clock has fallen behind
+
+    @property
+    def waypoints(self):
+        return self.reference.waypoints
+
+    @property
+    def end_time(self) -> float:
+        """When the governed reference will end if the clock runs at rate 1 from now."""
+        return self.now + max(self.reference.end_time - self.tau, 0.0)
+
+    def _index(self, tau):
+        times = self.reference.times
+        return int(np.clip(np.searchsorted(times, tau, side="right") - 1, 0, len(times) - 2))
+
+    def lag(self, point) -> float:
+        """Along-track distance (m) of ``point`` behind the reference point now."""
+        k = self._index(self.tau)
+        tangent = self.reference.waypoints[k + 1] - self.reference.waypoints[k]
+        tangent = tangent / max(np.linalg.norm(tangent), 1e-12)
+        return float((self.reference.position(self.tau) - np.asarray(point)) @ tangent)
+
+    def advance(self, t: float, point) -> None:
+        """Move the clock to real time ``t`` given the rover's tracking ``point``."""
+        dt = t - self.now
+        if dt < 0:
+            raise ValueError("the governor's time only moves forward")
+        lag = self.lag(point)
+        rate = 1.0 - float(np.clip((lag - self.lag_start) / self.lag_span, 0.0, 1.0))
+        if rate >= 1.0 and self.delay > 0.0:
+            k = self._index(self.tau)
+            ref = self.reference
+            room = getattr(ref, "speed_limit", None)
+            speed = float(np.linalg.norm(ref.velocity(self.tau)))
+            cap = 1.0 + self.catch_up
+            if room is not None and speed > 1e-9:
+                cap = min(cap, float(room[k + 1]) / speed)
+            rate = max(1.0, min(cap, 1.0 + self.delay / max(dt, 1e-9)))
+        self.rate = rate
+        self.tau = min(self.tau + rate * dt, self.reference.end_time)
+        self.delay = max(self.delay + (1.0 - rate) * dt, 0.0)
+        self.now = t
+
+    def _tau(self, t):
+        return self.tau + self.rate * (np.asarray(t, dtype=np.float64) - self.now)
+
+    def position(self, t):
+        return self.reference.position(self._tau(t))
+
+    def velocity(self, t) -> np.ndarray:
+        return self.rate * self.reference.velocity(float(self._tau(t)))
+
+
+def contour_error(point, path, near: int | None = None, window: int = 80) -> float:
+    """Distance (m) from ``point`` to the polyline ``path`` (N, 2); with ``near`` (a sample
+    index), only the segments within ``window`` samples of it are searched."""
+    p = np.asarray(path, dtype=np.float64)
+    if near is not None:
+        lo, hi = max(near - window, 0), min(near + window + 1, len(p))
+        p = p[lo:hi]
+    if len(p) < 2:
+        return float(np.linalg.norm(np.asarray(point) - p[0]))
+    a, b = p[:-1], p[1:]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", np.asarray(point) - a, ab)
+                / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18), 0.0, 1.0)
+    return float(np.min(np.linalg.norm(a + ab * t[:, None] - point, axis=1)))
