@@ -7,8 +7,12 @@ import math
 import sys
 
 
+ENVELOPE_SPEED = 2.0  # m/s, the nominal speed of terramj run
+
+
 def _cmd_soils(args) -> int:
-    from terramj.mobility import format_table, mobility_table, rover_net_pull
+    from terramj.mobility import (MAX_SIDESLIP_DEG, envelope, format_table, mobility_table,
+                                  rover_net_pull)
     from terramj.rover import GRAVITY, ROVER
     from terramj.soil import PRESETS
     from terramj.terramechanics import Wheel
@@ -21,10 +25,16 @@ def _cmd_soils(args) -> int:
     front, rear = ROVER.static_wheel_load
     print(f"rover as built (b = {ROVER.wheel_width} m): 2 driven rear wheels at {rear:.1f} N, "
           f"2 towed front wheels at {front:.1f} N")
-    print(f"{'soil':<14} {'best net pull N':>15}")
+    print(f"traction envelope at {ENVELOPE_SPEED} m/s (terramj.mobility.envelope): lateral push "
+          f"at the chassis centre of mass, heading held within {MAX_SIDESLIP_DEG:.0f} deg")
+    print(f"{'soil':<14} {'best net pull N':>15} {'accel m/s2':>10} {'brake m/s2':>10} "
+          f"{'max push N':>10} {'lat acc m/s2':>12} {'max slope deg':>13} {'peak slip':>9}")
     for name, soil in PRESETS.items():
         try:
-            print(f"{name:<14} {rover_net_pull(soil):15.1f}")
+            e = envelope(soil, speed=ENVELOPE_SPEED)
+            print(f"{name:<14} {rover_net_pull(soil):15.1f} {e.accel_mps2:10.2f} "
+                  f"{e.brake_mps2:10.2f} {e.max_push_N:10.0f} {e.lateral_accel_mps2:12.2f} "
+                  f"{e.max_slope_deg:13.1f} {e.peak_slip:9.2f}")
         except ValueError:
             print(f"{name:<14} {'sinks':>15}")
     return 0
@@ -90,7 +100,8 @@ def _cmd_run(args) -> int:
     def job(out):
         run_job(out, controller=args.controller, soil=args.soil, seed=args.seed,
                 layout=args.layout, video=not args.no_video, duration=args.duration,
-                video_speed=args.video_speed)
+                video_speed=args.video_speed, disturbance=args.disturbance,
+                speed=args.speed, governor=not args.no_governor)
         return 0
     return _in_folder(args, "run", OUTPUTS, job, interrupted="no metrics.json written (what "
                       "was recorded is in run.interrupted.mp4)")
@@ -101,7 +112,7 @@ def _cmd_compare(args) -> int:
 
     def job(out):
         comparison = run_comparison(seeds=tuple(range(args.seeds)), soil=args.soil,
-                                    layout=args.layout)
+                                    layout=args.layout, disturbance=args.disturbance)
         write_comparison(out, comparison)
         print(markdown(comparison))
         print(f"wrote {out / 'comparison.json'} and {out / 'comparison.md'}")
@@ -269,9 +280,16 @@ def build_parser() -> argparse.ArgumentParser:
     pb.set_defaults(func=_cmd_plan_bench)
     from terramj.control import CONTROLLERS
     from terramj.obstacles import LAYOUTS
+    from terramj.disturbance import DISTURBANCES
     from terramj.soil import PRESETS
     run = sub.add_parser("run", help="the reference scenario end to end: metrics.json, "
                                      "figures and run.mp4")
+    def disturbance_option(p):
+        p.add_argument("--disturbance", type=_choice(list(DISTURBANCES), "disturbance"),
+                       default="default",
+                       help="default: 35 N peak lateral push (half the envelope's limit on "
+                            "seed_sand); reference: the reference's 150 N; none")
+
     run.add_argument("--out", required=True, type=_folder,
                      help="output folder (created if missing)")
     run.add_argument("--force", action="store_true",
@@ -287,6 +305,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=_duration, default=None,
                      help="simulated seconds (default: until the goal)")
     run.add_argument("--no-video", action="store_true", help="skip run.mp4")
+    disturbance_option(run)
+    run.add_argument("--speed", type=_positive_float, default=2.0,
+                     help="nominal speed, m/s (default 2)")
+    run.add_argument("--no-governor", action="store_true",
+                     help="follow the polyline on a fixed schedule, re-timed 3 m behind "
+                          "(the former reference, for comparison)")
     run.add_argument("--video-speed", type=_positive_float, default=2.0,
                      help="playback speed of run.mp4 (default 2: twice real time)")
     run.set_defaults(func=_cmd_run)
@@ -298,6 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--seeds", type=_positive_int, default=5, help="seeds 0..N-1 (default 5)")
     cmp_.add_argument("--soil", type=_choice(list(PRESETS), "soil"), default="seed_sand")
     cmp_.add_argument("--layout", type=_choice(list(LAYOUTS), "layout"), default="reference")
+    disturbance_option(cmp_)
     cmp_.set_defaults(func=_cmd_compare)
     from terramj.singlewheel import CALIBRATION_CSV, RIG_WHEEL
 

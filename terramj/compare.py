@@ -17,8 +17,9 @@ from terramj.outdir import write_atomic
 #: The reference's Table 3 as printed (docs/model.md): rms X (m), rms Y (m), time (s).
 REFERENCE_TABLE3 = {"eismc_rbf": (0.07, 0.09, 5.42), "type2_fuzzy": (0.13, 0.11, 5.16),
                     "gwnn": (0.21, 0.18, 6.03), "kanayama": (None, None, None)}
-METRICS = ("rms_x_m", "rms_y_m", "max_error_m", "time_to_goal_s", "control_effort",
-           "min_clearance_m", "collisions", "retimes", "wall_time_s")
+METRICS = ("rms_x_m", "rms_y_m", "contour_rms_m", "contour_max_m", "along_track_rms_m",
+           "cross_track_rms_m", "max_error_m", "time_to_goal_s", "governor_delay_s",
+           "control_effort", "min_clearance_m", "collisions", "retimes", "wall_time_s")
 
 
 def _stats(values):

@@ -63,7 +63,8 @@ def _write_failed(what, exc) -> RuntimeError:
 
 
 def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="reference",
-            video=True, duration=None, video_speed=2.0, stream=None) -> dict:
+            video=True, duration=None, video_speed=2.0, stream=None, disturbance="default",
+            speed=2.0, governor=True) -> dict:
     """Run the job into ``out_dir`` (claimed by the caller, see ``outdir.claim``).
 
     ``RuntimeError`` for a failure the user can act on (rendering, a full disk); an
@@ -85,7 +86,8 @@ def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="r
     if metrics_path.exists():
         metrics_path.unlink()  # never leave an old success next to a new attempt
     config = ExperimentConfig(controller=controller, soil=soil, seed=seed, layout=layout,
-                              duration=duration)
+                              duration=duration, disturbance=disturbance, speed=speed,
+                              governor=governor)
     video_path, video_part = out / "run.mp4", atomic_path(out / "run.mp4")
     recorder, progress = None, Progress("simulate")
     wall0 = time.perf_counter()
