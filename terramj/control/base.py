@@ -183,7 +183,7 @@ class Controller:
 
     def __init__(self, rover: RoverParams = ROVER, rate_hz: float = 50.0, k_position=1.2,
                  max_speed=6.0, max_yaw_rate=2.0, catch_up_speed=1.0, derivative_filter=0.1,
-                 max_error=2.0, soil=None):
+                 max_error=2.0, soil="seed_sand"):
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
         self.rover = rover
@@ -193,6 +193,8 @@ class Controller:
         self.max_speed = float(max_speed)
         self.max_yaw_rate = float(max_yaw_rate)
         self.catch_up_speed = float(catch_up_speed)  # m/s above the reference speed
+        # K1 for the survey soil (default: seed_sand, the default soil of every scenario);
+        # soil=None: slip held at 0.6 by wheel-speed feedback alone
         self.traction = TractionLimit() if soil is None else TractionLimit.for_soil(soil, rover)
         self.max_error = float(max_error)
         self.saturated = False   # the last command was cut by the motor or slip limits
