@@ -7,13 +7,10 @@ import math
 import sys
 
 
-ENVELOPE_SPEED = 2.0  # m/s, the nominal speed of terramj run
-
-
 def _cmd_soils(args) -> int:
     from terramj.mobility import (MAX_SIDESLIP_DEG, envelope, format_table, mobility_table,
                                   rover_net_pull)
-    from terramj.rover import GRAVITY, ROVER
+    from terramj.rover import GRAVITY, NOMINAL_SPEED, ROVER
     from terramj.soil import PRESETS
     from terramj.terramechanics import Wheel
 
@@ -25,13 +22,13 @@ def _cmd_soils(args) -> int:
     front, rear = ROVER.static_wheel_load
     print(f"rover as built (b = {ROVER.wheel_width} m): 2 driven rear wheels at {rear:.1f} N, "
           f"2 towed front wheels at {front:.1f} N")
-    print(f"traction envelope at {ENVELOPE_SPEED} m/s (terramj.mobility.envelope): lateral push "
+    print(f"traction envelope at {NOMINAL_SPEED} m/s (terramj.mobility.envelope): lateral push "
           f"at the chassis centre of mass, heading held within {MAX_SIDESLIP_DEG:.0f} deg")
     print(f"{'soil':<14} {'best net pull N':>15} {'accel m/s2':>10} {'brake m/s2':>10} "
           f"{'max push N':>10} {'lat acc m/s2':>12} {'max slope deg':>13} {'peak slip':>9}")
     for name, soil in PRESETS.items():
         try:
-            e = envelope(soil, speed=ENVELOPE_SPEED)
+            e = envelope(soil, speed=NOMINAL_SPEED)
             print(f"{name:<14} {rover_net_pull(soil):15.1f} {e.accel_mps2:10.2f} "
                   f"{e.brake_mps2:10.2f} {e.max_push_N:10.0f} {e.lateral_accel_mps2:12.2f} "
                   f"{e.max_slope_deg:13.1f} {e.peak_slip:9.2f}")
@@ -281,6 +278,7 @@ def build_parser() -> argparse.ArgumentParser:
     from terramj.control import CONTROLLERS
     from terramj.obstacles import LAYOUTS
     from terramj.disturbance import DISTURBANCES
+    from terramj.rover import NOMINAL_SPEED
     from terramj.soil import PRESETS
     run = sub.add_parser("run", help="the reference scenario end to end: metrics.json, "
                                      "figures and run.mp4")
@@ -306,8 +304,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="simulated seconds (default: until the goal)")
     run.add_argument("--no-video", action="store_true", help="skip run.mp4")
     disturbance_option(run)
-    run.add_argument("--speed", type=_positive_float, default=2.0,
-                     help="nominal speed, m/s (default 2)")
+    run.add_argument("--speed", type=_positive_float, default=NOMINAL_SPEED,
+                     help=f"nominal speed, m/s (default {NOMINAL_SPEED:g})")
     run.add_argument("--no-governor", action="store_true",
                      help="follow the polyline on a fixed schedule, re-timed 3 m behind "
                           "(the former reference, for comparison)")

@@ -92,11 +92,9 @@ class Disturbance:
         f = float(self.magnitude(t))
         return np.array([math.cos(angle) * f, math.sin(angle) * f])
 
-    def lateral_force(self, t, heading: float = 0.0):
+    def lateral_force(self, t: float, heading: float = 0.0) -> float:
         """The body-lateral (left) component, N: what the disturbance estimator recovers."""
-        if np.ndim(t):
-            return np.array([self.body_force(float(s), heading)[1] for s in np.ravel(t)])
-        return self.body_force(t, heading)[1]
+        return float(self.body_force(t, heading)[1])
 
     def world_force(self, t: float, heading: float) -> np.ndarray:
         """The force in the world frame (x, y, 0) for the rover at ``heading``."""

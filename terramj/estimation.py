@@ -35,7 +35,7 @@ from terramj.terramechanics import wheel_forces
 
 __all__ = ["SoilEstimator", "DisturbanceEstimator", "wheel_loads", "CG_HEIGHT"]
 
-CG_HEIGHT = ROVER.cg_height  # m above the ground at rest (RoverParams, tied to the MJCF)
+CG_HEIGHT = ROVER.cg_height  # m above the ground (RoverParams; tests/test_rover.py ties it to the MJCF)
 
 
 def wheel_loads(m, rover: RoverParams = ROVER) -> np.ndarray:

@@ -36,7 +36,7 @@ from terramj.estimation import DisturbanceEstimator, SoilEstimator
 from terramj.obstacles import LAYOUTS, surface_distance
 from terramj.planning import PlanningError, plan, replan
 from terramj.planning.cost import ROVER_FOOTPRINT
-from terramj.rover import CONTROL_PERIOD, ROVER
+from terramj.rover import CONTROL_PERIOD, NOMINAL_SPEED, ROVER
 from terramj.seeds import check_seed
 from terramj.sensing import measure
 from terramj.soil import get as get_soil
@@ -51,7 +51,7 @@ class ExperimentConfig:
     soil: str = "seed_sand"
     seed: int = 0
     layout: str = "reference"
-    speed: float = 2.0             # m/s, nominal travel speed of the plan (see README)
+    speed: float = NOMINAL_SPEED   # m/s, nominal travel speed of the plan (see README)
     accel: float = 0.5             # m/s^2, schedule's acceleration from rest
     duration: float | None = None  # s; default: until 20 s past the schedule in force
     disturbance: object = "default"  # a name of disturbance.DISTURBANCES or a Disturbance

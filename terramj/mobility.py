@@ -77,7 +77,7 @@ def format_table(rows: list[MobilityRow], wheel: Wheel) -> str:
 def towed_slip(soil: Soil, wheel: Wheel, load: float) -> float:
     """Slip of a free-rolling (towed) wheel: the axle torque is zero there (negative slip)."""
     def torque(slip):
-        return wheel_forces(soil, wheel, static_sinkage(soil, wheel, load, slip), slip).torque
+        return contact_at_load(soil, wheel, load, slip).torque
     return optimize.brentq(torque, -0.95, 0.5, xtol=1e-10)
 
 
@@ -129,18 +129,21 @@ class Envelope:
     push_point: tuple
 
 
-def _towed(soil, wheel, load):
-    """(fx, slip) of a free-rolling wheel at ``load``: axle torque zero (M1)."""
-    def torque(slip):
-        return contact_at_load(soil, wheel, load, slip).torque
-    slip = optimize.brentq(torque, -0.95, 0.5, xtol=1e-9)
-    return contact_at_load(soil, wheel, load, slip).fx, slip
+def _towed_fx(soil, wheel, load) -> float:
+    """fx (N) of a free-rolling wheel at ``load``, at its :func:`towed_slip` (M1)."""
+    return contact_at_load(soil, wheel, load, towed_slip(soil, wheel, load)).fx
+
+
+def _spin_rate(speed, slip, R):
+    """Wheel spin rate (rad/s, or its rate of change for an acceleration) at a travel
+    ``speed`` and E6 slip: driving R omega = v / (1 - S), braking R omega = v (1 + S)."""
+    return speed / (R * (1.0 - slip)) if slip >= 0 else speed * (1.0 + slip) / R
 
 
 class _Rover:
     """The envelope's quasi-static rover: loads, towed front wheels, motor limits."""
 
-    def __init__(self, soil, rover, speed, max_sideslip=math.radians(15.0)):
+    def __init__(self, soil, rover, speed, max_sideslip):
         self.soil, self.rover, self.speed = soil, rover, float(speed)
         self.max_sideslip = float(max_sideslip)
         self.wheel = rover.wheel
@@ -151,7 +154,7 @@ class _Rover:
         # towed resistance against load, tabulated once (it is smooth in the load)
         loads = np.linspace(0.15, 1.85, 18) * front
         self._towed_loads = loads
-        self._towed_fx = np.array([_towed(soil, self.wheel, w)[0] for w in loads])
+        self._towed_fx = np.array([_towed_fx(soil, self.wheel, w) for w in loads])
 
     def pitch_loads(self, rear_forces, front_fx, normal, moment=0.0):
         """(rear, front) load per wheel (N) from the pitch balance about the C.G. (M1).
@@ -171,25 +174,23 @@ class _Rover:
     def towed_fx(self, load):
         """fx (N, negative: resistance) of a towed front wheel at ``load`` (N)."""
         if not self._towed_loads[0] <= load <= self._towed_loads[-1]:
-            return _towed(self.soil, self.wheel, load)[0]
+            return _towed_fx(self.soil, self.wheel, load)
         return float(np.interp(load, self._towed_loads, self._towed_fx))
 
     def torque_ok(self, contact, slip, wheel_accel=0.0):
         """The motor gives the soil torque plus the spin-up torque at the wheel's speed."""
-        R = self.rover.wheel_radius
-        omega = self.speed / (R * (1.0 - slip)) if slip >= 0 else self.speed * (1 + slip) / R
-        lo, hi = self.rover.motor_torque_range(omega)
-        need = contact.torque + self.rover.wheel_inertia * wheel_accel
-        return lo <= need <= hi
+        rover = self.rover
+        lo, hi = rover.motor_torque_range(_spin_rate(self.speed, slip, rover.wheel_radius))
+        need = contact.torque + rover.wheel_inertia * wheel_accel
+        return rover.gear_ratio * lo <= need <= rover.gear_ratio * hi
 
     def best_rear(self, load, slips, accel=0.0, sign=1.0):
         """(fx, torque) of a driven wheel at ``load`` at the slip of ``slips`` with the best
         sign * fx within the motor's torque at ``accel`` (m/s^2); None when none is."""
         best = None
-        R = self.rover.wheel_radius
         for s in slips:
             c = contact_at_load(self.soil, self.wheel, load, s)
-            spin = accel / (R * (1.0 - s)) if s >= 0 else accel * (1 + s) / R
+            spin = _spin_rate(accel, s, self.rover.wheel_radius)
             if self.torque_ok(c, s, spin) and (best is None or sign * c.fx > sign * best[0]):
                 best = (c.fx, c.torque)
         return best
@@ -198,8 +199,8 @@ class _Rover:
 def _accel(r: _Rover, sign: float) -> float:
     """Steady forward acceleration (sign 1) or braking deceleration (sign -1), m/s^2 (M2).
 
-    a = (2 F_rear(a) + 2 F_front(a) - 2 I_f a / R^2) / m, the loads shifted by m a h / L
-    between the axles; solved as a fixed point by Brent's method.
+    a = (2 F_rear(a) + 2 F_front(a) - 2 I_f a / R^2) / m, the loads from the pitch balance of
+    M1 (iterated with the forces); solved for a by Brent's method.
     """
     rover = r.rover
     m, R = rover.mass, rover.wheel_radius
@@ -237,31 +238,39 @@ def _hold(r: _Rover, push, direction, point, guess):
     share = r.rear / (r.rear + r.front)
     weight = rover.mass * GRAVITY
 
-    def residual(z):
+    def balance(z):
+        """(loads, left contact, right contact, front fx) at slips and sideslip z, or None."""
         sl, sr, beta = (float(v) for v in z)
         if not (-0.95 <= sl <= 0.95 and -0.95 <= sr <= 0.95 and abs(beta) < 1.2):
-            return np.full(3, 1e3)
+            return None
         rear, front = r.rear, r.front
         try:
             for _ in range(3):             # loads <-> forces (M1)
                 loads = (rear + share * roll, rear - share * roll,
                          front + (1 - share) * roll, front - (1 - share) * roll)
                 if min(loads) <= 0.0:
-                    return np.full(3, 1e3)
+                    return None
                 cl = contact_at_load(r.soil, r.wheel, loads[0], sl, beta)
                 cr = contact_at_load(r.soil, r.wheel, loads[1], sr, beta)
                 f_front = (r.towed_fx(loads[2]), r.towed_fx(loads[3]))
                 rear, front = r.pitch_loads([(cl.fx, cl.torque), (cr.fx, cr.torque)], f_front,
                                             weight, moment=(zp - rover.cg_above_axle) * px)
         except ValueError:
+            return None
+        return loads, cl, cr, f_front
+
+    def residual(z):
+        state = balance(z)
+        if state is None:
             return np.full(3, 1e3)
+        _, cl, cr, f_front = state
+        beta = float(z[2])
         ff = f_front[0] + f_front[1]
         fx = cl.fx + cr.fx + ff * math.cos(beta) + px
         fy = cl.fy + cr.fy + ff * math.sin(beta) + py
         mz = (-d * cl.fy - e * cl.fx + cl.yaw_moment - d * cr.fy + e * cr.fx + cr.yaw_moment
               + xf * math.sin(beta) * ff + e * math.cos(beta) * (f_front[1] - f_front[0])
               + xp * py - yp * px)
-        residual.loads = loads
         return np.array([fx / 10.0, fy / 10.0, mz / 2.0])
 
     sol = optimize.root(residual, guess, method="hybr", options={"xtol": 1e-8})
@@ -270,9 +279,9 @@ def _hold(r: _Rover, push, direction, point, guess):
     sl, sr, beta = sol.x
     if abs(beta) > r.max_sideslip:
         return None
-    residual(sol.x)
-    for s, load in ((sl, residual.loads[0]), (sr, residual.loads[1])):
-        if abs(s) > 0.9 or not r.torque_ok(contact_at_load(r.soil, r.wheel, load, s, beta), s):
+    _, cl, cr, _ = balance(sol.x)
+    for s, c in ((sl, cl), (sr, cr)):
+        if abs(s) > 0.9 or not r.torque_ok(c, s):
             return None
     return sol.x
 

@@ -23,6 +23,8 @@ from terramj.terramechanics import Wheel
 
 #: The control period of every task and controller (s): 50 Hz.
 CONTROL_PERIOD = 0.02
+#: Nominal travel speed of the closed-loop scenario (m/s; README: why 2 and not 6.6).
+NOMINAL_SPEED = 2.0
 
 __all__ = ["RoverParams", "ROVER", "GRAVITY"]
 
@@ -46,7 +48,8 @@ class RoverParams:
     motor_stall_torque: float = 0.5        # N m at the motor for action 1 (choice)
     motor_back_emf: float = 1.0416667e-4   # N m s/rad at the motor: no-load 60 rad/s at the wheel
     front_wheel_inertia: float = 0.1       # spin inertia of a caster wheel, kg m^2 (MJCF)
-    cg_height: float = 0.316               # C.G. above the ground at rest on seed_sand, m (MJCF)
+    cg_height: float = 0.316               # C.G. above the ground, m: the MJCF's home keyframe
+    #                                        (0.313 at rest on seed_sand: rear wheels sink more)
     cg_above_axle: float = 0.0867          # C.G. above the axles' plane, m (MJCF masses)
     chassis_com: tuple = (-0.0441, 0.0, 0.1)  # chassis body's centre of mass from the C.G.
     #                                           frame (forward, left, up), m (MJCF inertial)
@@ -78,11 +81,10 @@ class RoverParams:
         return k * r * r / self.d2, -k * vx * r / self.d1
 
     def motor_torque_range(self, wheel_speed):
-        """(lowest, highest) wheel torque (N m, through the gear) the motor gives at
+        """(lowest, highest) motor torque (N m, at the motor; x gear_ratio at the wheel) at
         ``wheel_speed`` (rad/s): +-stall torque minus the back EMF (the MJCF motor line)."""
         emf = self.motor_back_emf * self.gear_ratio * wheel_speed
-        return (self.gear_ratio * (-self.motor_stall_torque - emf),
-                self.gear_ratio * (self.motor_stall_torque - emf))
+        return -self.motor_stall_torque - emf, self.motor_stall_torque - emf
 
     def motor_action(self, torque, wheel_speed):
         """Normalized motor command that yields motor ``torque`` (N m) at ``wheel_speed`` (rad/s)."""

@@ -64,7 +64,7 @@ def _write_failed(what, exc) -> RuntimeError:
 
 def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="reference",
             video=True, duration=None, video_speed=2.0, stream=None, disturbance="default",
-            speed=2.0, governor=True) -> dict:
+            speed=None, governor=True) -> dict:
     """Run the job into ``out_dir`` (claimed by the caller, see ``outdir.claim``).
 
     ``RuntimeError`` for a failure the user can act on (rendering, a full disk); an
@@ -72,6 +72,7 @@ def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="r
     ``run.interrupted.mp4``. metrics.json is written last and only on success.
     """
     from terramj.experiment import ExperimentConfig, run_experiment
+    from terramj.rover import NOMINAL_SPEED
     from terramj.outdir import atomic_path, write_atomic
     from terramj.viz.figures import save_figures
 
@@ -86,7 +87,8 @@ def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="r
     if metrics_path.exists():
         metrics_path.unlink()  # never leave an old success next to a new attempt
     config = ExperimentConfig(controller=controller, soil=soil, seed=seed, layout=layout,
-                              duration=duration, disturbance=disturbance, speed=speed,
+                              duration=duration, disturbance=disturbance,
+                              speed=NOMINAL_SPEED if speed is None else speed,
                               governor=governor)
     video_path, video_part = out / "run.mp4", atomic_path(out / "run.mp4")
     recorder, progress = None, Progress("simulate")

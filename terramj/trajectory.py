@@ -20,22 +20,11 @@ import math
 
 import numpy as np
 
-from terramj.control.base import Reference
+from terramj.control.base import Reference, speed_profile
+from terramj.obstacles import surface_distance
 
 __all__ = ["smooth_path", "timed_reference", "GovernedReference", "path_speed_limit",
            "contour_error"]
-
-
-def _obstacle_distance(points, obstacles) -> np.ndarray:
-    """Distance (m) from each point to the nearest static obstacle's footprint edge."""
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    static = [o for o in obstacles if getattr(o, "is_static", True)]
-    if not static:
-        return np.full(len(points), np.inf)
-    centres = np.array([o.center for o in static])
-    radii = np.array([o.radius for o in static])
-    d = np.linalg.norm(points[:, None, :] - centres[None], axis=2) - radii
-    return d.min(axis=1)
 
 
 def _segment_samples(a, b, spacing):
@@ -49,7 +38,8 @@ def smooth_path(waypoints, radius: float, obstacles=(), spacing: float = 0.1,
 
     radius: the fillet radius wanted (m); each corner gets the largest radius <= ``radius``
     whose tangent points stay within half of each adjacent segment and whose arc comes no
-    closer to the static ``obstacles`` (objects with ``center``, ``radius``) than
+    closer to the static ``obstacles`` (:class:`terramj.obstacles.Obstacle`; moving ones are
+    ignored: the re-planning watches them) than
     ``clearance`` m or, where the polyline itself passes closer, than the polyline's two
     segments at that corner; a corner that allows less than ``min_radius`` stays sharp (its
     point gets curvature 1 / min_radius: the timing slows there). Curvature is signed (left
@@ -58,6 +48,7 @@ def smooth_path(waypoints, radius: float, obstacles=(), spacing: float = 0.1,
     pts = np.asarray(waypoints, dtype=np.float64)
     keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
     pts = pts[keep]
+    obstacles = [o for o in obstacles if o.is_static]
     if len(pts) < 2:
         raise ValueError("the path needs at least two distinct points")
     if not (math.isfinite(radius) and radius > 0):
@@ -77,7 +68,7 @@ def smooth_path(waypoints, radius: float, obstacles=(), spacing: float = 0.1,
         r = min(radius, 0.5 * min(length[k - 1], length[k]) / math.tan(half))
         near = np.vstack([_segment_samples(pts[k - 1], pts[k], spacing),
                           _segment_samples(pts[k], pts[k + 1], spacing)])
-        corner_clearance = min(float(_obstacle_distance(near, obstacles).min()), clearance)
+        corner_clearance = min(float(surface_distance(obstacles, near, 0.0).min()), clearance)
         filleted = False
         while r >= min_radius:
             tangent = r * math.tan(half)
@@ -88,7 +79,7 @@ def smooth_path(waypoints, radius: float, obstacles=(), spacing: float = 0.1,
             n = max(int(math.ceil(r * abs(turn) / spacing)), 2)
             ang = a0 + turn * np.arange(n) / n
             arc = centre + r * np.stack([np.cos(ang), np.sin(ang)], axis=1)
-            if _obstacle_distance(arc, obstacles).min() >= corner_clearance - 1e-9:
+            if surface_distance(obstacles, arc, 0.0).min() >= corner_clearance - 1e-9:
                 pieces.append((k, start, arc, pts[k] + u1 * tangent, math.copysign(1 / r, turn)))
                 filleted = True
                 break
@@ -132,13 +123,9 @@ def timed_reference(points, curvature, speed: float, accel: float, brake: float,
     pts = np.asarray(points, dtype=np.float64)
     ds = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     limit = path_speed_limit(curvature, speed, lateral_accel)
-    v = limit.copy()
-    v[0] = min(max(start_speed, 0.0), v[0])
-    v[-1] = 0.0
-    for i in range(1, len(v)):                     # accelerate
-        v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2.0 * accel * ds[i - 1]))
-    for i in range(len(v) - 2, -1, -1):            # brake
-        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * brake * ds[i]))
+    end = limit.copy()
+    end[-1] = 0.0                                  # it ends at rest
+    v = speed_profile(ds, end, max(start_speed, 0.0), accel, brake)
     v_mean = np.maximum(0.5 * (v[1:] + v[:-1]), min_speed)
     times = t0 + np.concatenate([[0.0], np.cumsum(ds / v_mean)])
     reference = Reference(pts, times)

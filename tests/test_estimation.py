@@ -57,5 +57,5 @@ def test_estimates_in_the_closed_loop(closed_loop):
     off = np.abs(log["n_hat"] / est["n"]["true"] - 1) > 0.05
     after = log["t"] >= 5.0
     assert off[after].mean() < 0.01
-    band = est["disturbance_band_fraction"]
-    assert band is not None and 0.0 <= band <= 1.0
+    # the README: within +-10 % of the peak force on 97.5-97.6 % of the samples (seeds 0-4)
+    assert est["disturbance_band_fraction"] >= 0.95

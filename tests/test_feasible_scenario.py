@@ -155,8 +155,6 @@ def test_governor_never_runs_backward_and_adds_no_delay_on_schedule():
 
 
 def test_disturbance_point_direction_and_frame():
-    import mujoco
-
     env = tasks.load("rover", "drive", task_kwargs={"random": 0})
     env.reset()
     data = env.physics.data
@@ -182,7 +180,6 @@ def test_disturbance_point_direction_and_frame():
         Disturbance(profile="square")
     with pytest.raises(ValueError, match="frame"):
         Disturbance(frame="chassis")
-    del mujoco
 
 
 def test_run_experiment_world_is_the_task_world():

@@ -62,6 +62,29 @@ def test_table2_mass_properties(scene):
     assert 2 * model.geom("rear_left_wheel_visual").size[1] == ROVER.wheel_width
 
 
+def test_rover_facts_are_the_mjcf(scene):
+    """The RoverParams the envelope, the disturbance and the estimators use, derived here
+    from the MJCF: chassis centre of mass, caster wheel spin inertia, C.G. height."""
+    model, data = scene
+    chassis = model.body("chassis").id
+    assert np.allclose(model.body_ipos[chassis], ROVER.chassis_com)
+    wheel = model.body("front_left_wheel").id
+    armature = model.dof_armature[model.joint("front_left_spin").dofadr[0]]
+    assert model.body_inertia[wheel][1] + armature == pytest.approx(ROVER.front_wheel_inertia)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_forward(model, data)
+    com = data.subtree_com[chassis]
+    assert com[0] - data.xpos[chassis][0] == pytest.approx(0.0, abs=2e-3)   # C.G. frame
+    assert com[2] - data.xpos[chassis][2] == pytest.approx(ROVER.cg_above_axle, abs=2e-4)
+    # the home keyframe's C.G. height, and within 3 mm of the resting pose on seed_sand
+    # (0.313 m: the rear wheels sink 26 mm there, the keyframe has 20.7 mm under every wheel)
+    assert com[2] == pytest.approx(ROVER.cg_height, abs=2e-4)
+    pose = rover_domain.resting_pose("seed_sand", 0.0, 0.0, 0.0)
+    pitch = 2.0 * np.arcsin(pose[5])
+    at_rest = pose[2] + ROVER.cg_above_axle * np.cos(pitch)
+    assert at_rest == pytest.approx(ROVER.cg_height, abs=3e-3)
+
+
 def test_every_element_is_named_and_menagerie_style():
     for path in (ROVER_XML, SCENE_XML, ASSETS_DIR / "soil_bin.xml"):
         root = ET.parse(path).getroot()

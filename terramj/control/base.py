@@ -30,7 +30,8 @@ import numpy as np
 DEFAULT_SLIP_SPEED = 0.1
 from terramj.rover import ROVER, RoverParams
 
-__all__ = ["Measurement", "Reference", "Controller", "TractionLimit", "wheel_kinematics"]
+__all__ = ["Measurement", "Reference", "Controller", "TractionLimit", "speed_profile",
+           "wheel_kinematics"]
 
 
 @dataclasses.dataclass
@@ -79,6 +80,20 @@ def wheel_kinematics(m, rover: RoverParams = ROVER, v0: float = DEFAULT_SLIP_SPE
     return slip, alpha, steer, direction
 
 
+def speed_profile(ds, limit, start_speed: float, accel: float, brake: float) -> np.ndarray:
+    """The forward-backward pass (docs/model.md R2): speeds (m/s) at samples ``ds`` (m) apart
+    that stay under ``limit`` (one per sample), start at ``start_speed`` (at most the first
+    limit) and change by at most ``accel`` forward and ``brake`` backward (m/s^2):
+    v_i^2 <= v_(i-1)^2 + 2 accel ds and v_i^2 <= v_(i+1)^2 + 2 brake ds."""
+    v = np.array(limit, dtype=np.float64)
+    v[0] = min(v[0], start_speed)
+    for i in range(1, len(v)):                # accelerate
+        v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2 * accel * ds[i - 1]))
+    for i in range(len(v) - 2, -1, -1):       # brake
+        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2 * brake * ds[i]))
+    return v
+
+
 class Reference:
     """A polyline traversed on a time schedule: ``waypoints`` (N, 2) m at ``times`` (N,) s."""
 
@@ -122,13 +137,8 @@ class Reference:
             turn = abs(math.remainder(heading[k] - heading[k - 1], 2 * math.pi))
             limit[np.searchsorted(s, arc[k])] = speed / (1.0 + corner_gain * turn)
         limit[-1] = 0.0
-        v = limit.copy()
-        v[0] = min(start_speed, speed)
-        for i in range(1, len(s)):            # accelerate
-            v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2 * accel * (s[i] - s[i - 1])))
-        for i in range(len(s) - 2, -1, -1):   # decelerate
-            v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2 * accel * (s[i + 1] - s[i])))
-        v = np.maximum(v, 0.05)
+        v = np.maximum(speed_profile(np.diff(s), limit, min(start_speed, speed), accel, accel),
+                       0.05)
         dt = np.diff(s) / (0.5 * (v[1:] + v[:-1]))
         times = t0 + np.concatenate([[0.0], np.cumsum(dt)])
         xy = np.stack([np.interp(s, arc, pts[:, 0]), np.interp(s, arc, pts[:, 1])], axis=1)
@@ -263,8 +273,7 @@ class Controller:
         takes what is left: with both motors saturated, the rover turns rather than speeds up.
         """
         rover = self.rover
-        emf = rover.motor_back_emf * rover.gear_ratio * m.wheel_speed[:2]
-        lo, hi = -rover.motor_stall_torque - emf, rover.motor_stall_torque - emf
+        lo, hi = rover.motor_torque_range(m.wheel_speed[:2])
         u1, u2 = torque[0] + torque[1], torque[1] - torque[0]
         # T_l = (u1 - u2)/2 in [lo_l, hi_l], T_r = (u1 + u2)/2 in [lo_r, hi_r]
         u2_lo = max(lo[1] - hi[0], -rover.motor_stall_torque)
