@@ -285,8 +285,8 @@ def build_parser() -> argparse.ArgumentParser:
     def disturbance_option(p):
         p.add_argument("--disturbance", type=_choice(list(DISTURBANCES), "disturbance"),
                        default="default",
-                       help="default: 35 N peak lateral push (half the envelope's limit on "
-                            "seed_sand); reference: the reference's 150 N; none")
+                       help="default: 25 N peak lateral push (under half the envelope's limit "
+                            "on seed_sand); reference: the reference's 150 N; none")
 
     run.add_argument("--out", required=True, type=_folder,
                      help="output folder (created if missing)")

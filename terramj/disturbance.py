@@ -13,8 +13,8 @@ frame, m; default the chassis body's centre of mass), with a time profile:
 
 Named scenarios (:data:`DISTURBANCES`): ``"reference"``, the reference's 150 N lateral
 decaying cosine at the chassis (tau 5 s, 0.1 Hz, from t = 2 s); ``"default"``, the same
-profile at 35 N, half of what the traction envelope says the rover resists on seed_sand
-(``terramj.mobility.envelope``: 70 N at 2 m/s holding its heading); ``"none"``.
+profile at 25 N, under half of what the traction envelope says the rover resists on
+seed_sand (``terramj.mobility.envelope``: 58 N at 2 m/s holding its heading); ``"none"``.
 Applied through ``data.xfrc_applied`` on the chassis body: the force at its centre of
 mass plus the moment (p - com) x F of a point elsewhere.
 """
@@ -117,7 +117,7 @@ class Disturbance:
 HarmonicDisturbance = Disturbance
 NO_DISTURBANCE = Disturbance(amplitude=0.0)
 DISTURBANCES = {
-    "default": Disturbance(amplitude=35.0),
+    "default": Disturbance(amplitude=25.0),
     "reference": Disturbance(),
     "none": NO_DISTURBANCE,
 }

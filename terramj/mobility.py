@@ -129,9 +129,18 @@ class Envelope:
     push_point: tuple
 
 
-def _towed_fx(soil, wheel, load) -> float:
-    """fx (N) of a free-rolling wheel at ``load``, at its :func:`towed_slip` (M1)."""
-    return contact_at_load(soil, wheel, load, towed_slip(soil, wheel, load)).fx
+#: Slip angle (rad) at which a caster's cornering stiffness and lateral lever are taken.
+_CASTER_PROBE_ANGLE = 0.02
+
+
+def _towed(soil, wheel, load) -> tuple[float, float, float, float]:
+    """A free-rolling wheel at ``load``, at its :func:`towed_slip` (M1): fx (N), sinkage (m),
+    cornering stiffness dfy/dalpha (N/rad, negative) and the lever (m) ahead of the axle at
+    which its lateral force acts, both at a small slip angle (M3)."""
+    slip = towed_slip(soil, wheel, load)
+    c = contact_at_load(soil, wheel, load, slip)
+    a = contact_at_load(soil, wheel, load, slip, _CASTER_PROBE_ANGLE)
+    return c.fx, c.sinkage, a.fy / _CASTER_PROBE_ANGLE, a.yaw_moment / a.fy
 
 
 def _spin_rate(speed, slip, R):
@@ -154,7 +163,7 @@ class _Rover:
         # towed resistance against load, tabulated once (it is smooth in the load)
         loads = np.linspace(0.15, 1.85, 18) * front
         self._towed_loads = loads
-        self._towed_fx = np.array([_towed_fx(soil, self.wheel, w) for w in loads])
+        self._towed_table = np.array([_towed(soil, self.wheel, w) for w in loads]).T
 
     def pitch_loads(self, rear_forces, front_fx, normal, moment=0.0):
         """(rear, front) load per wheel (N) from the pitch balance about the C.G. (M1).
@@ -171,11 +180,38 @@ class _Rover:
         rear = (rover.front_axle * normal - my) / self.wheelbase
         return 0.5 * rear, 0.5 * (normal - rear)
 
+    def towed(self, load):
+        """(fx N (negative: resistance), sinkage m, cornering stiffness N/rad, lateral lever
+        m) of a towed front wheel at ``load`` (N), from the table (:func:`_towed`)."""
+        if not self._towed_loads[0] <= load <= self._towed_loads[-1]:
+            return _towed(self.soil, self.wheel, load)
+        return tuple(float(np.interp(load, self._towed_loads, row)) for row in self._towed_table)
+
     def towed_fx(self, load):
         """fx (N, negative: resistance) of a towed front wheel at ``load`` (N)."""
-        if not self._towed_loads[0] <= load <= self._towed_loads[-1]:
-            return _towed_fx(self.soil, self.wheel, load)
-        return float(np.interp(load, self._towed_loads, self._towed_fx))
+        return self.towed(load)[0]
+
+    def caster(self, load, side, beta, roll):
+        """Body-frame force (Fx, Fy, N) and yaw moment (N m) about the C.G. of a free
+        caster's wheel at ``load`` (N) on ``side`` (+1 left, -1 right), the rover moving at
+        the body sideslip ``beta`` and rolled by ``roll`` (rad, left side down) (M3).
+
+        The caster turns until its soil forces balance about the steering axis. On a rolled
+        chassis the axis leans, and the wheel's net vertical force V (soil load less its
+        weight) acting the trail t behind it steers it with V t sin(roll); the lateral force
+        that balances it acts t - x_c behind the axis (x_c: its lever ahead of the axle),
+        fy = V t sin(roll) / (t - x_c), at the slip angle fy / C_alpha."""
+        rover = self.rover
+        t = rover.caster_trail
+        fx, _, stiffness, lever = self.towed(load)
+        vertical = load - rover.front_wheel_mass * GRAVITY
+        fy = vertical * t * math.sin(roll) / max(t - lever, 1e-3)
+        heading = beta - fy / stiffness         # the caster's heading in the body frame
+        c, s = math.cos(heading), math.sin(heading)
+        force_x, force_y = fx * c - fy * s, fx * s + fy * c
+        x = rover.front_axle + t - t * c       # the wheel centre, the trail behind its axis
+        y = side * rover.half_track - t * s
+        return force_x, force_y, x * force_y - y * force_x + lever * fy
 
     def torque_ok(self, contact, slip, wheel_accel=0.0):
         """The motor gives the soil torque plus the spin-up torque at the wheel's speed."""
@@ -228,30 +264,40 @@ def _accel(r: _Rover, sign: float) -> float:
 
 
 def _hold(r: _Rover, push, direction, point, guess):
-    """Rear slips and body sideslip (s_l, s_r, beta) that hold speed and heading against a
-    push (M3), with |beta| <= r.max_sideslip; None when there are none."""
+    """Rear slips, body sideslip and the rear axle's share of the roll transfer
+    (s_l, s_r, beta, q) that hold speed and heading against a push (M3), with
+    |beta| <= r.max_sideslip; None when there are none.
+
+    The roll transfer is statically indeterminate between the axles; the rigid chassis
+    keeps the four wheel centres in one plane, so the rear wheels' sinkage difference
+    equals the front wheels' (a driven wheel that slips digs in, rolls the rover toward
+    it and loads the caster on its side)."""
     rover = r.rover
-    d, e, xf = rover.rear_axle, rover.half_track, rover.front_axle
+    d, e = rover.rear_axle, rover.half_track
     px, py = push * math.cos(direction), push * math.sin(direction)
     xp, yp, zp = point
-    roll = py * (r.axle_height + zp) / (2.0 * e)    # load onto the left wheels (N)
-    share = r.rear / (r.rear + r.front)
     weight = rover.mass * GRAVITY
+    cg_height = r.axle_height + rover.cg_above_axle
 
     def balance(z):
-        """(loads, left contact, right contact, front fx) at slips and sideslip z, or None."""
-        sl, sr, beta = (float(v) for v in z)
-        if not (-0.95 <= sl <= 0.95 and -0.95 <= sr <= 0.95 and abs(beta) < 1.2):
+        """(loads, left contact, right contact, towed front fx) at z, or None."""
+        sl, sr, beta, q = (float(v) for v in z)
+        if not (-0.95 <= sl <= 0.95 and -0.95 <= sr <= 0.95 and abs(beta) < 1.2
+                and -0.5 <= q <= 1.5):
             return None
-        rear, front = r.rear, r.front
+        rear, front, tilt = r.rear, r.front, 0.0
         try:
-            for _ in range(3):             # loads <-> forces (M1)
-                loads = (rear + share * roll, rear - share * roll,
-                         front + (1 - share) * roll, front - (1 - share) * roll)
+            for _ in range(4):             # loads <-> forces (M1) and roll
+                # load onto the left wheels (N): the push's roll moment about the ground,
+                # and the C.G. moving over the low side as the rover rolls
+                roll = (py * (r.axle_height + zp) + weight * cg_height * tilt) / (2.0 * e)
+                loads = (rear + q * roll, rear - q * roll,
+                         front + (1 - q) * roll, front - (1 - q) * roll)
                 if min(loads) <= 0.0:
                     return None
                 cl = contact_at_load(r.soil, r.wheel, loads[0], sl, beta)
                 cr = contact_at_load(r.soil, r.wheel, loads[1], sr, beta)
+                tilt = (cl.sinkage - cr.sinkage) / (2.0 * e)            # sin(roll)
                 f_front = (r.towed_fx(loads[2]), r.towed_fx(loads[3]))
                 rear, front = r.pitch_loads([(cl.fx, cl.torque), (cr.fx, cr.torque)], f_front,
                                             weight, moment=(zp - rover.cg_above_axle) * px)
@@ -262,21 +308,23 @@ def _hold(r: _Rover, push, direction, point, guess):
     def residual(z):
         state = balance(z)
         if state is None:
-            return np.full(3, 1e3)
-        _, cl, cr, f_front = state
+            return np.full(4, 1e3)
+        loads, cl, cr, _ = state
         beta = float(z[2])
-        ff = f_front[0] + f_front[1]
-        fx = cl.fx + cr.fx + ff * math.cos(beta) + px
-        fy = cl.fy + cr.fy + ff * math.sin(beta) + py
+        roll_angle = math.asin((cl.sinkage - cr.sinkage) / (2.0 * e))   # left side down
+        left = r.caster(loads[2], 1.0, beta, roll_angle)
+        right = r.caster(loads[3], -1.0, beta, roll_angle)
+        fx = cl.fx + cr.fx + left[0] + right[0] + px
+        fy = cl.fy + cr.fy + left[1] + right[1] + py
         mz = (-d * cl.fy - e * cl.fx + cl.yaw_moment - d * cr.fy + e * cr.fx + cr.yaw_moment
-              + xf * math.sin(beta) * ff + e * math.cos(beta) * (f_front[1] - f_front[0])
-              + xp * py - yp * px)
-        return np.array([fx / 10.0, fy / 10.0, mz / 2.0])
+              + left[2] + right[2] + xp * py - yp * px)
+        plane = (cl.sinkage - cr.sinkage) - (r.towed(loads[2])[1] - r.towed(loads[3])[1])
+        return np.array([fx / 10.0, fy / 10.0, mz / 2.0, plane / 1e-3])
 
     sol = optimize.root(residual, guess, method="hybr", options={"xtol": 1e-8})
     if not sol.success or np.max(np.abs(residual(sol.x))) > 1e-4:
         return None
-    sl, sr, beta = sol.x
+    sl, sr, beta, _ = sol.x
     if abs(beta) > r.max_sideslip:
         return None
     _, cl, cr, _ = balance(sol.x)
@@ -287,11 +335,13 @@ def _hold(r: _Rover, push, direction, point, guess):
 
 
 def _max_push(r: _Rover, direction, point, tol=0.25) -> float:
-    """Largest push (N) ``_hold`` balances: bisection from the unpushed state (M3)."""
-    guess = _hold(r, 0.0, direction, point, np.array([0.2, 0.2, 0.0]))
+    """Largest push (N) ``_hold`` balances: bisection from a 1 N push, each solve started
+    from the last balanced one (M3; without a push the roll share q is undetermined)."""
+    lo = 1.0
+    guess = _hold(r, lo, direction, point, np.array([0.2, 0.2, 0.0, 0.5]))
     if guess is None:
         return 0.0
-    lo, hi = 0.0, 20.0
+    hi = 20.0
     while True:                        # bracket
         z = _hold(r, hi, direction, point, guess)
         if z is None:

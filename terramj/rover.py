@@ -48,6 +48,8 @@ class RoverParams:
     motor_stall_torque: float = 0.5        # N m at the motor for action 1 (choice)
     motor_back_emf: float = 1.0416667e-4   # N m s/rad at the motor: no-load 60 rad/s at the wheel
     front_wheel_inertia: float = 0.1       # spin inertia of a caster wheel, kg m^2 (MJCF)
+    front_wheel_mass: float = 2.0          # a caster wheel's mass, kg (MJCF)
+    caster_trail: float = 0.05             # caster wheel centre behind its steering axis, m
     cg_height: float = 0.316               # C.G. above the ground, m: the MJCF's home keyframe
     #                                        (0.313 at rest on seed_sand: rear wheels sink more)
     cg_above_axle: float = 0.0867          # C.G. above the axles' plane, m (MJCF masses)

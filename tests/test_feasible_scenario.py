@@ -69,13 +69,53 @@ def test_envelope_slope_brackets_the_simulated_climb_limit():
     assert abs(progress[1.15]) < 0.05
 
 
+def _pushed(soil, push, speed, ramp=15.0, hold=15.0):
+    """Straight run at ``speed`` with a lateral push at the chassis centre of mass ramped
+    to ``push`` N over ``ramp`` s from t = 5 s, then held: speed held by a PI loop on the
+    summed wheel command, heading by a PID loop on their difference, the rover free to
+    crab. (speed, heading change deg) per control step over the last 5 s."""
+    env = tasks.load("rover", "drive", task_kwargs={"soil": soil, "random": 0,
+                                                    "time_limit": 5.0 + ramp + hold + 1.0})
+    env.reset()
+    ph = env.physics
+    chassis = ph.model.name2id("chassis", "body")
+    heading0 = measure(ph).heading
+    speed_integral = heading_integral = 0.0
+    log = []
+    for _ in range(int(round((5.0 + ramp + hold) / CONTROL_PERIOD))):
+        m = measure(ph)
+        error = speed - float(np.hypot(*m.velocity))
+        speed_integral = np.clip(speed_integral + error * CONTROL_PERIOD, -1.0, 1.0)
+        common = 1.0 * error + speed_integral + 0.1
+        dh = (m.heading - heading0 + math.pi) % (2.0 * math.pi) - math.pi
+        heading_integral = np.clip(heading_integral + dh * CONTROL_PERIOD, -1.0, 1.0)
+        turn = -4.0 * dh - 1.0 * m.yaw_rate - 2.0 * heading_integral
+        p = push * min(max((m.t - 5.0) / ramp, 0.0), 1.0)
+        ph.data.xfrc_applied[chassis, :3] = (-math.sin(m.heading) * p,
+                                             math.cos(m.heading) * p, 0.0)
+        env.step(np.clip([common - turn, common + turn], -1.0, 1.0))
+        log.append((float(np.hypot(*m.velocity)), math.degrees(dh)))
+    return np.array(log[-int(round(5.0 / CONTROL_PERIOD)):])
+
+
+def test_envelope_push_brackets_the_simulated_push_limit():
+    """15 % below the envelope's largest lateral push the rover holds its speed and heading
+    (crabbing); 15 % above it, it cannot (its pushed-side driven wheel spins out)."""
+    e = envelope("seed_sand", speed=1.0)
+    held = _pushed("seed_sand", 0.85 * e.max_push_N, 1.0)
+    assert held[:, 0].min() > 0.95
+    assert np.abs(held[:, 1]).max() < 1.0
+    lost = _pushed("seed_sand", 1.15 * e.max_push_N, 1.0)
+    assert lost[:, 0].mean() < 0.5
+
+
 def test_envelope_values_are_physical():
     """Firmer soil gives more of everything; the loose reference soil cannot hold 150 N."""
     loose, firm = envelope("seed_sand", speed=2.0), envelope("sandy_loam", speed=2.0)
     for key in ("accel_mps2", "max_push_N", "lateral_accel_mps2", "max_slope_deg"):
         assert getattr(firm, key) > getattr(loose, key)
     assert loose.max_push_N < DISTURBANCES["reference"].amplitude
-    assert DISTURBANCES["default"].amplitude <= 0.5 * loose.max_push_N + 1e-9
+    assert DISTURBANCES["default"].amplitude <= 0.5 * loose.max_push_N
     # Table 1's soil cannot propel the rover: no acceleration, no push, no slope
     dead = envelope("seed_table1", speed=1.0)
     assert dead.accel_mps2 < 0 and dead.max_push_N == 0.0 and dead.max_slope_deg == 0.0

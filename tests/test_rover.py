@@ -64,13 +64,18 @@ def test_table2_mass_properties(scene):
 
 def test_rover_facts_are_the_mjcf(scene):
     """The RoverParams the envelope, the disturbance and the estimators use, derived here
-    from the MJCF: chassis centre of mass, caster wheel spin inertia, C.G. height."""
+    from the MJCF: chassis centre of mass, caster wheel spin inertia, mass and trail,
+    C.G. height."""
     model, data = scene
     chassis = model.body("chassis").id
     assert np.allclose(model.body_ipos[chassis], ROVER.chassis_com)
     wheel = model.body("front_left_wheel").id
     armature = model.dof_armature[model.joint("front_left_spin").dofadr[0]]
     assert model.body_inertia[wheel][1] + armature == pytest.approx(ROVER.front_wheel_inertia)
+    assert model.body_mass[wheel] == pytest.approx(ROVER.front_wheel_mass)
+    assert -model.body_pos[wheel][0] == pytest.approx(ROVER.caster_trail)       # trail
+    caster = model.body("front_left_caster").id     # chassis frame = C.G. frame (below)
+    assert model.body_pos[caster][0] - ROVER.caster_trail == pytest.approx(ROVER.front_axle)
     mujoco.mj_resetDataKeyframe(model, data, 0)
     mujoco.mj_forward(model, data)
     com = data.subtree_com[chassis]
