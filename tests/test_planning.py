@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from terramj.obstacles import EntrapmentRegion, Obstacle, make_world
+from terramj.obstacles import EntrapmentRegion, Obstacle, make_world, surface_distance
 from terramj.planning import PlanningError, PlanningProblem, plan, replan
 from terramj.planning import swarm
 from terramj.planning.chaos import MAPS, ChaoticSequence
@@ -160,3 +160,26 @@ def test_entrapment_regions_are_avoided():
     result = plan((5, 5), (100, 100), [region], seed=0)
     t = np.linspace(0, result.times[-1], 2000)
     assert (np.linalg.norm(result.position(t) - region.center, axis=1) - 8.0).min() >= 1.35
+
+
+def test_every_reference_seed_plans_a_path_that_keeps_clear_of_moving_obstacles():
+    """Seeds 0-9 of the reference layout (the compare seeds): the first plan exists and,
+    checked independently along its timed path every 0.1 m, keeps the footprint plus margin
+    from every obstacle, moving ones where they are when the rover passes. (Seed 9 needs
+    the stage-2 fallback: its first detour attempts around a moving obstacle fail.)"""
+    from terramj import tasks as suite
+    from terramj.planning.planner import _resample
+    for seed in range(10):
+        env = suite.load("rover", "navigate_dynamic", task_kwargs=dict(random=seed,
+                                                                        layout="reference"))
+        env.reset()
+        world = env.physics.world
+        result = plan(world.start, world.goal, list(world.obstacles) + list(world.entrapments),
+                      world.bounds, seed=seed, speed=2.0)
+        n = int(result.length / 0.1) + 2
+        points = _resample(result.waypoints, n)
+        times = result.times[0] + np.linspace(0.0, result.length, n) / 2.0
+        d = surface_distance(list(world.obstacles), points, times, world.bounds)
+        for region in world.entrapments:      # soft patches: kept clear of as obstacles
+            d = np.minimum(d, np.linalg.norm(points - region.center, axis=1) - region.radius)
+        assert d.min() >= 0.9 + 0.5 - 0.05, seed

@@ -156,7 +156,8 @@ def _refine(problem, path, method, rng, n_particles, iterations, chaos, tol, pat
 
 
 def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoints=3,
-         n_particles=40, iterations=300, restarts=6, refine_iterations=150, speed=1.0, horizon=None,
+         n_particles=40, iterations=300, restarts=6, refine_iterations=150,
+         refine_attempts=3, speed=1.0, horizon=None,
          kappa=0.5, w1=0.5, w2=0.5, w_length=1.0, footprint=None, margin=0.5, chaos="sinusoidal",
          alpha0=None, gamma=0.985, t0=0.0, init_path=None, tol=1e-7, patience=80,
          snap=0.5, raise_on_failure=True) -> PlanResult:
@@ -166,6 +167,9 @@ def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoi
     :class:`terramj.obstacles.EntrapmentRegion`. method: "capso" (default), "apso", "pso"
     (E27-E28) or "pso_inertia" (E29). waypoints: free waypoints K (plus the free end).
     restarts: independent global swarms (different seeds), the best one is kept.
+    refine_attempts: stage-2 swarms (fresh draws) tried, in turn, until one finds a detour
+    around the moving obstacles that keeps the clearance; if none does, global swarms on the
+    full cost warm-started from the static path (with K + 1, then 2 (K + 1) free points).
     speed: nominal travel speed (m/s) of the time parameterization. Raises
     :class:`PlanningError` if no path keeps ``footprint + margin`` m from every obstacle
     (unless ``raise_on_failure`` is False, then ``.feasible`` says it).
@@ -198,13 +202,38 @@ def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoi
     iterations_run = sum(r.iterations for r in runs)
     evaluations = sum(r.evaluations for r in runs)
     if problem.moving:
-        path, refined = _refine(problem, path, method, rng, n_particles, refine_iterations,
-                                chaos, tol, patience)
-        if refined is not None:
-            end = np.broadcast_to(path[-1], (refined.iterations, 2))
+        static_path, tries = path, []
+        for _ in range(int(refine_attempts)):   # stage 2, a fresh swarm until one is safe
+            candidate, refined = _refine(problem, static_path, method, rng, n_particles,
+                                         refine_iterations, chaos, tol, patience)
+            if refined is None:                 # no conflict with a moving obstacle
+                break
+            end = np.broadcast_to(candidate[-1], (refined.iterations, 2))
             history.append(np.column_stack([refined.history_cost, end]))
             iterations_run += refined.iterations
             evaluations += refined.evaluations
+            tries.append((problem.evaluate(candidate, goal_leg=False)[0], candidate))
+            if tries[-1][0][3] == 0.0:
+                break
+        if tries and tries[-1][0][3] != 0.0:
+            # no local detour: swarms on the full cost, from the static path, with as many
+            # and twice as many free points
+            for k in (n_points, 2 * n_points):
+                lo_k, hi_k = _box(problem, k)
+                run = swarm.minimize(
+                    problem.cost, lo_k, hi_k, rule=method, n_particles=n_particles,
+                    iterations=iterations, seed=int(rng.integers(2 ** 31)),
+                    init=_initial_swarm(problem, k, n_particles, rng, static_path, 0.05),
+                    alpha0=_STEP.get(method, 0.2) if alpha0 is None else alpha0, gamma=gamma,
+                    chaos=chaos, tol=tol, patience=patience)
+                iterations_run += run.iterations
+                evaluations += run.evaluations
+                candidate = _finish(problem, problem.paths_from(run.x[None])[0], snap)
+                tries.append((problem.evaluate(candidate, goal_leg=False)[0], candidate))
+                if tries[-1][0][3] == 0.0:
+                    break
+        if tries:      # the first safe one, else the one that comes least close
+            path = min(tries, key=lambda c: (c[0][3] != 0.0, c[0][3]))[1]
     cols = problem.evaluate(path, goal_leg=False)[0]
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
     times = t0 + np.concatenate([[0.0], np.cumsum(seg)]) / problem.speed
