@@ -69,6 +69,8 @@ RELAXATION_OVER_K = 0.1
 #: |R omega + V_x| (m/s) beyond which the rolling direction is taken as changed (C3); below
 #: it the last direction holds, so that a wheel at rest does not flip its mirrored states.
 REVERSAL_SPEED = 0.02
+#: Column of the Janosi-Hanamoto K in a soil row (the relaxation length's default scale).
+_K_COLUMN = soil_lib.PARAM_FIELDS.index("K")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -181,7 +183,7 @@ def _couple(bodies, roots, xpos, xmat, xipos, cvel, subtree_com, xfrc, state, me
                 break
         # shear-displacement states (C3): slip, sideslip and travel relax toward their
         # kinematic values over the relaxation length L; implicit Euler, stable for any dt
-        L = relaxation if relaxation > 0.0 else RELAXATION_OVER_K * soil_rows[row, 5]
+        L = relaxation if relaxation > 0.0 else RELAXATION_OVER_K * soil_rows[row, _K_COLUMN]
         speed = math.sqrt(v_long * v_long + v_lat * v_lat)
         ref = max(abs(rim), abs(v_long))
         sx = (memory[k, 0] + dt * (rim - v_long) / L) / (1.0 + dt * ref / L)

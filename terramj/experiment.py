@@ -190,11 +190,10 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
     next_check = config.replan_period
     steps = (int(round(config.duration / env.control_timestep())) if config.duration
              else 10 ** 9)
-    for k in range(steps):
-        m = measure(physics)
+    here = m.tracking_point(d_o)
+    for k in range(steps):        # m, here: the state after the last step (measured once)
         soil_estimator.update(m)
         force_hat = disturbance_estimator.update(m)
-        here = m.tracking_point(d_o)
         if m.t >= next_check:
             next_check += config.replan_period
             if abs(soil_estimator.n - traction_n) > 0.02 * traction_n:   # K1 from the estimate

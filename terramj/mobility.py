@@ -19,7 +19,8 @@ from terramj.terramechanics import (Wheel, contact_at_load, drawbar_pull, static
                                     wheel_forces)
 
 __all__ = ["MOBILITY_SLIPS", "MobilityRow", "mobility_row", "mobility_table", "format_table",
-           "towed_slip", "rover_net_pull", "Envelope", "envelope", "useful_slip"]
+           "towed_slip", "rover_net_pull", "Envelope", "envelope", "useful_slip",
+           "PushBalance", "push_balance"]
 
 MOBILITY_SLIPS = (0.0, 0.1, 0.2, 0.4, 0.6)
 TORQUE_SLIP = 0.2
@@ -191,10 +192,10 @@ class _Rover:
         """fx (N, negative: resistance) of a towed front wheel at ``load`` (N)."""
         return self.towed(load)[0]
 
-    def caster(self, load, side, beta, roll):
+    def caster(self, load, side, beta, sin_roll):
         """Body-frame force (Fx, Fy, N) and yaw moment (N m) about the C.G. of a free
         caster's wheel at ``load`` (N) on ``side`` (+1 left, -1 right), the rover moving at
-        the body sideslip ``beta`` and rolled by ``roll`` (rad, left side down) (M3).
+        the body sideslip ``beta`` and rolled by asin(``sin_roll``) (left side down) (M3).
 
         The caster turns until its soil forces balance about the steering axis. On a rolled
         chassis the axis leans, and the wheel's net vertical force V (soil load less its
@@ -205,7 +206,7 @@ class _Rover:
         t = rover.caster_trail
         fx, _, stiffness, lever = self.towed(load)
         vertical = load - rover.front_wheel_mass * GRAVITY
-        fy = vertical * t * math.sin(roll) / max(t - lever, 1e-3)
+        fy = vertical * t * sin_roll / max(t - lever, 1e-3)
         heading = beta - fy / stiffness         # the caster's heading in the body frame
         c, s = math.cos(heading), math.sin(heading)
         force_x, force_y = fx * c - fy * s, fx * s + fy * c
@@ -264,9 +265,9 @@ def _accel(r: _Rover, sign: float) -> float:
 
 
 def _hold(r: _Rover, push, direction, point, guess):
-    """Rear slips, body sideslip and the rear axle's share of the roll transfer
-    (s_l, s_r, beta, q) that hold speed and heading against a push (M3), with
-    |beta| <= r.max_sideslip; None when there are none.
+    """(z, sin(roll)): the rear slips, body sideslip and the rear axle's share of the roll
+    transfer z = (s_l, s_r, beta, q) that hold speed and heading against a push (M3), with
+    |beta| <= r.max_sideslip, and the roll they give; None when there are none.
 
     The roll transfer is statically indeterminate between the axles; the rigid chassis
     keeps the four wheel centres in one plane, so the rear wheels' sinkage difference
@@ -280,7 +281,7 @@ def _hold(r: _Rover, push, direction, point, guess):
     cg_height = r.axle_height + rover.cg_above_axle
 
     def balance(z):
-        """(loads, left contact, right contact, towed front fx) at z, or None."""
+        """(loads, left contact, right contact, sin(roll)) at z, or None."""
         sl, sr, beta, q = (float(v) for v in z)
         if not (-0.95 <= sl <= 0.95 and -0.95 <= sr <= 0.95 and abs(beta) < 1.2
                 and -0.5 <= q <= 1.5):
@@ -303,17 +304,16 @@ def _hold(r: _Rover, push, direction, point, guess):
                                             weight, moment=(zp - rover.cg_above_axle) * px)
         except ValueError:
             return None
-        return loads, cl, cr, f_front
+        return loads, cl, cr, tilt
 
     def residual(z):
         state = balance(z)
         if state is None:
             return np.full(4, 1e3)
-        loads, cl, cr, _ = state
+        loads, cl, cr, tilt = state
         beta = float(z[2])
-        roll_angle = math.asin((cl.sinkage - cr.sinkage) / (2.0 * e))   # left side down
-        left = r.caster(loads[2], 1.0, beta, roll_angle)
-        right = r.caster(loads[3], -1.0, beta, roll_angle)
+        left = r.caster(loads[2], 1.0, beta, tilt)
+        right = r.caster(loads[3], -1.0, beta, tilt)
         fx = cl.fx + cr.fx + left[0] + right[0] + px
         fy = cl.fy + cr.fy + left[1] + right[1] + py
         mz = (-d * cl.fy - e * cl.fx + cl.yaw_moment - d * cr.fy + e * cr.fx + cr.yaw_moment
@@ -327,35 +327,52 @@ def _hold(r: _Rover, push, direction, point, guess):
     sl, sr, beta, _ = sol.x
     if abs(beta) > r.max_sideslip:
         return None
-    _, cl, cr, _ = balance(sol.x)
+    _, cl, cr, tilt = balance(sol.x)
     for s, c in ((sl, cl), (sr, cr)):
         if abs(s) > 0.9 or not r.torque_ok(c, s):
             return None
-    return sol.x
+    return sol.x, tilt
+
+
+def _continued(r: _Rover, push, direction, point, guess, lo):
+    """``_hold`` at ``push``, continued from a balance ``guess`` at ``lo`` N in steps of at
+    most 20 N (a far jump can land on no solution); None if a step has none."""
+    steps = max(int(math.ceil((push - lo) / 20.0)), 1)
+    held = None
+    for p in np.linspace(lo, push, steps + 1)[1:]:
+        held = _hold(r, p, direction, point, guess)
+        if held is None:
+            return None
+        guess = held[0]
+    return held
+
+
+#: _hold's start at a 1 N push: light driving slips, no sideslip, the roll split evenly.
+_FIRST_GUESS = np.array([0.2, 0.2, 0.0, 0.5])
 
 
 def _max_push(r: _Rover, direction, point, tol=0.25) -> float:
     """Largest push (N) ``_hold`` balances: bisection from a 1 N push, each solve started
     from the last balanced one (M3; without a push the roll share q is undetermined)."""
     lo = 1.0
-    guess = _hold(r, lo, direction, point, np.array([0.2, 0.2, 0.0, 0.5]))
-    if guess is None:
+    held = _hold(r, lo, direction, point, _FIRST_GUESS)
+    if held is None:
         return 0.0
-    hi = 20.0
+    guess, hi = held[0], 20.0
     while True:                        # bracket
-        z = _hold(r, hi, direction, point, guess)
-        if z is None:
+        held = _hold(r, hi, direction, point, guess)
+        if held is None:
             break
-        lo, guess, hi = hi, z, 2.0 * hi
+        lo, guess, hi = hi, held[0], 2.0 * hi
         if hi > 1e4:
             return math.inf
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
-        z = _hold(r, mid, direction, point, guess)
-        if z is None:
+        held = _hold(r, mid, direction, point, guess)
+        if held is None:
             hi = mid
         else:
-            lo, guess = mid, z
+            lo, guess = mid, held[0]
     return lo
 
 
@@ -398,6 +415,52 @@ def useful_slip(soil: Soil, wheel: Wheel, load: float) -> float:
     return float(s0 + (target - p0) / (p1 - p0) * (s1 - s0))
 
 
+def _prepare(soil, speed, rover, push_point, max_sideslip_deg):
+    """(_Rover, push point) from the public arguments, checked (ValueError naming them)."""
+    from terramj import soil as soil_lib
+
+    soil = soil_lib.get(soil)
+    if not (math.isfinite(speed) and speed >= 0.0):
+        raise ValueError(f"speed must be finite and >= 0 m/s, got {speed!r}")
+    point = tuple(float(v) for v in (rover.chassis_com if push_point is None else push_point))
+    if len(point) != 3 or not all(math.isfinite(v) for v in point):
+        raise ValueError(f"push_point must be (forward, left, up) in m, got {push_point!r}")
+    if not (math.isfinite(max_sideslip_deg) and 0.0 < max_sideslip_deg < 60.0):
+        raise ValueError(f"max_sideslip_deg must be in (0, 60), got {max_sideslip_deg!r}")
+    return _Rover(soil, rover, speed, math.radians(max_sideslip_deg)), point
+
+
+@dataclasses.dataclass(frozen=True)
+class PushBalance:
+    """How the rover holds a push (M3): the rear wheels' slips, the body sideslip (deg,
+    the velocity's angle to the heading), the rear axle's share of the roll transfer and
+    sin(roll) (left side down positive)."""
+
+    slip_left: float
+    slip_right: float
+    sideslip_deg: float
+    rear_roll_share: float
+    sin_roll: float
+
+
+def push_balance(soil, push: float, speed: float = 1.0, rover: RoverParams = ROVER,
+                 push_direction_deg: float = 90.0, push_point=None,
+                 max_sideslip_deg: float = MAX_SIDESLIP_DEG) -> PushBalance | None:
+    """M3's balance against a push of ``push`` N (arguments as :func:`envelope`), followed
+    from a 1 N push in steps; None beyond the envelope's limit."""
+    if not (math.isfinite(push) and push >= 1.0):
+        raise ValueError(f"push must be finite and >= 1 N, got {push!r}")
+    r, point = _prepare(soil, speed, rover, push_point, max_sideslip_deg)
+    direction = math.radians(push_direction_deg)
+    first = _hold(r, 1.0, direction, point, _FIRST_GUESS)
+    held = first if first is None or push == 1.0 else _continued(r, push, direction, point,
+                                                                  first[0], 1.0)
+    if held is None:
+        return None
+    (sl, sr, beta, q), tilt = held
+    return PushBalance(float(sl), float(sr), math.degrees(beta), float(q), float(tilt))
+
+
 def envelope(soil, speed: float = 1.0, rover: RoverParams = ROVER,
              push_direction_deg: float = 90.0, push_point=None,
              max_sideslip_deg: float = MAX_SIDESLIP_DEG) -> Envelope:
@@ -410,17 +473,8 @@ def envelope(soil, speed: float = 1.0, rover: RoverParams = ROVER,
     ``max_sideslip_deg``; beyond it a path follower has to turn into the push. The lateral push is resisted either way; its
     magnitude is the same toward the right by symmetry.
     """
-    from terramj import soil as soil_lib
-
-    soil = soil_lib.get(soil)
-    if not (math.isfinite(speed) and speed >= 0.0):
-        raise ValueError(f"speed must be finite and >= 0 m/s, got {speed!r}")
-    point = tuple(float(v) for v in (rover.chassis_com if push_point is None else push_point))
-    if len(point) != 3 or not all(math.isfinite(v) for v in point):
-        raise ValueError(f"push_point must be (forward, left, up) in m, got {push_point!r}")
-    if not (math.isfinite(max_sideslip_deg) and 0.0 < max_sideslip_deg < 60.0):
-        raise ValueError(f"max_sideslip_deg must be in (0, 60), got {max_sideslip_deg!r}")
-    r = _Rover(soil, rover, speed, math.radians(max_sideslip_deg))
+    r, point = _prepare(soil, speed, rover, push_point, max_sideslip_deg)
+    soil = r.soil
     direction = math.radians(push_direction_deg)
     return Envelope(
         soil=soil.name, speed=float(speed), accel_mps2=_accel(r, 1.0), brake_mps2=_accel(r, -1.0),

@@ -82,16 +82,19 @@ class RoverParams:
         k = self.mass * self.rear_axle * self.wheel_radius ** 2
         return k * r * r / self.d2, -k * vx * r / self.d1
 
+    def _back_emf_torque(self, wheel_speed):
+        """The motor line's speed term (N m at the motor) at ``wheel_speed`` (rad/s)."""
+        return self.motor_back_emf * self.gear_ratio * wheel_speed
+
     def motor_torque_range(self, wheel_speed):
         """(lowest, highest) motor torque (N m, at the motor; x gear_ratio at the wheel) at
         ``wheel_speed`` (rad/s): +-stall torque minus the back EMF (the MJCF motor line)."""
-        emf = self.motor_back_emf * self.gear_ratio * wheel_speed
+        emf = self._back_emf_torque(wheel_speed)
         return -self.motor_stall_torque - emf, self.motor_stall_torque - emf
 
     def motor_action(self, torque, wheel_speed):
         """Normalized motor command that yields motor ``torque`` (N m) at ``wheel_speed`` (rad/s)."""
-        back_emf = self.motor_back_emf * self.gear_ratio * wheel_speed
-        return (torque + back_emf) / self.motor_stall_torque
+        return (torque + self._back_emf_torque(wheel_speed)) / self.motor_stall_torque
 
     @property
     def wheel(self) -> Wheel:

@@ -472,18 +472,25 @@ def static_sinkage(soil: Soil, wheel: Wheel, load, slip=0.0, *, points: int = DE
     shape = np.broadcast_shapes(load_arr.shape, slip_arr.shape)
     loads = np.broadcast_to(load_arr, shape).ravel()
     slips = np.broadcast_to(slip_arr, shape).ravel()
-    h_max = wheel.radius * (1.0 - 1e-9)
-    result = np.empty(loads.shape)
-    for i, (W, S) in enumerate(zip(loads, slips)):
-        def residual(hh):
-            return wheel_forces(soil, wheel, hh, S, points=points).fz - W
-        if residual(h_max) < 0.0:
-            raise ValueError(
-                f"load {W:.1f} N exceeds the bearing capacity of soil {soil.name or soil!r} "
-                f"for this wheel (sinks to the axle)")
-        result[i] = optimize.brentq(residual, 0.0, h_max, xtol=1e-12, rtol=1e-12)
-    result = result.reshape(shape)
+    x, w = gauss_legendre(points)
+    result = np.array([_sinkage_at(soil, wheel, W, S, 0.0, x, w, 1e-12)
+                       for W, S in zip(loads, slips)]).reshape(shape)
     return float(result) if shape == () else result
+
+
+def _sinkage_at(soil, wheel, load, slip, tan_alpha, x, w, tol):
+    """Sinkage (m) at which fz(h, slip, alpha) == ``load`` (N): Brent's method on (0, R)
+    to ``tol``; ``ValueError`` when the soil cannot carry the load above the axle."""
+    row, R, b = soil.params()[0], wheel.radius, wheel.width
+
+    def residual(h):
+        return _one_wheel(h, slip, tan_alpha, row, R, b, x, w)[2] - load
+
+    h_max = R * (1.0 - 1e-9)
+    if residual(h_max) < 0.0:
+        raise ValueError(f"load {load:.1f} N exceeds the bearing capacity of soil "
+                         f"{soil.name or soil!r} for this wheel (sinks to the axle)")
+    return optimize.brentq(residual, 0.0, h_max, xtol=tol, rtol=tol)
 
 
 def drawbar_pull(soil: Soil, wheel: Wheel, load, slip, *, points: int = DEFAULT_POINTS):
@@ -527,16 +534,8 @@ def contact_at_load(soil: Soil, wheel: Wheel, load: float, slip: float,
     if not (math.isfinite(slip_angle) and abs(slip_angle) < 0.5 * math.pi):
         raise ValueError(f"slip_angle must be in (-pi/2, pi/2), got {slip_angle!r}")
     x, w = gauss_legendre(points)
-    row = soil.params()[0]
-    R, b, tan_a = wheel.radius, wheel.width, math.tan(slip_angle)
-
-    def residual(h):
-        return _one_wheel(h, slip, tan_a, row, R, b, x, w)[2] - load
-
-    h_max = R * (1.0 - 1e-9)
-    if residual(h_max) < 0.0:
-        raise ValueError(f"load {load:.1f} N exceeds the bearing capacity of soil "
-                         f"{soil.name or soil!r} for this wheel (sinks to the axle)")
-    h = optimize.brentq(residual, 0.0, h_max, xtol=1e-10, rtol=1e-10)
-    fx, fy, fz, torque, _, my_lat, _ = _one_wheel(h, slip, tan_a, row, R, b, x, w)
+    tan_a = math.tan(slip_angle)
+    h = _sinkage_at(soil, wheel, load, slip, tan_a, x, w, 1e-10)
+    fx, fy, fz, torque, _, my_lat, _ = _one_wheel(h, slip, tan_a, soil.params()[0],
+                                                  wheel.radius, wheel.width, x, w)
     return WheelContact(h, fx, fy, fz, torque, my_lat)

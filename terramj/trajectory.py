@@ -111,11 +111,9 @@ def path_speed_limit(curvature, speed: float, lateral_accel: float) -> np.ndarra
 def timed_reference(points, curvature, speed: float, accel: float, brake: float,
                     lateral_accel: float, t0: float = 0.0, start_speed: float = 0.0,
                     min_speed: float = 0.05) -> Reference:
-    """The samples timed by the forward-backward pass (R2); a :class:`Reference`.
-
-    ``speed_limit`` (the curvature and nominal limits, without the acceleration phases) is
-    kept on the result for the governor's catch-up.
-    """
+    """The samples timed by the forward-backward pass (R2): a :class:`Reference` with its
+    ``speed`` and its ``speed_limit`` (the curvature and nominal limits, without the
+    acceleration phases: the governor's catch-up stays under it)."""
     for name, value in (("speed", speed), ("accel", accel), ("brake", brake),
                         ("lateral_accel", lateral_accel)):
         if not (math.isfinite(value) and value > 0):
@@ -128,11 +126,7 @@ def timed_reference(points, curvature, speed: float, accel: float, brake: float,
     v = speed_profile(ds, end, max(start_speed, 0.0), accel, brake)
     v_mean = np.maximum(0.5 * (v[1:] + v[:-1]), min_speed)
     times = t0 + np.concatenate([[0.0], np.cumsum(ds / v_mean)])
-    reference = Reference(pts, times)
-    reference.speed = v
-    reference.speed_limit = limit
-    reference.curvature = np.asarray(curvature, dtype=np.float64)
-    return reference
+    return Reference(pts, times, speed=v, speed_limit=limit)
 
 
 class GovernedReference:
@@ -182,11 +176,10 @@ class GovernedReference:
         if rate >= 1.0 and self.delay > 0.0:
             k = self._index(self.tau)
             ref = self.reference
-            room = getattr(ref, "speed_limit", None)
             speed = float(np.linalg.norm(ref.velocity(self.tau)))
             cap = 1.0 + self.catch_up
-            if room is not None and speed > 1e-9:
-                cap = min(cap, float(room[k + 1]) / speed)
+            if ref.speed_limit is not None and speed > 1e-9:
+                cap = min(cap, float(ref.speed_limit[k + 1]) / speed)
             rate = max(1.0, min(cap, 1.0 + self.delay / max(dt, 1e-9)))
         self.rate = rate
         self.tau = min(self.tau + rate * dt, self.reference.end_time)

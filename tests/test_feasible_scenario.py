@@ -8,6 +8,7 @@ import pytest
 from terramj import tasks
 from terramj.control import Reference, make
 from terramj.disturbance import DISTURBANCES, Disturbance
+from terramj.envelope_sim import pushed_run
 from terramj.experiment import run_experiment
 from terramj.mobility import envelope
 from terramj.rover import CONTROL_PERIOD, ROVER
@@ -69,33 +70,12 @@ def test_envelope_slope_brackets_the_simulated_climb_limit():
     assert abs(progress[1.15]) < 0.05
 
 
-def _pushed(soil, push, speed, ramp=15.0, hold=15.0):
-    """Straight run at ``speed`` with a lateral push at the chassis centre of mass ramped
-    to ``push`` N over ``ramp`` s from t = 5 s, then held: speed held by a PI loop on the
-    summed wheel command, heading by a PID loop on their difference, the rover free to
-    crab. (speed, heading change deg) per control step over the last 5 s."""
-    env = tasks.load("rover", "drive", task_kwargs={"soil": soil, "random": 0,
-                                                    "time_limit": 5.0 + ramp + hold + 1.0})
-    env.reset()
-    ph = env.physics
-    chassis = ph.model.name2id("chassis", "body")
-    heading0 = measure(ph).heading
-    speed_integral = heading_integral = 0.0
-    log = []
-    for _ in range(int(round((5.0 + ramp + hold) / CONTROL_PERIOD))):
-        m = measure(ph)
-        error = speed - float(np.hypot(*m.velocity))
-        speed_integral = np.clip(speed_integral + error * CONTROL_PERIOD, -1.0, 1.0)
-        common = 1.0 * error + speed_integral + 0.1
-        dh = (m.heading - heading0 + math.pi) % (2.0 * math.pi) - math.pi
-        heading_integral = np.clip(heading_integral + dh * CONTROL_PERIOD, -1.0, 1.0)
-        turn = -4.0 * dh - 1.0 * m.yaw_rate - 2.0 * heading_integral
-        p = push * min(max((m.t - 5.0) / ramp, 0.0), 1.0)
-        ph.data.xfrc_applied[chassis, :3] = (-math.sin(m.heading) * p,
-                                             math.cos(m.heading) * p, 0.0)
-        env.step(np.clip([common - turn, common + turn], -1.0, 1.0))
-        log.append((float(np.hypot(*m.velocity)), math.degrees(dh)))
-    return np.array(log[-int(round(5.0 / CONTROL_PERIOD)):])
+def _pushed(soil, push, speed):
+    """(speed, heading change deg) per control step over the last 5 s of a straight run with
+    a lateral push ramped in and held (``terramj.envelope_sim.pushed_run``: speed and heading
+    held by PI loops on the wheel commands, the rover free to crab)."""
+    log = pushed_run(soil, push, speed)
+    return log[-int(round(5.0 / CONTROL_PERIOD)):, 1:3]
 
 
 def test_envelope_push_brackets_the_simulated_push_limit():
@@ -107,6 +87,24 @@ def test_envelope_push_brackets_the_simulated_push_limit():
     assert np.abs(held[:, 1]).max() < 1.0
     lost = _pushed("seed_sand", 1.15 * e.max_push_N, 1.0)
     assert lost[:, 0].mean() < 0.5
+
+
+def test_push_balance_is_the_simulated_steady_state():
+    """M3's balance at 40 N on seed_sand (1 m/s) against the simulation's steady state:
+    rear slips within 0.03, sideslip within 0.5 deg, roll within 5 %; beyond the envelope's
+    limit there is no balance."""
+    from terramj.envelope_sim import LOG_FIELDS
+    from terramj.mobility import push_balance
+
+    b = push_balance("seed_sand", 40.0, 1.0)
+    tail = pushed_run("seed_sand", 40.0, 1.0)[-int(round(5.0 / CONTROL_PERIOD)):].mean(axis=0)
+    sim = dict(zip(LOG_FIELDS, tail))
+    assert b.slip_left == pytest.approx(sim["slip_left"], abs=0.03)
+    assert b.slip_right == pytest.approx(sim["slip_right"], abs=0.03)
+    assert b.sideslip_deg == pytest.approx(sim["sideslip_deg"], abs=0.5)
+    assert b.sin_roll == pytest.approx(sim["sin_roll"], rel=0.05)
+    assert push_balance("seed_sand", 1.05 * envelope("seed_sand", speed=1.0).max_push_N,
+                        1.0) is None
 
 
 def test_envelope_values_are_physical():

@@ -25,10 +25,11 @@ import math
 
 import numpy as np
 
+from terramj.rover import ROVER, RoverParams
+
 #: Below this speed (m/s) the slip estimated from encoders and velocity is regularized
 #: (linear in the slip velocity), as a sensor-side estimate must be at rest.
 DEFAULT_SLIP_SPEED = 0.1
-from terramj.rover import ROVER, RoverParams
 
 __all__ = ["Measurement", "Reference", "Controller", "TractionLimit", "speed_profile",
            "wheel_kinematics"]
@@ -60,14 +61,20 @@ def _wheel_positions(rover: RoverParams) -> np.ndarray:
                      [rover.front_axle, e], [rover.front_axle, -e]])
 
 
+def _wheel_centre_velocity(m, rover: RoverParams) -> np.ndarray:
+    """(2, 4) body-frame velocity of each wheel centre: body velocity + r x position."""
+    pos = _wheel_positions(rover)
+    return np.array([m.velocity[0] - m.yaw_rate * pos[:, 1],
+                     m.velocity[1] + m.yaw_rate * pos[:, 0]])
+
+
 def wheel_kinematics(m, rover: RoverParams = ROVER, v0: float = DEFAULT_SLIP_SPEED):
     """Slip (E6, regularized as in the coupling) and slip angle (E5) of each wheel.
 
     Wheel-centre velocity = body velocity + r x position, in each wheel's own frame (casters
     turned by their steering angle); rim speed R omega from the wheel encoders.
     """
-    pos = _wheel_positions(rover)
-    v = np.array([m.velocity[0] - m.yaw_rate * pos[:, 1], m.velocity[1] + m.yaw_rate * pos[:, 0]])
+    v = _wheel_centre_velocity(m, rover)
     steer = np.concatenate([[0.0, 0.0], m.steer])
     c, s = np.cos(steer), np.sin(steer)
     v_long = c * v[0] + s * v[1]
@@ -95,15 +102,24 @@ def speed_profile(ds, limit, start_speed: float, accel: float, brake: float) -> 
 
 
 class Reference:
-    """A polyline traversed on a time schedule: ``waypoints`` (N, 2) m at ``times`` (N,) s."""
+    """A polyline traversed on a time schedule: ``waypoints`` (N, 2) m at ``times`` (N,) s.
 
-    def __init__(self, waypoints, times):
+    A schedule timed by a speed profile (:func:`terramj.trajectory.timed_reference`) also
+    carries ``speed``, the scheduled speed at each waypoint, and ``speed_limit``, the path's
+    own limit there (curvature and nominal speed, without the acceleration phases: what a
+    governor may catch up to); both m/s, None otherwise.
+    """
+
+    def __init__(self, waypoints, times, speed=None, speed_limit=None):
         self.waypoints = np.asarray(waypoints, dtype=np.float64)
         self.times = np.asarray(times, dtype=np.float64)
         if self.waypoints.ndim != 2 or self.waypoints.shape[1] != 2 or len(self.waypoints) < 2:
             raise ValueError("waypoints must be an (N >= 2) x 2 array")
         if self.times.shape != (len(self.waypoints),) or np.any(np.diff(self.times) <= 0):
             raise ValueError("times must be increasing, one per waypoint")
+        self.speed = None if speed is None else np.asarray(speed, dtype=np.float64)
+        self.speed_limit = None if speed_limit is None else np.asarray(speed_limit,
+                                                                       dtype=np.float64)
 
     @classmethod
     def from_plan(cls, result) -> "Reference":
@@ -254,8 +270,7 @@ class Controller:
         """
         tc = self.traction
         rover = self.rover
-        pos = _wheel_positions(rover)[:2]
-        v = m.velocity[0] - m.yaw_rate * pos[:, 1]
+        v = _wheel_centre_velocity(m, rover)[0, :2]         # the driven wheels, forward
         direction = np.where(m.wheel_speed[:2] >= 0.0, 1.0, -1.0)
         speed = np.maximum(direction * v, tc.min_speed)
         omega_star = speed / (rover.wheel_radius * (1.0 - tc.peak_slip))

@@ -186,16 +186,21 @@ def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoi
     problem = PlanningProblem(start, goal, tuple(obstacles), bounds, **kwargs)
     rng = np.random.default_rng(seed)
     n_points = int(waypoints) + 1
-    lo, hi = _box(problem, n_points)
     stage1 = problem.static_only()
+
+    def global_swarm(cost, k, init, swarm_seed):
+        """One global swarm over k free points (stage 1, and stage 2's last resort)."""
+        lo, hi = _box(problem, k)
+        return swarm.minimize(
+            cost, lo, hi, rule=method, n_particles=n_particles, iterations=iterations,
+            seed=swarm_seed, init=init,
+            alpha0=_STEP.get(method, 0.2) if alpha0 is None else alpha0, gamma=gamma,
+            chaos=chaos, tol=tol, patience=patience)
+
     runs = []
     for _ in range(int(restarts)):
         init = _initial_swarm(problem, n_points, n_particles, rng, init_path)
-        runs.append(swarm.minimize(
-            stage1.cost, lo, hi, rule=method, n_particles=n_particles, iterations=iterations,
-            seed=int(rng.integers(2 ** 31)), init=init,
-            alpha0=_STEP.get(method, 0.2) if alpha0 is None else alpha0, gamma=gamma,
-            chaos=chaos, tol=tol, patience=patience))
+        runs.append(global_swarm(stage1.cost, n_points, init, int(rng.integers(2 ** 31))))
     result = min(runs, key=lambda r: r.cost)
     path = _finish(problem, problem.paths_from(result.x[None])[0], snap)
     history = [np.column_stack([result.history_cost, result.history_x[:, -2:]])]
@@ -219,13 +224,9 @@ def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoi
             # no local detour: swarms on the full cost, from the static path, with as many
             # and twice as many free points
             for k in (n_points, 2 * n_points):
-                lo_k, hi_k = _box(problem, k)
-                run = swarm.minimize(
-                    problem.cost, lo_k, hi_k, rule=method, n_particles=n_particles,
-                    iterations=iterations, seed=int(rng.integers(2 ** 31)),
-                    init=_initial_swarm(problem, k, n_particles, rng, static_path, 0.05),
-                    alpha0=_STEP.get(method, 0.2) if alpha0 is None else alpha0, gamma=gamma,
-                    chaos=chaos, tol=tol, patience=patience)
+                swarm_seed = int(rng.integers(2 ** 31))
+                init = _initial_swarm(problem, k, n_particles, rng, static_path, 0.05)
+                run = global_swarm(problem.cost, k, init, swarm_seed)
                 iterations_run += run.iterations
                 evaluations += run.evaluations
                 candidate = _finish(problem, problem.paths_from(run.x[None])[0], snap)
