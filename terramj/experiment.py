@@ -1,20 +1,19 @@
 """The closed loop: task + planner (with re-planning) + controller + estimators + disturbance.
 
 :func:`run_experiment` builds the ``navigate_dynamic`` task (reference layout by default),
-plans with CAPSO from the rover's tracking point to the goal, and follows the plan at the
-nominal speed. The schedule is acceleration-limited (``Reference.from_path``): a rover at rest
-cannot follow a constant-speed one. The run goes until the goal (the C.G. within 1.5 m) or
-the time limit. At every control step (50 Hz) it:
+plans with CAPSO from the rover's tracking point to the goal, and follows the plan: smoothed
+and timed within the traction envelope, on a governed clock (docs/model.md R1-R3; with
+``governor=False`` the polyline on the former acceleration-limited schedule). The run goes
+until the goal (the C.G. within 1.5 m) or the give-up time. At every control step (50 Hz) it:
 
   1. measures (``sensing.measure``), updates the soil estimate (n, c) and the disturbance
      estimate (``estimation``);
   2. every ``replan_period`` s, checks the rest of the reference against the moving obstacles
-     where their model puts them when the rover will pass; on a conflict it re-plans from the
-     tracking point (``planning.replan``, warm-started) and re-times the new path from the
-     current speed;
-  3. when the rover has fallen more than ``retime_error`` m behind its schedule (pushed by the
-     disturbance, say), it re-times the rest of the path from where the rover is (counted in
-     ``retimes``; rms is always taken against the reference in force);
+     where their model puts them when the rover will pass; on a conflict it first slows on the
+     same path (R4, counted in ``yields``; governor only), and re-plans from the tracking
+     point (``planning.replan``, warm-started) only when no slower schedule is clear;
+  3. without the governor, when the rover has fallen more than ``retime_error`` m behind its
+     schedule, it re-times the rest of the path from where the rover is (``retimes``);
   4. applies the disturbance through ``xfrc_applied`` and the controller's motor commands.
 
 Every control step is logged; :func:`metrics` computes the metrics of the public contract.
@@ -55,7 +54,7 @@ class ExperimentConfig:
     accel: float = 0.5             # m/s^2, schedule's acceleration from rest
     duration: float | None = None  # s; default: until 20 s past the schedule in force
     disturbance: object = "default"  # a name of disturbance.DISTURBANCES or a Disturbance
-    governor: bool = True          # smoothed, envelope-timed path on a governed clock (R1-R3);
+    governor: bool = True          # smoothed, envelope-timed path on a governed clock (R1-R4);
     #                                False: the polyline on a fixed schedule, re-timed when
     #                                the rover is retime_error m behind (the former loop)
     n_moving: int = 3
@@ -107,6 +106,31 @@ def _remaining(reference: Reference, t: float, point) -> np.ndarray:
     ahead = np.vstack([reference.position(t), reference.waypoints[reference.times > t]])
     j = int(np.argmin(np.linalg.norm(ahead - point, axis=1)))
     return np.vstack([point, ahead[min(j + 1, len(ahead) - 1):]])
+
+
+#: R4: the speed caps (shares of the nominal speed) tried, in turn, before a re-plan
+YIELD_SPEEDS = (1.0, 0.75, 0.5, 0.3)
+
+
+def _arc(reference) -> np.ndarray:
+    """Arc length (m) at each waypoint of ``reference``."""
+    seg = np.linalg.norm(np.diff(reference.waypoints, axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(seg)])
+
+
+def _first_clear(path, s, caps, limits, world, t, start_speed, lookahead, clearance):
+    """(schedule, cap): the rest of the timed ``path`` from arc length ``s`` (m) re-timed
+    from ``start_speed`` at t under the first of ``caps`` (m/s) that keeps it clear of the
+    moving obstacles (R4); None if none does."""
+    arc = _arc(path)
+    k = int(np.clip(np.searchsorted(arc, s, side="right") - 1, 0, len(arc) - 2))
+    point = np.stack([np.interp(s, arc, path.waypoints[:, 0]),
+                      np.interp(s, arc, path.waypoints[:, 1])])
+    for cap in caps:
+        schedule = trajectory.retimed(path, k, point, cap, limits[0], limits[1], t, start_speed)
+        if schedule is not None and not _conflict(schedule, world, t, lookahead, clearance):
+            return schedule, cap
+    return None
 
 
 def _conflict(reference, world, t, lookahead, clearance):
@@ -166,6 +190,10 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
     base = _reference(path, config, limits, obstacles=static)
     reference = trajectory.GovernedReference(base) if config.governor else base
     references = [base]
+    # the path in force at full speed, the arc length (m) at which base starts on it (s0)
+    # and the speed cap base is timed under (R4)
+    path, s0, cap = base, 0.0, config.speed
+    yield_caps = [c * config.speed for c in YIELD_SPEEDS]
     controller = make(config.controller, soil=soil)
     controller.reset(reference)
     soil_estimator = SoilEstimator(soil, dt=controller.dt)
@@ -186,7 +214,7 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
                            "n_hat", "c_hat", "force_hat", "force_true", "clearance", "contour",
                            "along_track", "cross_track", "governor_rate", "governor_delay")}
     diagnostics = []
-    replans = retimes = 0
+    replans = retimes = yields = 0
     next_check = config.replan_period
     steps = (int(round(config.duration / env.control_timestep())) if config.duration
              else 10 ** 9)
@@ -199,18 +227,45 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
             if abs(soil_estimator.n - traction_n) > 0.02 * traction_n:   # K1 from the estimate
                 traction_n = soil_estimator.n
                 controller.set_soil(soil.replace(n=traction_n))
-            if (config.replan and world.moving_obstacles
-                    and _conflict(reference, world, m.t, config.lookahead, clearance)):
+            conflict = (config.replan and bool(world.moving_obstacles)
+                        and _conflict(reference, world, m.t, config.lookahead, clearance))
+            start_speed = max(m.velocity[0], 0.0)
+            if config.governor and (conflict or cap < config.speed):
+                # R4: the same path, slower, until the obstacle has passed; back to the full
+                # speed once that is clear
+                s_now = s0 + float(np.interp(reference.tau, base.times, _arc(base)))
+                caps = [c for c in yield_caps if (c < config.speed if conflict else c > cap)]
+                found = _first_clear(path, s_now, caps, limits, world, m.t, start_speed,
+                                     config.lookahead, clearance)
+                if found is not None:
+                    (base, cap), s0 = found, s_now
+                    yields += int(conflict)
+                    conflict = False
+                    reference = trajectory.GovernedReference(base)
+                    controller.reference = reference
+                    references.append(base)
+            if conflict:
                 tic = time.perf_counter()
                 try:
                     new = replan(first, here, m.t, obstacles, goal=world.goal,
-                                 bounds=world.bounds, seed=config.seed + k, speed=config.speed)
+                                 bounds=world.bounds, seed=config.seed + k, speed=config.speed,
+                                 start_speed=start_speed,
+                                 accel=limits[0] if config.governor else config.accel)
                 except PlanningError:  # no safe path now: keep the current one, try later
                     new = None
                 planner_time += time.perf_counter() - tic
                 if new is not None:
                     base = _reference(new.waypoints, config, limits, t0=m.t, obstacles=static,
-                                      start_speed=max(m.velocity[0], 0.0))
+                                      start_speed=start_speed)
+                    path, s0, cap = base, 0.0, config.speed
+                    if config.governor:
+                        # the planner times its path at the nominal speed from now on; the
+                        # rover's schedule starts at its speed: R4 on the new path too
+                        found = _first_clear(path, 0.0, yield_caps, limits, world, m.t,
+                                             start_speed, config.lookahead, clearance)
+                        if found is not None:
+                            base, cap = found
+                            yields += int(cap < config.speed)
                     reference = trajectory.GovernedReference(base) if config.governor else base
                     controller.reference = reference
                     references.append(base)
@@ -282,7 +337,7 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
                               limits_of)
     result.metrics = metrics(result, soil, planner_time=planner_time,
                              wall_time=time.perf_counter() - wall0, collisions=physics.collisions,
-                             replans=replans, retimes=retimes)
+                             replans=replans, retimes=retimes, yields=yields)
     return result
 
 
@@ -302,7 +357,7 @@ def _rms(values) -> float:
 
 
 def metrics(result: ExperimentResult, soil, planner_time, wall_time, collisions, replans,
-            retimes) -> dict:
+            retimes, yields=0) -> dict:
     log, world = result.log, result.world
     t = log["t"]
     err = log["tracking_point"] - log["reference"]
@@ -340,6 +395,7 @@ def metrics(result: ExperimentResult, soil, planner_time, wall_time, collisions,
         "control_effort": float(np.mean(np.sum(log["motor_torque"] ** 2, axis=1))),
         "replans": int(replans),
         "retimes": int(retimes),
+        "yields": int(yields),
         "planner_time_s": float(planner_time),
         "sim_time_s": float(t[-1]),
         "wall_time_s": float(wall_time),

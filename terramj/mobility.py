@@ -467,7 +467,9 @@ def envelope(soil, speed: float = 1.0, rover: RoverParams = ROVER,
     """The traction envelope of ``rover`` on ``soil`` at ``speed`` (m/s) (M1-M4).
 
     push_direction_deg: of the push in the body frame (90 = toward the left); push_point:
-    (forward, left, up) from the C.G. frame, m, default the chassis body's centre of mass
+    (forward, left, up) in the chassis frame (origin on the axles' plane, below the C.G.), m;
+    the C.G. itself is (0, 0, ``rover.cg_above_axle``), where the lateral acceleration's
+    inertial force acts; default the chassis body's centre of mass
     (where ``xfrc_applied`` acts on it). Holding the heading allows a body sideslip (the
     angle between the velocity and the heading: the rover crabs) of at most
     ``max_sideslip_deg``; beyond it a path follower has to turn into the push. The lateral push is resisted either way; its
@@ -479,6 +481,6 @@ def envelope(soil, speed: float = 1.0, rover: RoverParams = ROVER,
     return Envelope(
         soil=soil.name, speed=float(speed), accel_mps2=_accel(r, 1.0), brake_mps2=_accel(r, -1.0),
         max_push_N=_max_push(r, direction, point),
-        lateral_accel_mps2=_max_push(r, math.pi / 2, (0.0, 0.0, 0.0)) / rover.mass,
+        lateral_accel_mps2=_max_push(r, math.pi / 2, (0.0, 0.0, rover.cg_above_axle)) / rover.mass,
         max_slope_deg=_max_slope(r), peak_slip=useful_slip(soil, r.wheel, r.rear),
         push_direction_deg=float(push_direction_deg), push_point=point)

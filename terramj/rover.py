@@ -53,8 +53,8 @@ class RoverParams:
     cg_height: float = 0.316               # C.G. above the ground, m: the MJCF's home keyframe
     #                                        (0.313 at rest on seed_sand: rear wheels sink more)
     cg_above_axle: float = 0.0867          # C.G. above the axles' plane, m (MJCF masses)
-    chassis_com: tuple = (-0.0441, 0.0, 0.1)  # chassis body's centre of mass from the C.G.
-    #                                           frame (forward, left, up), m (MJCF inertial)
+    chassis_com: tuple = (-0.0441, 0.0, 0.1)  # chassis body's centre of mass in the chassis
+    #     frame (forward, left, up; origin on the axles' plane below the C.G.), m (MJCF inertial)
 
     # E25 (our reading, docs/model.md): r' = a_r + b_r u2, v_x' = a_v + b_v u1 with
     # u1 = T_l + T_r, u2 = T_r - T_l (motor torques, z-up yaw convention).

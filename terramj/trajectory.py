@@ -23,8 +23,8 @@ import numpy as np
 from terramj.control.base import Reference, speed_profile
 from terramj.obstacles import surface_distance
 
-__all__ = ["smooth_path", "timed_reference", "GovernedReference", "path_speed_limit",
-           "contour_error"]
+__all__ = ["smooth_path", "timed_reference", "retimed", "GovernedReference",
+           "path_speed_limit", "contour_error"]
 
 
 def _segment_samples(a, b, spacing):
@@ -118,15 +118,39 @@ def timed_reference(points, curvature, speed: float, accel: float, brake: float,
                         ("lateral_accel", lateral_accel)):
         if not (math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-    pts = np.asarray(points, dtype=np.float64)
-    ds = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     limit = path_speed_limit(curvature, speed, lateral_accel)
-    end = limit.copy()
+    return _timed(np.asarray(points, dtype=np.float64), limit, accel, brake, t0, start_speed,
+                  min_speed)
+
+
+def _timed(pts, limit, accel, brake, t0, start_speed, min_speed=0.05) -> Reference:
+    """R2's pass over samples ``pts`` under the speed ``limit`` (m/s, one per sample)."""
+    ds = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    end = np.array(limit, dtype=np.float64)
     end[-1] = 0.0                                  # it ends at rest
     v = speed_profile(ds, end, max(start_speed, 0.0), accel, brake)
     v_mean = np.maximum(0.5 * (v[1:] + v[:-1]), min_speed)
     times = t0 + np.concatenate([[0.0], np.cumsum(ds / v_mean)])
-    return Reference(pts, times, speed=v, speed_limit=limit)
+    return Reference(pts, times, speed=v, speed_limit=np.asarray(limit, dtype=np.float64))
+
+
+def retimed(reference: Reference, index: int, point, cap: float, accel: float, brake: float,
+            t0: float, start_speed: float = 0.0) -> Reference | None:
+    """The rest of a timed ``reference`` from ``point`` (on its segment ``index``) re-timed
+    by R2 from ``start_speed`` at t0 under ``cap`` (m/s) as well as the path's own limit: R4's
+    slowed schedule for letting a moving obstacle pass. Its ``speed_limit`` includes the cap
+    (the governor does not catch up past it). None where ``point`` is the path's end."""
+    if reference.speed_limit is None:
+        raise ValueError("the reference carries no speed limit (not from timed_reference)")
+    if not (math.isfinite(cap) and cap > 0):
+        raise ValueError(f"cap must be finite and > 0 m/s, got {cap!r}")
+    index = int(np.clip(index, 0, len(reference.waypoints) - 2))
+    pts = np.vstack([np.asarray(point, dtype=np.float64), reference.waypoints[index + 1:]])
+    limit = np.minimum(reference.speed_limit[index:], cap)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
+    if keep.sum() < 2:                              # at the end: nothing left to re-time
+        return None
+    return _timed(pts[keep], limit[keep], accel, brake, t0, start_speed)
 
 
 class GovernedReference:

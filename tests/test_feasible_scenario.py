@@ -13,7 +13,7 @@ from terramj.experiment import run_experiment
 from terramj.mobility import envelope
 from terramj.rover import CONTROL_PERIOD, ROVER
 from terramj.sensing import measure
-from terramj.trajectory import GovernedReference, smooth_path, timed_reference
+from terramj.trajectory import GovernedReference, retimed, smooth_path, timed_reference
 
 
 def _straight(soil, controller, seconds, gravity_slope_deg=0.0, disturbance=None, speed=7.0,
@@ -156,6 +156,23 @@ def test_timed_reference_respects_speed_curvature_and_acceleration_limits():
     assert np.all(np.diff(ref.times) > 0)
 
 
+def test_retimed_reference_keeps_the_path_under_the_cap():
+    """R4 on a straight 30 m path: from 1.0 m/s under a 1.0 m/s cap the time to rest is the
+    closed form L / c + c / (2 b) (cruise, then braking at b); the path is unchanged."""
+    pts, kappa = smooth_path(np.array([[0.0, 0.0], [40.0, 0.0]]), 8.0)
+    ref = timed_reference(pts, kappa, 2.0, 0.5, 0.8, 0.5)
+    point = np.array([10.05, 0.0])
+    index = int(np.searchsorted(ref.waypoints[:, 0], point[0]) - 1)
+    slow = retimed(ref, index, point, 1.0, 0.5, 0.8, t0=5.0, start_speed=1.0)
+    assert np.allclose(slow.waypoints[0], point) and np.allclose(slow.waypoints[-1], [40, 0])
+    assert slow.speed.max() <= 1.0 + 1e-12 and slow.speed_limit.max() <= 1.0 + 1e-12
+    length = 40.0 - point[0]
+    assert slow.end_time - 5.0 == pytest.approx(length / 1.0 + 1.0 / (2 * 0.8), rel=0.01)
+    assert retimed(ref, len(pts) - 2, pts[-1], 1.0, 0.5, 0.8, t0=0.0) is None
+    with pytest.raises(ValueError, match="cap"):
+        retimed(ref, index, point, 0.0, 0.5, 0.8, t0=0.0)
+
+
 def test_smooth_path_keeps_the_clearance_of_the_polyline():
     from terramj.planning import Obstacle
 
@@ -238,3 +255,14 @@ def test_closed_loop_tracks_the_governed_reference(soil):
     assert m["contour_rms_m"] <= 0.06
     assert m["rms_x_m"] <= 0.07 and m["rms_y_m"] <= 0.09
     assert m["time_to_goal_s"] <= 1.3 * m["planned_length_m"] / m["nominal_speed_mps"]
+
+
+@pytest.mark.parametrize("seed", [8, 9])
+def test_closed_loop_lets_a_crossing_obstacle_pass(seed):
+    """Seeds 8 and 9: a moving obstacle crosses the path. The loop slows on the same path
+    (R4) rather than re-planning a path that turns back across the heading, and the rover
+    reaches the goal without touching anything (it used to stall, asked to turn on the spot)."""
+    m = run_experiment(seed=seed).metrics
+    assert m["yields"] >= 1
+    assert m["reached_goal"] and m["collisions"] == 0 and m["min_clearance_m"] > 0.0
+    assert m["contour_rms_m"] <= 0.06

@@ -35,6 +35,36 @@ def test_j2_risk_integral_matches_closed_form_past_one_obstacle():
     assert j2 == pytest.approx(expected, rel=1e-4)
 
 
+def test_moving_clearance_is_taken_where_an_accelerating_rover_arrives():
+    """P1: a rover leaving at 0.5 m/s and reaching 2 m/s at 0.4 m/s^2 reaches arc length S at
+    t(S) = (sqrt(v0^2 + 2 a S) - v0) / a (then at 2 m/s); the kernel's clearance to an
+    obstacle crossing the path equals the clearance sampled at those times."""
+    v0, a, v = 0.5, 0.4, 2.0
+    # crossing the path at x = 30 m as the accelerating rover gets there (t = 16.4 s)
+    crossing = Obstacle((30.0, 0.8), 1.0, velocity=(0.0, 3.0))
+    problem = PlanningProblem((0.0, 50.0), (100.0, 50.0), (crossing,), speed=v, ds=0.05,
+                              moving_dt=0.01, start_speed=v0, accel=a)
+    ramp = (v * v - v0 * v0) / (2 * a)
+    for arc in (0.0, 2.0, ramp, 40.0):
+        expected = ((math.sqrt(v0 ** 2 + 2 * a * min(arc, ramp)) - v0) / a
+                    + max(arc - ramp, 0.0) / v)
+        assert problem.arrival_time(arc) == pytest.approx(expected, rel=1e-12)
+    x = np.linspace(0.0, 100.0, 20001)
+    # the arrival times by quadrature of ds / v(s), v(s) = min(sqrt(v0^2 + 2 a s), v)
+    speed = np.minimum(np.sqrt(v0 ** 2 + 2 * a * x), v)
+    t = np.concatenate([[0.0], np.cumsum(np.diff(x) / (0.5 * (speed[1:] + speed[:-1])))])
+    gap = surface_distance([crossing], np.column_stack([x, np.full_like(x, 50.0)]), t,
+                           (105.0, 105.0)).min() - problem.footprint
+    kernel = problem.evaluate(np.array([[0.0, 50.0], [100.0, 50.0]]), goal_leg=False)[0, 4]
+    assert kernel == pytest.approx(gap, abs=0.03) and gap < 0.0      # it hits the rover
+    at_speed = PlanningProblem((0.0, 50.0), (100.0, 50.0), (crossing,), speed=v, ds=0.05,
+                               moving_dt=0.01)
+    assert at_speed.evaluate(np.array([[0.0, 50.0], [100.0, 50.0]]),
+                             goal_leg=False)[0, 4] > gap + 2.0      # timed at 2 m/s: a miss
+    with pytest.raises(ValueError, match="accel"):
+        PlanningProblem((0.0, 50.0), (100.0, 50.0), start_speed=0.5)
+
+
 def test_visibility_optimum_around_one_circle_matches_closed_form():
     rho, a = 10.0, 40.0   # start and goal at distance a on either side of a circle
     length, path = shortest_path((10.0, 50.0), (90.0, 50.0), [(50.0, 50.0)], [rho])

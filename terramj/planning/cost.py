@@ -141,7 +141,10 @@ class PlanningProblem:
 
     obstacles: :class:`Obstacle` (static or moving) and :class:`EntrapmentRegion` (static
     no-go circles). t0: the absolute time at which the rover leaves ``start`` (re-planning);
-    moving obstacles are where their model puts them at t0 + tau.
+    moving obstacles are where their model puts them when the rover passes. start_speed
+    (m/s) and accel (m/s^2): a rover that leaves ``start`` slower than ``speed`` reaches it
+    at ``accel`` (P1: the arrival time at arc length S is t0 + tau(S)); None: at ``speed``
+    from t0 on, tau(S) = S / speed.
     """
 
     start: tuple
@@ -160,6 +163,8 @@ class PlanningProblem:
     ds: float = 1.0
     t0: float = 0.0
     moving_dt: float = 0.1
+    start_speed: float | None = None
+    accel: float | None = None
 
     def __post_init__(self):
         self.start = np.array(self.start, dtype=np.float64).reshape(2)
@@ -199,14 +204,34 @@ class PlanningProblem:
         if not self.horizon >= self.t_ref:
             raise ValueError("horizon must be at least the straight-line travel time")
         self.j1_ref = self.distance ** 3 / (3.0 * self.speed)
+        if self.start_speed is not None:
+            if not (math.isfinite(self.start_speed) and self.start_speed >= 0):
+                raise ValueError(f"start_speed must be finite and >= 0, got {self.start_speed!r}")
+            if self.accel is None or not (math.isfinite(self.accel) and self.accel > 0):
+                raise ValueError(f"accel must be finite and > 0 with start_speed, got "
+                                 f"{self.accel!r}")
         self._tabulate_moving()
 
+    def arrival_time(self, arc) -> np.ndarray:
+        """Absolute time (s) at which the rover reaches arc length ``arc`` (m) of a path (P1)."""
+        arc = np.asarray(arc, dtype=np.float64)
+        v = self.speed
+        if self.start_speed is None or self.start_speed >= v:
+            return self.t0 + arc / v
+        v0, a = self.start_speed, self.accel
+        ramp = (v * v - v0 * v0) / (2.0 * a)        # m to reach the nominal speed
+        early = (np.sqrt(v0 * v0 + 2.0 * a * np.minimum(arc, ramp)) - v0) / a
+        return self.t0 + early + np.maximum(arc - ramp, 0.0) / v
+
     def _tabulate_moving(self):
-        """Positions of the moving obstacles on a time grid from t0 (any motion model)."""
+        """Positions of the moving obstacles on the kernel's time grid from t0 (any motion
+        model). The kernel times a path at the nominal speed (t0 + S / v); the grid holds the
+        obstacles where they are when the rover really arrives at that S (P1)."""
         span = self.horizon * 3.0  # long detours take longer than the horizon
         times = self.t0 + np.arange(0.0, span + self.moving_dt, self.moving_dt)
         if self.moving:
-            pos = np.stack([o.position(times, tuple(self.bounds)) for o in self.moving], axis=1)
+            real = self.arrival_time((times - self.t0) * self.speed)
+            pos = np.stack([o.position(real, tuple(self.bounds)) for o in self.moving], axis=1)
         else:
             pos = np.zeros((2, 0, 2))
             times = np.array([self.t0, self.t0 + self.moving_dt])

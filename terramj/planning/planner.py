@@ -52,7 +52,8 @@ class PlanResult:
     j2: float = 0.0
 
     def position(self, t):
-        """Reference point on the path at absolute time(s) t (constant speed, rests at goal)."""
+        """Reference point on the path at absolute time(s) t (linear in time between
+        waypoints, at rest at the goal)."""
         t = np.asarray(t, dtype=np.float64)
         x = np.interp(t, self.times, self.waypoints[:, 0])
         y = np.interp(t, self.times, self.waypoints[:, 1])
@@ -100,7 +101,7 @@ def _finish(problem, path, snap):
 def _conflicts(problem, path):
     """Indices of path segments that violate the clearance to a moving obstacle."""
     bad = []
-    t = problem.t0
+    arc = 0.0
     for k in range(len(path) - 1):
         a, b = path[k], path[k + 1]
         L = float(np.linalg.norm(b - a))
@@ -108,10 +109,10 @@ def _conflicts(problem, path):
             continue
         s = np.linspace(0.0, L, max(2, int(np.ceil(L / problem.ds)) + 1))
         d = surface_distance(problem.moving, a + (b - a) * (s / L)[:, None],
-                             t + s / problem.speed, tuple(problem.bounds))
+                             problem.arrival_time(arc + s), tuple(problem.bounds))
         if d.min() < problem.required_clearance:
             bad.append(k)
-        t += L / problem.speed
+        arc += L
     return bad
 
 
@@ -160,7 +161,7 @@ def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoi
          refine_attempts=3, speed=1.0, horizon=None,
          kappa=0.5, w1=0.5, w2=0.5, w_length=1.0, footprint=None, margin=0.5, chaos="sinusoidal",
          alpha0=None, gamma=0.985, t0=0.0, init_path=None, tol=1e-7, patience=80,
-         snap=0.5, raise_on_failure=True) -> PlanResult:
+         snap=0.5, raise_on_failure=True, start_speed=None, accel=None) -> PlanResult:
     """The shortest safe path from ``start`` to ``goal`` (m) among ``obstacles``.
 
     obstacles: :class:`terramj.obstacles.Obstacle` (static or moving) and
@@ -170,7 +171,9 @@ def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoi
     refine_attempts: stage-2 swarms (fresh draws) tried, in turn, until one finds a detour
     around the moving obstacles that keeps the clearance; if none does, global swarms on the
     full cost warm-started from the static path (with K + 1, then 2 (K + 1) free points).
-    speed: nominal travel speed (m/s) of the time parameterization. Raises
+    speed: nominal travel speed (m/s) of the time parameterization; start_speed (m/s) and
+    accel (m/s^2): a rover that starts slower reaches it at accel (re-planning on the move;
+    None: at ``speed`` from t0 on). Raises
     :class:`PlanningError` if no path keeps ``footprint + margin`` m from every obstacle
     (unless ``raise_on_failure`` is False, then ``.feasible`` says it).
     """
@@ -180,7 +183,7 @@ def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoi
         raise ValueError(f"waypoints must be an integer >= 1, got {waypoints!r}")
     tic = time.perf_counter()
     kwargs = dict(speed=speed, horizon=horizon, kappa=kappa, w1=w1, w2=w2, w_length=w_length,
-                  margin=margin, t0=t0)
+                  margin=margin, t0=t0, start_speed=start_speed, accel=accel)
     if footprint is not None:
         kwargs["footprint"] = footprint
     problem = PlanningProblem(start, goal, tuple(obstacles), bounds, **kwargs)
@@ -237,7 +240,7 @@ def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoi
             path = min(tries, key=lambda c: (c[0][3] != 0.0, c[0][3]))[1]
     cols = problem.evaluate(path, goal_leg=False)[0]
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    times = t0 + np.concatenate([[0.0], np.cumsum(seg)]) / problem.speed
+    times = problem.arrival_time(np.concatenate([[0.0], np.cumsum(seg)]))
     feasible = bool(cols[3] == 0.0)
     out = PlanResult(path, times, float(cols[0]), iterations_run, evaluations,
                      np.vstack(history), float(seg.sum()), float(cols[4]), feasible, method,
