@@ -487,7 +487,7 @@ def _seeded(random):
     return np.random.RandomState(check_seed(random, "random"))
 
 
-@SUITE.add("benchmarking")
+@SUITE.add()
 def drive(time_limit=_DRIVE_TIME_LIMIT, random=None, soil="seed_sand",
           environment_kwargs=None):
     """Drive on flat soil toward +x (``soil``: preset name, Soil or SoilMap)."""
@@ -512,7 +512,7 @@ def _navigate(moving, time_limit, random, soil, layout, n_static, n_moving, n_en
     return _environment(make_physics(world), task, time_limit, environment_kwargs)
 
 
-@SUITE.add("benchmarking")
+@SUITE.add()
 def navigate_static(time_limit=_NAVIGATE_TIME_LIMIT, random=None, soil="seed_sand",
                     layout="random", n_static=8, n_entrapment=3, entrapment_soil="snow",
                     max_obstacles=None, world=None, environment_kwargs=None):
@@ -524,7 +524,7 @@ def navigate_static(time_limit=_NAVIGATE_TIME_LIMIT, random=None, soil="seed_san
                      (0.0, 0.0), entrapment_soil, max_obstacles, world, environment_kwargs)
 
 
-@SUITE.add("benchmarking")
+@SUITE.add()
 def navigate_dynamic(time_limit=_NAVIGATE_TIME_LIMIT, random=None, soil="seed_sand",
                      layout="random", n_static=8, n_moving=3, n_entrapment=3,
                      speed=(0.3, 1.0), entrapment_soil="snow", max_obstacles=None,
@@ -540,7 +540,7 @@ def navigate_dynamic(time_limit=_NAVIGATE_TIME_LIMIT, random=None, soil="seed_sa
                      placement_horizon)
 
 
-@SUITE.add("benchmarking")
+@SUITE.add()
 def follow_path(time_limit=_FOLLOW_TIME_LIMIT, random=None, soil="seed_sand", path=None,
                 speed=1.0, environment_kwargs=None):
     """Follow ``path`` (N x 2 waypoints; default: a seeded smooth path) at ``speed`` m/s."""

@@ -118,27 +118,30 @@ def _arc(reference) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(seg)])
 
 
-def _first_clear(path, s, caps, limits, world, t, start_speed, lookahead, clearance):
-    """(schedule, cap): the rest of the timed ``path`` from arc length ``s`` (m) re-timed
-    from ``start_speed`` at t under the first of ``caps`` (m/s) that keeps it clear of the
-    moving obstacles (R4); None if none does."""
+def _options(path, s, caps, limits, world, t, start_speed, lookahead):
+    """R4's schedules: the rest of the timed ``path`` from arc length ``s`` (m), re-timed
+    from ``start_speed`` at t under each of ``caps`` (m/s), as (gap, schedule, cap, path, s)
+    with gap their closest approach (m) to a moving obstacle's surface."""
     arc = _arc(path)
     k = int(np.clip(np.searchsorted(arc, s, side="right") - 1, 0, len(arc) - 2))
     point = np.stack([np.interp(s, arc, path.waypoints[:, 0]),
                       np.interp(s, arc, path.waypoints[:, 1])])
+    out = []
     for cap in caps:
         schedule = trajectory.retimed(path, k, point, cap, limits[0], limits[1], t, start_speed)
-        if schedule is not None and not _conflict(schedule, world, t, lookahead, clearance):
-            return schedule, cap
-    return None
+        if schedule is not None:
+            out.append((_gap(schedule, world, t, lookahead), schedule, cap, path, s))
+    return out
 
 
-def _conflict(reference, world, t, lookahead, clearance):
+def _gap(reference, world, t, lookahead) -> float:
+    """Closest approach (m) of ``reference`` over the next ``lookahead`` s to the surface of
+    a moving obstacle (where its model puts it then); inf if none is near."""
     times = np.linspace(t, min(t + lookahead, reference.end_time), 60)
     if times[-1] <= t:
-        return False
+        return math.inf
     d = surface_distance(world.moving_obstacles, reference.position(times), times, world.bounds)
-    return bool(d.min() < clearance)
+    return float(d.min())
 
 
 def _reference(path, config, limits, t0=0.0, start_speed=0.0, obstacles=()):
@@ -227,24 +230,20 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
             if abs(soil_estimator.n - traction_n) > 0.02 * traction_n:   # K1 from the estimate
                 traction_n = soil_estimator.n
                 controller.set_soil(soil.replace(n=traction_n))
-            conflict = (config.replan and bool(world.moving_obstacles)
-                        and _conflict(reference, world, m.t, config.lookahead, clearance))
+            watch = config.replan and bool(world.moving_obstacles)
+            gap = _gap(reference, world, m.t, config.lookahead) if watch else math.inf
+            conflict = gap < clearance
             start_speed = max(m.velocity[0], 0.0)
-            if config.governor and (conflict or cap < config.speed):
+            options = []         # R4's schedules: (gap, schedule, cap, path, s0)
+            if config.governor and watch and (conflict or cap < config.speed):
                 # R4: the same path, slower, until the obstacle has passed; back to the full
                 # speed once that is clear
                 s_now = s0 + float(np.interp(reference.tau, base.times, _arc(base)))
                 caps = [c for c in yield_caps if (c < config.speed if conflict else c > cap)]
-                found = _first_clear(path, s_now, caps, limits, world, m.t, start_speed,
-                                     config.lookahead, clearance)
-                if found is not None:
-                    (base, cap), s0 = found, s_now
-                    yields += int(conflict)
-                    conflict = False
-                    reference = trajectory.GovernedReference(base)
-                    controller.reference = reference
-                    references.append(base)
-            if conflict:
+                options = _options(path, s_now, caps, limits, world, m.t, start_speed,
+                                   config.lookahead)
+            chosen = next((o for o in options if o[0] >= clearance), None)
+            if chosen is None and conflict:
                 tic = time.perf_counter()
                 try:
                     new = replan(first, here, m.t, obstacles, goal=world.goal,
@@ -255,21 +254,28 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
                     new = None
                 planner_time += time.perf_counter() - tic
                 if new is not None:
-                    base = _reference(new.waypoints, config, limits, t0=m.t, obstacles=static,
+                    full = _reference(new.waypoints, config, limits, t0=m.t, obstacles=static,
                                       start_speed=start_speed)
-                    path, s0, cap = base, 0.0, config.speed
-                    if config.governor:
-                        # the planner times its path at the nominal speed from now on; the
-                        # rover's schedule starts at its speed: R4 on the new path too
-                        found = _first_clear(path, 0.0, yield_caps, limits, world, m.t,
-                                             start_speed, config.lookahead, clearance)
-                        if found is not None:
-                            base, cap = found
-                            yields += int(cap < config.speed)
-                    reference = trajectory.GovernedReference(base) if config.governor else base
-                    controller.reference = reference
-                    references.append(base)
+                    if not config.governor:
+                        chosen = (math.inf, full, config.speed, full, 0.0)
+                    else:
+                        # the planner's timing is not the schedule's (R2 slows in the
+                        # fillets): R4 on the new path too
+                        fresh = _options(full, 0.0, yield_caps, limits, world, m.t,
+                                         start_speed, config.lookahead)
+                        chosen = next((o for o in fresh if o[0] >= clearance), None)
+                        options += fresh
+                if chosen is None and options:     # nothing clear: the widest berth
+                    best = max(options, key=lambda o: o[0])
+                    chosen = best if best[0] > gap else None
+                if chosen is not None and chosen[3] is not path:
                     replans += 1
+            if chosen is not None:
+                _, base, cap, path, s0 = chosen
+                yields += int(cap < config.speed and conflict)
+                reference = trajectory.GovernedReference(base) if config.governor else base
+                controller.reference = reference
+                references.append(base)
         if config.governor:
             reference.advance(m.t, here)
         else:

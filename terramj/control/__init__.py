@@ -2,7 +2,7 @@
 
     from terramj.control import make
     controller = make("eismc_rbf")
-    controller.reset(Reference.from_plan(plan_result))
+    controller.reset(Reference(plan_result.waypoints, plan_result.times))
     action = controller(measurement)     # rear motor commands [left, right] in [-1, 1]
 """
 from terramj.control.base import Controller, Measurement, Reference

@@ -122,10 +122,6 @@ class Reference:
                                                                        dtype=np.float64)
 
     @classmethod
-    def from_plan(cls, result) -> "Reference":
-        return cls(result.waypoints, result.times)
-
-    @classmethod
     def from_path(cls, waypoints, speed: float, accel: float = 0.5, t0: float = 0.0,
                   start_speed: float = 0.0, corner_gain: float = 2.0,
                   samples_per_m: float = 2.0) -> "Reference":
@@ -204,8 +200,6 @@ class TractionLimit:
 
 class Controller:
     """Base class: outer tracking-point loop, motor conversion, shared state."""
-
-    name = "controller"
 
     def __init__(self, rover: RoverParams = ROVER, rate_hz: float = 50.0, k_position=1.2,
                  max_speed=6.0, max_yaw_rate=2.0, catch_up_speed=1.0, derivative_filter=0.1,

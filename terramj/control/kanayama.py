@@ -18,7 +18,7 @@ __all__ = ["Kanayama"]
 
 
 class Kanayama(Controller):
-    name = "kanayama"
+    """Kanayama et al. (1990) pose-tracking law with PI speed and yaw-rate loops (module doc)."""
 
     def __init__(self, kx=1.0, ky=0.3, ktheta=2.0, kp=(4.0, 6.0), ki=(4.0, 6.0), **outer):
         super().__init__(**outer)

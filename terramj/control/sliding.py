@@ -48,8 +48,6 @@ def _sat(x):
 class AdaptiveSlidingMode(Controller):
     """Integral sliding-mode inner loop with an adaptive approximator (subclasses: law, basis)."""
 
-    name = "adaptive_smc"
-
     def __init__(self, approximator: AdaptiveWeights, lam=(2.0, 2.0), k=(2.0, 2.0),
                  boundary=(0.3, 0.3), **outer):
         super().__init__(**outer)
@@ -94,8 +92,6 @@ class AdaptiveSlidingMode(Controller):
 class EISMCRBF(AdaptiveSlidingMode):
     """Exponential integral sliding mode (E32, E33, E41) with an adaptive RBF network (E34-E40)."""
 
-    name = "eismc_rbf"
-
     def __init__(self, sigma1=1.3, sigma2=0.9, sigma3=0.05, sigma4=1.1, theta=1.0,
                  s_cap=2.0, levels=3, **kwargs):
         self.sigma = (float(sigma1), float(sigma2), float(sigma3), float(sigma4))
@@ -118,7 +114,6 @@ class Type2FuzzySMC(AdaptiveSlidingMode):
     25 rules, Nie-Tan type reduction, consequents adapted by the Lyapunov law.
     """
 
-    name = "type2_fuzzy"
 
     def __init__(self, gain=(0.5, 0.5), theta=1.0, sets=5, **kwargs):
         self.gain = np.asarray(gain, dtype=np.float64)
@@ -133,8 +128,6 @@ class Type2FuzzySMC(AdaptiveSlidingMode):
 
 class GWNNController(AdaptiveSlidingMode):
     """Adaptive Gaussian-wavelet neural network with a robust term (Nguyen et al. 2019 family)."""
-
-    name = "gwnn"
 
     def __init__(self, gain=(0.5, 0.5), theta=1.0, levels=3, **kwargs):
         self.gain = np.asarray(gain, dtype=np.float64)

@@ -48,8 +48,6 @@ class PlanResult:
     feasible: bool
     method: str
     planner_time: float       # s, wall clock
-    j1: float = 0.0
-    j2: float = 0.0
 
     def position(self, t):
         """Reference point on the path at absolute time(s) t (linear in time between
@@ -244,7 +242,7 @@ def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoi
     feasible = bool(cols[3] == 0.0)
     out = PlanResult(path, times, float(cols[0]), iterations_run, evaluations,
                      np.vstack(history), float(seg.sum()), float(cols[4]), feasible, method,
-                     time.perf_counter() - tic, float(cols[1]), float(cols[2]))
+                     time.perf_counter() - tic)
     if not feasible and raise_on_failure:
         raise PlanningError(
             f"no collision-free path found by {method}: the best path comes within "
