@@ -1,4 +1,5 @@
 """MJCF models of terramj: ``rover.xml`` (the rover only) and ``scene.xml`` (field + rover)."""
+
 import pathlib
 
 ASSETS_DIR = pathlib.Path(__file__).resolve().parent

@@ -1,16 +1,16 @@
 """The terramj dm_control suite (installed as ``terramj.tasks``).
 
-    from terramj import tasks
-    env = tasks.load("rover", "drive", task_kwargs={"soil": "seed_sand", "random": 0})
+from terramj import tasks
+env = tasks.load("rover", "drive", task_kwargs={"soil": "seed_sand", "random": 0})
 """
+
 from __future__ import annotations
 
 from terramj.tasks import rover
 
 _DOMAINS = {"rover": rover}
 
-ALL_TASKS = tuple((domain, task) for domain in sorted(_DOMAINS)
-                  for task in _DOMAINS[domain].SUITE)
+ALL_TASKS = tuple((domain, task) for domain in sorted(_DOMAINS) for task in _DOMAINS[domain].SUITE)
 
 
 def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None):
@@ -23,8 +23,9 @@ def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None):
         raise ValueError(f"unknown domain {domain_name!r}; valid domains: {', '.join(_DOMAINS)}")
     suite = _DOMAINS[domain_name].SUITE
     if task_name not in suite:
-        raise ValueError(f"unknown task {task_name!r} in domain {domain_name!r}; "
-                         f"valid tasks: {', '.join(suite)}")
+        raise ValueError(
+            f"unknown task {task_name!r} in domain {domain_name!r}; valid tasks: {', '.join(suite)}"
+        )
     kwargs = dict(task_kwargs or {})
     if environment_kwargs is not None:
         kwargs["environment_kwargs"] = environment_kwargs

@@ -17,6 +17,7 @@ Tasks
   * ``follow_path``: follow a time-parameterized reference path (default: a seeded smooth
     path); reward from the tracking error of the tracking point (d_o ahead of the C.G.).
 """
+
 from __future__ import annotations
 
 import collections
@@ -46,14 +47,15 @@ _DRIVE_TIME_LIMIT = 20.0
 _NAVIGATE_TIME_LIMIT = 90.0
 _FOLLOW_TIME_LIMIT = 40.0
 _DRIVE_TARGET_SPEED = 2.0  # m/s
-GOAL_RADIUS = 1.5           # m
-PLACEMENT_HORIZON = 120.0   # s, moving obstacles keep clear of start and goal this long
-OBSTACLE_MASS = 500.0       # kg, moving obstacles
+GOAL_RADIUS = 1.5  # m
+PLACEMENT_HORIZON = 120.0  # s, moving obstacles keep clear of start and goal this long
+OBSTACLE_MASS = 500.0  # kg, moving obstacles
 _OBSTACLE_RGBA = (0.55, 0.27, 0.2, 1.0)
 _MOVING_RGBA = (0.8, 0.15, 0.15, 1.0)
 
 WheelState = collections.namedtuple(
-    "WheelState", ("name", "sinkage", "slip", "slip_angle", "fx", "fy", "fz", "torque"))
+    "WheelState", ("name", "sinkage", "slip", "slip_angle", "fx", "fy", "fz", "torque")
+)
 
 
 class Physics(mujoco.Physics):
@@ -89,9 +91,12 @@ class Physics(mujoco.Physics):
         self._touching = np.zeros(n, dtype=bool)
         moving = [i for i, o in enumerate(world.obstacles) if not o.is_static]
         self._looping = [i for i in moving if world.obstacles[i].waypoints is not None]
-        self._mocap = {i: model.body_mocapid[mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY,
-                                                           f"obstacle_{i}_target")]
-                       for i in moving}
+        self._mocap = {
+            i: model.body_mocapid[
+                mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, f"obstacle_{i}_target")
+            ]
+            for i in moving
+        }
         # the moving rows of the world's constant-velocity motion arrays
         index, *arrays = world.linear_motion
         rows = np.array([k for k, i in enumerate(index) if i in self._mocap], dtype=np.int64)
@@ -111,7 +116,7 @@ class Physics(mujoco.Physics):
         self._touching[:] = False
         self._move_obstacles()
         super().after_reset()
-        self.coupling.reset()                       # undisturbed soil
+        self.coupling.reset()  # undisturbed soil
         self.coupling.apply(self.data.ptr, dt=0.0)  # wheel states of the initial state
 
     def _move_obstacles(self) -> None:
@@ -131,7 +136,7 @@ class Physics(mujoco.Physics):
             return  # the common case: nothing touches, nothing to allocate
         touching = np.zeros_like(self._touching)
         if data.ncon and touching.size:
-            geoms = data.contact.geom[:data.ncon]
+            geoms = data.contact.geom[: data.ncon]
             for g1, g2 in geoms:
                 for a, b in ((g1, g2), (g2, g1)):
                     k = self._obstacle_of_geom[b]
@@ -143,8 +148,9 @@ class Physics(mujoco.Physics):
     def step(self, nstep: int = 1) -> None:
         """``nstep`` physics steps; at each: obstacles moved, soil forces recomputed."""
         with self.check_invalid_state():
-            self.coupling.step(self.data.ptr, nstep, before=self._move_obstacles,
-                               after=self._count_contacts)
+            self.coupling.step(
+                self.data.ptr, nstep, before=self._move_obstacles, after=self._count_contacts
+            )
 
     # --- accessors -----------------------------------------------------------------------
     def wheel_states(self) -> list[WheelState]:
@@ -202,7 +208,7 @@ def resting_pose(soil, x: float, y: float, yaw: float) -> np.ndarray:
     h_front = static_sinkage(soil, ROVER.wheel, front)
     h_rear = static_sinkage(soil, ROVER.wheel, rear)
     wheelbase = ROVER.front_axle + ROVER.rear_axle
-    pitch = -np.arctan2(h_rear - h_front, wheelbase)     # about +y: negative = nose up
+    pitch = -np.arctan2(h_rear - h_front, wheelbase)  # about +y: negative = nose up
     z = ROVER.wheel_radius - h_rear + ROVER.rear_axle * np.tan(-pitch)
     q_yaw = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
     q_pitch = np.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0])
@@ -220,20 +226,33 @@ def _cone_vertices(radius: float, height: float, sides: int = 24) -> list:
 
 def _add_shape(spec, parent, name: str, obstacle, rgba, pos) -> None:
     if obstacle.shape == "cone":
-        spec.add_mesh(name=f"{name}_mesh", uservert=_cone_vertices(obstacle.radius, obstacle.height))
-        geom = parent.add_geom(name=name, type=mj.mjtGeom.mjGEOM_MESH, meshname=f"{name}_mesh",
-                               pos=[pos[0], pos[1], 0.0])
+        spec.add_mesh(
+            name=f"{name}_mesh", uservert=_cone_vertices(obstacle.radius, obstacle.height)
+        )
+        geom = parent.add_geom(
+            name=name,
+            type=mj.mjtGeom.mjGEOM_MESH,
+            meshname=f"{name}_mesh",
+            pos=[pos[0], pos[1], 0.0],
+        )
     else:
-        geom = parent.add_geom(name=name, type=mj.mjtGeom.mjGEOM_CYLINDER,
-                               size=[obstacle.radius, obstacle.height / 2, 0.0],
-                               pos=[pos[0], pos[1], obstacle.height / 2])
+        geom = parent.add_geom(
+            name=name,
+            type=mj.mjtGeom.mjGEOM_CYLINDER,
+            size=[obstacle.radius, obstacle.height / 2, 0.0],
+            pos=[pos[0], pos[1], obstacle.height / 2],
+        )
     geom.rgba = rgba
     geom.contype, geom.conaffinity = 1, 1
 
 
 def _marker(parent, name, center, radius, rgba, z=0.004, height=0.004):
-    geom = parent.add_geom(name=name, type=mj.mjtGeom.mjGEOM_CYLINDER,
-                           size=[radius, height, 0.0], pos=[center[0], center[1], z])
+    geom = parent.add_geom(
+        name=name,
+        type=mj.mjtGeom.mjGEOM_CYLINDER,
+        size=[radius, height, 0.0],
+        pos=[center[0], center[1], z],
+    )
     geom.rgba = rgba
     geom.contype, geom.conaffinity = 0, 0
     geom.group = 2
@@ -253,9 +272,13 @@ def build_model_xml(world=None, path=None) -> str:
             body.add_freejoint(name=f"obstacle_{i}_free")
             _add_shape(spec, body, f"obstacle_{i}", o, _MOVING_RGBA, (0.0, 0.0))
             body.geoms[0].mass = OBSTACLE_MASS
-            spec.add_equality(name=f"obstacle_{i}_weld", type=mj.mjtEq.mjEQ_WELD,
-                              name1=f"obstacle_{i}_body", name2=f"obstacle_{i}_target",
-                              objtype=mj.mjtObj.mjOBJ_BODY)
+            spec.add_equality(
+                name=f"obstacle_{i}_weld",
+                type=mj.mjtEq.mjEQ_WELD,
+                name1=f"obstacle_{i}_body",
+                name2=f"obstacle_{i}_target",
+                objtype=mj.mjtObj.mjOBJ_BODY,
+            )
         for i, e in enumerate(world.entrapments):
             _marker(wb, f"entrapment_{i}", e.center, e.radius, (0.95, 0.95, 1.0, 1.0))
         _marker(wb, "start_marker", world.start, 1.0, (0.1, 0.7, 0.2, 1.0), z=0.006)
@@ -263,8 +286,12 @@ def build_model_xml(world=None, path=None) -> str:
     if path is not None:
         pts = np.asarray(path, dtype=np.float64)
         for k in range(len(pts) - 1):
-            geom = wb.add_geom(name=f"path_{k}", type=mj.mjtGeom.mjGEOM_CAPSULE,
-                               fromto=[*pts[k], 0.02, *pts[k + 1], 0.02], size=[0.06, 0, 0])
+            geom = wb.add_geom(
+                name=f"path_{k}",
+                type=mj.mjtGeom.mjGEOM_CAPSULE,
+                fromto=[*pts[k], 0.02, *pts[k + 1], 0.02],
+                size=[0.06, 0, 0],
+            )
             geom.rgba = (0.1, 0.4, 0.95, 1.0)
             geom.contype, geom.conaffinity, geom.group = 0, 0, 2
     return spec.to_xml()
@@ -290,8 +317,9 @@ class _RoverTask(base.Task):
     def before_step(self, action, physics):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (2,):
-            raise ValueError(f"action must be the 2 rear motor commands [left, right], got "
-                             f"shape {action.shape}")
+            raise ValueError(
+                f"action must be the 2 rear motor commands [left, right], got shape {action.shape}"
+            )
         if not np.all(np.isfinite(action)):
             raise ValueError(f"action must be finite, got {action.tolist()}")
         super().before_step(action, physics)
@@ -304,9 +332,10 @@ class _RoverTask(base.Task):
         if physics.world is not None:
             for i, o in enumerate(physics.world.obstacles):
                 if not o.is_static:  # moving obstacle bodies start on their targets
-                    adr = physics.model.jnt_qposadr[physics.model.name2id(f"obstacle_{i}_free",
-                                                                          "joint")]
-                    physics.data.qpos[adr:adr + 7] = (*o.center, 0.0, 1.0, 0.0, 0.0, 0.0)
+                    adr = physics.model.jnt_qposadr[
+                        physics.model.name2id(f"obstacle_{i}_free", "joint")
+                    ]
+                    physics.data.qpos[adr : adr + 7] = (*o.center, 0.0, 1.0, 0.0, 0.0, 0.0)
         super().initialize_episode(physics)
 
     def rover_observation(self, physics) -> collections.OrderedDict:
@@ -335,9 +364,13 @@ class Drive(_RoverTask):
 
     def get_reward(self, physics):
         vx_world = float(physics.data.qvel[0])
-        return rewards.tolerance(vx_world, bounds=(_DRIVE_TARGET_SPEED, np.inf),
-                                 margin=_DRIVE_TARGET_SPEED, value_at_margin=0.0,
-                                 sigmoid="linear")
+        return rewards.tolerance(
+            vx_world,
+            bounds=(_DRIVE_TARGET_SPEED, np.inf),
+            margin=_DRIVE_TARGET_SPEED,
+            value_at_margin=0.0,
+            sigmoid="linear",
+        )
 
 
 class Navigate(_RoverTask):
@@ -382,9 +415,13 @@ class Navigate(_RoverTask):
         return float(np.linalg.norm(physics.chassis_position()[:2] - np.asarray(self.world.goal)))
 
     def get_reward(self, physics):
-        progress = rewards.tolerance(self.distance_to_goal(physics), bounds=(0.0, GOAL_RADIUS),
-                                     margin=self._start_distance, value_at_margin=0.0,
-                                     sigmoid="linear")
+        progress = rewards.tolerance(
+            self.distance_to_goal(physics),
+            bounds=(0.0, GOAL_RADIUS),
+            margin=self._start_distance,
+            value_at_margin=0.0,
+            sigmoid="linear",
+        )
         return float(progress) * (0.5 if physics.touching() else 1.0)
 
     def get_termination(self, physics):
@@ -422,8 +459,9 @@ class FollowPath(_RoverTask):
         self._arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(seg, axis=1))])
         heading = math.atan2(seg[0, 1], seg[0, 0])
         # the rover starts with its tracking point on the path's first point
-        start = self.path[0] - ROVER.tracking_offset * np.array([math.cos(heading),
-                                                                 math.sin(heading)])
+        start = self.path[0] - ROVER.tracking_offset * np.array(
+            [math.cos(heading), math.sin(heading)]
+        )
         soil_map = soil if isinstance(soil, coupling_lib.SoilMap) else coupling_lib.SoilMap(soil)
         super().__init__(soil_map, start, heading, random=random)
 
@@ -453,8 +491,15 @@ class FollowPath(_RoverTask):
         return obs
 
     def get_reward(self, physics):
-        return float(rewards.tolerance(self.tracking_error(physics), bounds=(0.0, 0.25),
-                                       margin=1.75, value_at_margin=0.1, sigmoid="gaussian"))
+        return float(
+            rewards.tolerance(
+                self.tracking_error(physics),
+                bounds=(0.0, 0.25),
+                margin=1.75,
+                value_at_margin=0.1,
+                sigmoid="gaussian",
+            )
+        )
 
     def get_termination(self, physics):
         if physics.data.time >= self.duration:
@@ -468,7 +513,7 @@ def _time_limit(time_limit) -> float:
         limit = float(time_limit)
     except (TypeError, ValueError):
         raise ValueError(f"time_limit must be a number of seconds, got {time_limit!r}") from None
-    if not limit > 0:   # nan would never end
+    if not limit > 0:  # nan would never end
         raise ValueError(f"time_limit must be > 0 s (or inf), got {time_limit!r}")
     return limit
 
@@ -488,24 +533,42 @@ def _seeded(random):
 
 
 @SUITE.add()
-def drive(time_limit=_DRIVE_TIME_LIMIT, random=None, soil="seed_sand",
-          environment_kwargs=None):
+def drive(time_limit=_DRIVE_TIME_LIMIT, random=None, soil="seed_sand", environment_kwargs=None):
     """Drive on flat soil toward +x (``soil``: preset name, Soil or SoilMap)."""
-    return _environment(make_physics(), Drive(soil=soil, random=_seeded(random)), time_limit,
-                        environment_kwargs)
+    return _environment(
+        make_physics(), Drive(soil=soil, random=_seeded(random)), time_limit, environment_kwargs
+    )
 
 
-def _navigate(moving, time_limit, random, soil, layout, n_static, n_moving, n_entrapment,
-              speed, entrapment_soil, max_obstacles, world, environment_kwargs,
-              placement_horizon=None):
+def _navigate(
+    moving,
+    time_limit,
+    random,
+    soil,
+    layout,
+    n_static,
+    n_moving,
+    n_entrapment,
+    speed,
+    entrapment_soil,
+    max_obstacles,
+    world,
+    environment_kwargs,
+    placement_horizon=None,
+):
     time_limit = _time_limit(time_limit)
     random = _seeded(random)
     if world is None:
         world = obstacles_lib.make_world(
-            seed=random.randint(2 ** 31), layout=layout, n_static=n_static,
-            n_moving=n_moving if moving else 0, n_entrapment=n_entrapment, speed=speed,
+            seed=random.randint(2**31),
+            layout=layout,
+            n_static=n_static,
+            n_moving=n_moving if moving else 0,
+            n_entrapment=n_entrapment,
+            speed=speed,
             entrapment_soil=entrapment_soil,
-            horizon=PLACEMENT_HORIZON if placement_horizon is None else placement_horizon)
+            horizon=PLACEMENT_HORIZON if placement_horizon is None else placement_horizon,
+        )
     elif not isinstance(world, obstacles_lib.World):
         raise ValueError(f"world must be a terramj.obstacles.World, got {type(world).__name__}")
     task = Navigate(world, soil=soil, max_obstacles=max_obstacles, random=random)
@@ -513,36 +576,88 @@ def _navigate(moving, time_limit, random, soil, layout, n_static, n_moving, n_en
 
 
 @SUITE.add()
-def navigate_static(time_limit=_NAVIGATE_TIME_LIMIT, random=None, soil="seed_sand",
-                    layout="random", n_static=8, n_entrapment=3, entrapment_soil="snow",
-                    max_obstacles=None, world=None, environment_kwargs=None):
+def navigate_static(
+    time_limit=_NAVIGATE_TIME_LIMIT,
+    random=None,
+    soil="seed_sand",
+    layout="random",
+    n_static=8,
+    n_entrapment=3,
+    entrapment_soil="snow",
+    max_obstacles=None,
+    world=None,
+    environment_kwargs=None,
+):
     """Start (5, 5) to goal (100, 100) among static obstacles and entrapment regions.
 
     ``world``: a ready :class:`terramj.obstacles.World` instead of a seeded layout.
     """
-    return _navigate(False, time_limit, random, soil, layout, n_static, 0, n_entrapment,
-                     (0.0, 0.0), entrapment_soil, max_obstacles, world, environment_kwargs)
+    return _navigate(
+        False,
+        time_limit,
+        random,
+        soil,
+        layout,
+        n_static,
+        0,
+        n_entrapment,
+        (0.0, 0.0),
+        entrapment_soil,
+        max_obstacles,
+        world,
+        environment_kwargs,
+    )
 
 
 @SUITE.add()
-def navigate_dynamic(time_limit=_NAVIGATE_TIME_LIMIT, random=None, soil="seed_sand",
-                     layout="random", n_static=8, n_moving=3, n_entrapment=3,
-                     speed=(0.3, 1.0), entrapment_soil="snow", max_obstacles=None,
-                     world=None, environment_kwargs=None, placement_horizon=None):
+def navigate_dynamic(
+    time_limit=_NAVIGATE_TIME_LIMIT,
+    random=None,
+    soil="seed_sand",
+    layout="random",
+    n_static=8,
+    n_moving=3,
+    n_entrapment=3,
+    speed=(0.3, 1.0),
+    entrapment_soil="snow",
+    max_obstacles=None,
+    world=None,
+    environment_kwargs=None,
+    placement_horizon=None,
+):
     """``navigate_static`` plus moving obstacles (speeds in ``speed`` = (min, max) m/s).
 
     placement_horizon: s over which the moving obstacles keep clear of the start and goal
     (default PLACEMENT_HORIZON), a parameter of the world, never the episode's time limit:
     the same seed and layout give the same world whatever the time limit.
     """
-    return _navigate(True, time_limit, random, soil, layout, n_static, n_moving, n_entrapment,
-                     speed, entrapment_soil, max_obstacles, world, environment_kwargs,
-                     placement_horizon)
+    return _navigate(
+        True,
+        time_limit,
+        random,
+        soil,
+        layout,
+        n_static,
+        n_moving,
+        n_entrapment,
+        speed,
+        entrapment_soil,
+        max_obstacles,
+        world,
+        environment_kwargs,
+        placement_horizon,
+    )
 
 
 @SUITE.add()
-def follow_path(time_limit=_FOLLOW_TIME_LIMIT, random=None, soil="seed_sand", path=None,
-                speed=1.0, environment_kwargs=None):
+def follow_path(
+    time_limit=_FOLLOW_TIME_LIMIT,
+    random=None,
+    soil="seed_sand",
+    path=None,
+    speed=1.0,
+    environment_kwargs=None,
+):
     """Follow ``path`` (N x 2 waypoints; default: a seeded smooth path) at ``speed`` m/s."""
     random = _seeded(random)
     if path is None:

@@ -3,6 +3,7 @@
 Bekker / Wong-Reece terramechanics (:mod:`terramj.terramechanics`), soil presets
 (:mod:`terramj.soil`), rover parameters (:mod:`terramj.rover`).
 """
+
 import os
 import sys
 
@@ -25,8 +26,7 @@ def _choose_rendering() -> None:
     try:
         import dm_control._render  # noqa: F401  (chooses and loads the backend)
     except Exception as exc:  # an unknown name, or a backend whose library is missing
-        RENDERING_PROBLEM = (f"MUJOCO_GL={requested!r} cannot be used ({type(exc).__name__}: "
-                             f"{exc})")
+        RENDERING_PROBLEM = f"MUJOCO_GL={requested!r} cannot be used ({type(exc).__name__}: {exc})"
         for name in [m for m in sys.modules if m.startswith("dm_control._render")]:
             del sys.modules[name]
         os.environ["MUJOCO_GL"] = "disable"

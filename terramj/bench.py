@@ -1,4 +1,5 @@
 """``terramj bench``: measured rates of the simulator's hot paths (medians of repeats)."""
+
 from __future__ import annotations
 
 import statistics
@@ -36,9 +37,11 @@ def bench_wheel_forces(batch: int = 4096, seed: int = 0) -> dict:
     row = soil.params()
     four = _median_seconds(lambda: tm.wheel_forces(soil, wheel, h4, s4, a4), 2000)
     four_kernel = _median_seconds(
-        lambda: tm.forces_into(out4, h4, s4, a4, row, wheel.radius, wheel.width, x, w), 5000)
+        lambda: tm.forces_into(out4, h4, s4, a4, row, wheel.radius, wheel.width, x, w), 5000
+    )
     serial = _median_seconds(
-        lambda: tm.forces_into(outb, hb, sb, ab, row, wheel.radius, wheel.width, x, w), 10)
+        lambda: tm.forces_into(outb, hb, sb, ab, row, wheel.radius, wheel.width, x, w), 10
+    )
     batch_call = _median_seconds(lambda: tm.wheel_forces(soil, wheel, hb, sb, ab), 10)
     return {
         "wheel_forces_4_wheels_us": four * 1e6,

@@ -12,6 +12,7 @@ kinematics and measured load only (:func:`terramj.singlewheel.predict`).
 Parameter uncertainty is the usual linearized estimate: the covariance
 s^2 (J^T J)^-1 at the optimum, with s^2 the residual variance per degree of freedom.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -29,14 +30,23 @@ __all__ = ["FREE_PARAMETERS", "BOUNDS", "START", "repeatability", "calibrate", "
 #: The parameters ``calibrate`` fits by default; the others stay at the start soil's values
 #: (for the calibration set: phi from the soil's measured angle of repose, the unit weight
 #: from its bulk density, kc = 0 as in the source's p = k z^n).
-FREE_PARAMETERS = ("kphi", "n", "n1", "n2", "c", "K", "a0", "a1", "a1_brake", "rebound",
-                   "phi_rim")
+FREE_PARAMETERS = ("kphi", "n", "n1", "n2", "c", "K", "a0", "a1", "a1_brake", "rebound", "phi_rim")
 #: Physical bounds of every fittable parameter (SI units, docs/model.md W1-W12).
 BOUNDS = {
-    "kc": (0.0, 1e7), "kphi": (1e4, 1e10), "n": (0.3, 3.0), "n1": (0.0, 2.0),
-    "n2": (0.0, 2.0), "c": (0.0, 2e4), "phi": (math.radians(10), math.radians(50)),
-    "K": (1e-3, 0.2), "K_lat": (1e-3, 0.2), "a0": (0.0, 0.95), "a1": (0.0, 1.0),
-    "a1_brake": (0.0, 1.0), "rebound": (0.0, 1.0), "unit_weight": (0.0, 3e4),
+    "kc": (0.0, 1e7),
+    "kphi": (1e4, 1e10),
+    "n": (0.3, 3.0),
+    "n1": (0.0, 2.0),
+    "n2": (0.0, 2.0),
+    "c": (0.0, 2e4),
+    "phi": (math.radians(10), math.radians(50)),
+    "K": (1e-3, 0.2),
+    "K_lat": (1e-3, 0.2),
+    "a0": (0.0, 0.95),
+    "a1": (0.0, 1.0),
+    "a1_brake": (0.0, 1.0),
+    "rebound": (0.0, 1.0),
+    "unit_weight": (0.0, 3e4),
     "phi_rim": (math.radians(3), math.radians(45)),
 }
 #: Relative finite-difference step of the Jacobian. The residuals are piecewise smooth only
@@ -53,9 +63,20 @@ LOG_PARAMETERS = ("kc", "kphi")
 #: the rim's friction angle equal to the soil's, isotropic shear (W10: the fit with W11's
 #: separate lateral modulus was no better, see the README). phi, the unit weight and
 #: kc = 0 are not fitted.
-START = Soil(kc=0.0, kphi=8.0e6, n=1.46, c=1000.0, phi=math.radians(29.0), K=0.021,
-             n1=0.01, n2=0.55, a1_brake=0.3, unit_weight=1330.0 * 9.80665,
-             phi_rim=math.radians(29.0), name="cmu_sand_start")
+START = Soil(
+    kc=0.0,
+    kphi=8.0e6,
+    n=1.46,
+    c=1000.0,
+    phi=math.radians(29.0),
+    K=0.021,
+    n1=0.01,
+    n2=0.55,
+    a1_brake=0.3,
+    unit_weight=1330.0 * 9.80665,
+    phi_rim=math.radians(29.0),
+    name="cmu_sand_start",
+)
 
 
 def repeatability(trials: sw.Trials) -> dict:
@@ -83,10 +104,10 @@ class Calibration:
 
     soil: Soil
     free: tuple
-    values: dict                 # fitted value of each free parameter
-    std: dict                    # its linearized standard deviation (NaN if not identifiable)
-    mean_abs_error: dict         # QUANTITIES key -> mean |error| (forces / load, sinkage / R)
-    residuals: dict              # QUANTITIES key -> per-row model minus measurement (N, mm)
+    values: dict  # fitted value of each free parameter
+    std: dict  # its linearized standard deviation (NaN if not identifiable)
+    mean_abs_error: dict  # QUANTITIES key -> mean |error| (forces / load, sinkage / R)
+    residuals: dict  # QUANTITIES key -> per-row model minus measurement (N, mm)
     rows_without_equilibrium: int
     cost: float
     evaluations: int
@@ -94,17 +115,30 @@ class Calibration:
 
     def as_dict(self) -> dict:
         fields = {f: getattr(self.soil, f) for f in PARAM_FIELDS}
-        return {"soil": fields, "free": list(self.free), "values": self.values,
-                "std": self.std, "mean_abs_error": self.mean_abs_error,
-                "residuals": {q: [None if not math.isfinite(v) else float(v) for v in r]
-                              for q, r in self.residuals.items()},
-                "rows_without_equilibrium": self.rows_without_equilibrium,
-                "cost": self.cost, "evaluations": self.evaluations, "message": self.message}
+        return {
+            "soil": fields,
+            "free": list(self.free),
+            "values": self.values,
+            "std": self.std,
+            "mean_abs_error": self.mean_abs_error,
+            "residuals": {
+                q: [None if not math.isfinite(v) else float(v) for v in r]
+                for q, r in self.residuals.items()
+            },
+            "rows_without_equilibrium": self.rows_without_equilibrium,
+            "cost": self.cost,
+            "evaluations": self.evaluations,
+            "message": self.message,
+        }
 
 
 def _encode(soil: Soil, free):
-    return np.array([math.log(getattr(soil, f)) if f in LOG_PARAMETERS
-                     else float(getattr(soil, f) or 0.0) for f in free])
+    return np.array(
+        [
+            math.log(getattr(soil, f)) if f in LOG_PARAMETERS else float(getattr(soil, f) or 0.0)
+            for f in free
+        ]
+    )
 
 
 def _decode(x, free, start: Soil) -> Soil:
@@ -112,9 +146,17 @@ def _decode(x, free, start: Soil) -> Soil:
     return start.replace(**changes)
 
 
-def calibrate(trials: sw.Trials, wheel: tm.Wheel, start: Soil = START, free=FREE_PARAMETERS,
-              *, generations: int = 100, max_evaluations: int = 500, seed: int = 0,
-              name: str = "calibrated") -> Calibration:
+def calibrate(
+    trials: sw.Trials,
+    wheel: tm.Wheel,
+    start: Soil = START,
+    free=FREE_PARAMETERS,
+    *,
+    generations: int = 100,
+    max_evaluations: int = 500,
+    seed: int = 0,
+    name: str = "calibrated",
+) -> Calibration:
     """Fit ``free`` parameters of ``start`` to ``trials`` (weighted least squares, V1).
 
     The residuals are only piecewise smooth (a locked wheel's shear changes sign between
@@ -140,10 +182,15 @@ def calibrate(trials: sw.Trials, wheel: tm.Wheel, start: Soil = START, free=FREE
     measured = np.concatenate([trials.measured[q] for q in keys])
     scale = np.concatenate([sigma[q] for q in keys])
     use = np.isfinite(measured)
-    lo = np.array([math.log(BOUNDS[f][0]) if f in LOG_PARAMETERS and BOUNDS[f][0] > 0
-                   else (-50.0 if f in LOG_PARAMETERS else BOUNDS[f][0]) for f in free])
-    hi = np.array([math.log(BOUNDS[f][1]) if f in LOG_PARAMETERS else BOUNDS[f][1]
-                   for f in free])
+    lo = np.array(
+        [
+            math.log(BOUNDS[f][0])
+            if f in LOG_PARAMETERS and BOUNDS[f][0] > 0
+            else (-50.0 if f in LOG_PARAMETERS else BOUNDS[f][0])
+            for f in free
+        ]
+    )
+    hi = np.array([math.log(BOUNDS[f][1]) if f in LOG_PARAMETERS else BOUNDS[f][1] for f in free])
     span = hi - lo
     # the fit runs in z = (x - lo)/span, every parameter on [0, 1]
     z0 = np.clip((_encode(start, free) - lo) / span, 0.0, 1.0)
@@ -164,11 +211,24 @@ def calibrate(trials: sw.Trials, wheel: tm.Wheel, start: Soil = START, free=FREE
         init = rng.uniform(0.0, 1.0, (popsize * len(free), len(free)))
         init[0] = z0
         best = optimize.differential_evolution(
-            lambda z: 0.5 * float(np.sum(residuals(z) ** 2)), [(0.0, 1.0)] * len(free),
-            seed=seed, init=init, maxiter=int(generations), tol=1e-10, polish=False)
+            lambda z: 0.5 * float(np.sum(residuals(z) ** 2)),
+            [(0.0, 1.0)] * len(free),
+            seed=seed,
+            init=init,
+            maxiter=int(generations),
+            tol=1e-10,
+            polish=False,
+        )
         z0, evaluations = best.x, int(best.nfev)
-    fit = optimize.least_squares(residuals, z0, bounds=(0.0, 1.0), method="trf",
-                                 x_scale=1.0, diff_step=DIFF_STEP, max_nfev=max_evaluations)
+    fit = optimize.least_squares(
+        residuals,
+        z0,
+        bounds=(0.0, 1.0),
+        method="trf",
+        x_scale=1.0,
+        diff_step=DIFF_STEP,
+        max_nfev=max_evaluations,
+    )
     evaluations += int(fit.nfev)
     x_fit = lo + fit.x * span
     soil = dataclasses.replace(_decode(x_fit, free, start), name=name)
@@ -184,12 +244,18 @@ def calibrate(trials: sw.Trials, wheel: tm.Wheel, start: Soil = START, free=FREE
     for f, v, s in zip(free, x_fit, std_x):
         value = math.exp(v) if f in LOG_PARAMETERS else float(v)
         values[f] = value
-        std[f] = value * s if f in LOG_PARAMETERS else float(s)   # d exp(v) = exp(v) dv
+        std[f] = value * s if f in LOG_PARAMETERS else float(s)  # d exp(v) = exp(v) dv
     p = sw.predict(soil, wheel, trials)
     err = sw.errors(p, trials, wheel)
     return Calibration(
-        soil=soil, free=free, values=values, std=std,
+        soil=soil,
+        free=free,
+        values=values,
+        std=std,
         mean_abs_error={q: float(np.nanmean(e)) for q, e in err.items()},
         residuals={q: p[q] - trials.measured[q] for q in keys},
         rows_without_equilibrium=int(np.isnan(p["sinkage_mm"]).sum()),
-        cost=float(fit.cost), evaluations=int(evaluations), message=str(fit.message))
+        cost=float(fit.cost),
+        evaluations=int(evaluations),
+        message=str(fit.message),
+    )

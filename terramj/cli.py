@@ -1,4 +1,5 @@
 """terramj command line: ``terramj SUBCOMMAND`` (also ``python -m terramj``)."""
+
 from __future__ import annotations
 
 import argparse
@@ -8,8 +9,13 @@ import sys
 
 
 def _cmd_soils(args) -> int:
-    from terramj.mobility import (MAX_SIDESLIP_DEG, envelope, format_table, mobility_table,
-                                  rover_net_pull)
+    from terramj.mobility import (
+        MAX_SIDESLIP_DEG,
+        envelope,
+        format_table,
+        mobility_table,
+        rover_net_pull,
+    )
     from terramj.rover import GRAVITY, NOMINAL_SPEED, ROVER
     from terramj.soil import PRESETS
     from terramj.terramechanics import Wheel
@@ -20,18 +26,26 @@ def _cmd_soils(args) -> int:
         print(format_table(mobility_table(wheel, load), wheel))
         print()
     front, rear = ROVER.static_wheel_load
-    print(f"rover as built (b = {ROVER.wheel_width} m): 2 driven rear wheels at {rear:.1f} N, "
-          f"2 towed front wheels at {front:.1f} N")
-    print(f"traction envelope at {NOMINAL_SPEED} m/s (terramj.mobility.envelope): lateral push "
-          f"at the chassis centre of mass, heading held within {MAX_SIDESLIP_DEG:.0f} deg")
-    print(f"{'soil':<14} {'best net pull N':>15} {'accel m/s2':>10} {'brake m/s2':>10} "
-          f"{'max push N':>10} {'lat acc m/s2':>12} {'max slope deg':>13} {'peak slip':>9}")
+    print(
+        f"rover as built (b = {ROVER.wheel_width} m): 2 driven rear wheels at {rear:.1f} N, "
+        f"2 towed front wheels at {front:.1f} N"
+    )
+    print(
+        f"traction envelope at {NOMINAL_SPEED} m/s (terramj.mobility.envelope): lateral push "
+        f"at the chassis centre of mass, heading held within {MAX_SIDESLIP_DEG:.0f} deg"
+    )
+    print(
+        f"{'soil':<14} {'best net pull N':>15} {'accel m/s2':>10} {'brake m/s2':>10} "
+        f"{'max push N':>10} {'lat acc m/s2':>12} {'max slope deg':>13} {'peak slip':>9}"
+    )
     for name, soil in PRESETS.items():
         try:
             e = envelope(soil, speed=NOMINAL_SPEED)
-            print(f"{name:<14} {rover_net_pull(soil):15.1f} {e.accel_mps2:10.2f} "
-                  f"{e.brake_mps2:10.2f} {e.max_push_N:10.0f} {e.lateral_accel_mps2:12.2f} "
-                  f"{e.max_slope_deg:13.1f} {e.peak_slip:9.2f}")
+            print(
+                f"{name:<14} {rover_net_pull(soil):15.1f} {e.accel_mps2:10.2f} "
+                f"{e.brake_mps2:10.2f} {e.max_push_N:10.0f} {e.lateral_accel_mps2:12.2f} "
+                f"{e.max_slope_deg:13.1f} {e.peak_slip:9.2f}"
+            )
         except ValueError:
             print(f"{name:<14} {'sinks':>15}")
     return 0
@@ -50,8 +64,10 @@ def _output_file(path, command):
 
     out = pathlib.Path(path)
     if not out.parent.exists() or out.is_dir():
-        print(f"terramj {command}: cannot write {out} (no such folder, or it is a folder)",
-              file=sys.stderr)
+        print(
+            f"terramj {command}: cannot write {out} (no such folder, or it is a folder)",
+            file=sys.stderr,
+        )
         return None
     return out
 
@@ -86,8 +102,10 @@ def _in_folder(args, command, outputs, job, interrupted="its results were not wr
         print(f"\nterramj {command}: interrupted; {interrupted}", file=sys.stderr)
         return _interrupted_status(exc)
     except OSError as exc:
-        print(f"terramj {command}: writing into {args.out} failed: {write_error_reason(exc)}",
-              file=sys.stderr)
+        print(
+            f"terramj {command}: writing into {args.out} failed: {write_error_reason(exc)}",
+            file=sys.stderr,
+        )
         return 1
 
 
@@ -95,25 +113,45 @@ def _cmd_run(args) -> int:
     from terramj.runner import OUTPUTS, run_job
 
     def job(out):
-        run_job(out, controller=args.controller, soil=args.soil, seed=args.seed,
-                layout=args.layout, video=not args.no_video, duration=args.duration,
-                video_speed=args.video_speed, disturbance=args.disturbance,
-                speed=args.speed, governor=not args.no_governor)
+        run_job(
+            out,
+            controller=args.controller,
+            soil=args.soil,
+            seed=args.seed,
+            layout=args.layout,
+            video=not args.no_video,
+            duration=args.duration,
+            video_speed=args.video_speed,
+            disturbance=args.disturbance,
+            speed=args.speed,
+            governor=not args.no_governor,
+        )
         return 0
-    return _in_folder(args, "run", OUTPUTS, job, interrupted="no metrics.json written (what "
-                      "was recorded is in run.interrupted.mp4)")
+
+    return _in_folder(
+        args,
+        "run",
+        OUTPUTS,
+        job,
+        interrupted="no metrics.json written (what was recorded is in run.interrupted.mp4)",
+    )
 
 
 def _cmd_compare(args) -> int:
     from terramj.compare import markdown, run_comparison, write_comparison
 
     def job(out):
-        comparison = run_comparison(seeds=tuple(range(args.seeds)), soil=args.soil,
-                                    layout=args.layout, disturbance=args.disturbance)
+        comparison = run_comparison(
+            seeds=tuple(range(args.seeds)),
+            soil=args.soil,
+            layout=args.layout,
+            disturbance=args.disturbance,
+        )
         write_comparison(out, comparison)
         print(markdown(comparison))
         print(f"wrote {out / 'comparison.json'} and {out / 'comparison.md'}")
         return 0
+
     return _in_folder(args, "compare", ("comparison.json", "comparison.md"), job)
 
 
@@ -140,12 +178,19 @@ def _cmd_calibrate(args) -> int:
     loaded = _data_and_wheel(args, "calibrate")
     if loaded is None:
         return 2
-    from terramj.calibration import calibrate, FREE_PARAMETERS, START
+    from terramj.calibration import FREE_PARAMETERS, START, calibrate
     from terramj.outdir import write_atomic
 
     trials, wheel = loaded
-    result = calibrate(trials, wheel, START, FREE_PARAMETERS, generations=args.generations,
-                       max_evaluations=args.max_evaluations, seed=args.seed)
+    result = calibrate(
+        trials,
+        wheel,
+        START,
+        FREE_PARAMETERS,
+        generations=args.generations,
+        max_evaluations=args.max_evaluations,
+        seed=args.seed,
+    )
     document = result.as_dict()
     from terramj.singlewheel import CALIBRATION_CSV
 
@@ -156,9 +201,10 @@ def _cmd_calibrate(args) -> int:
     print(f"{'parameter':<12} {'value':>14} {'std':>12}")
     for name in result.free:
         print(f"{name:<12} {result.values[name]:14.6g} {result.std[name]:12.3g}")
-    print("mean |error|: longitudinal {longitudinal_force_N:.3f} x load, lateral "
-          "{lateral_force_N:.3f} x load, sinkage {sinkage_mm:.3f} x R".format(
-              **result.mean_abs_error))
+    print(
+        "mean |error|: longitudinal {longitudinal_force_N:.3f} x load, lateral "
+        "{lateral_force_N:.3f} x load, sinkage {sinkage_mm:.3f} x R".format(**result.mean_abs_error)
+    )
     print(f"wrote {out}")
     return 0
 
@@ -179,6 +225,7 @@ def _cmd_validate(args) -> int:
         print(format_summary(document["summary"]))
         print("wrote " + ", ".join(str(p) for p in written))
         return 0
+
     return _in_folder(args, "validate", ("validation.json", "validation_*.png"), job)
 
 
@@ -186,29 +233,35 @@ def _choice(valid, what):
     def parse(text):
         if text not in valid:
             raise argparse.ArgumentTypeError(
-                f"unknown {what} {text!r}; valid {what}s: {', '.join(valid)}")
+                f"unknown {what} {text!r}; valid {what}s: {', '.join(valid)}"
+            )
         return text
+
     return parse
 
 
 def _positive(kind):
     """argparse type: a finite number of ``kind`` (int or float) that is > 0."""
+
     def parse(text: str):
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"not {'an integer' if kind is int else 'a number'}: "
-                                             f"{text!r}") from None
+            raise argparse.ArgumentTypeError(
+                f"not {'an integer' if kind is int else 'a number'}: {text!r}"
+            ) from None
         if not math.isfinite(value):
             raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
         if not value > 0:
             raise argparse.ArgumentTypeError(f"must be > 0: {text!r}")
         return value
+
     return parse
 
 
 def _int_in(low, high=None, high_text=None):
     """argparse type: an integer in [low, high) (no upper bound if high is None)."""
+
     def parse(text: str) -> int:
         try:
             value = int(text)
@@ -217,9 +270,9 @@ def _int_in(low, high=None, high_text=None):
         if high is None and value < low:
             raise argparse.ArgumentTypeError(f"must be >= {low}: {text!r}")
         if high is not None and not low <= value < high:
-            raise argparse.ArgumentTypeError(f"must be in [{low}, {high_text or high}): "
-                                             f"{text!r}")
+            raise argparse.ArgumentTypeError(f"must be in [{low}, {high_text or high}): {text!r}")
         return value
+
     return parse
 
 
@@ -228,6 +281,8 @@ def _seed(text: str) -> int:
     from terramj.seeds import SEED_LIMIT
 
     return _int_in(0, SEED_LIMIT, "2**32")(text)
+
+
 _nonnegative_int = _int_in(0)
 
 
@@ -237,8 +292,9 @@ def _duration(text: str) -> float:
 
     value = _positive_float(text)
     if value < CONTROL_PERIOD:
-        raise argparse.ArgumentTypeError(f"must be >= {CONTROL_PERIOD} s (one control step): "
-                                         f"{text!r}")
+        raise argparse.ArgumentTypeError(
+            f"must be >= {CONTROL_PERIOD} s (one control step): {text!r}"
+        )
     return value
 
 
@@ -259,64 +315,123 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"terramj {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    soils = sub.add_parser("soils", help="mobility table of every soil preset for the rover's wheel")
-    soils.add_argument("--width", type=_positive_float, action="append",
-                       help="wheel width in m (repeatable; default: the rover's 0.15 m)")
-    soils.add_argument("--load", type=_positive_float,
-                       help="wheel load in N (default: m g / 4 = 147.2 N)")
+    soils = sub.add_parser(
+        "soils", help="mobility table of every soil preset for the rover's wheel"
+    )
+    soils.add_argument(
+        "--width",
+        type=_positive_float,
+        action="append",
+        help="wheel width in m (repeatable; default: the rover's 0.15 m)",
+    )
+    soils.add_argument(
+        "--load", type=_positive_float, help="wheel load in N (default: m g / 4 = 147.2 N)"
+    )
     soils.set_defaults(func=_cmd_soils)
     bench = sub.add_parser("bench", help="print a JSON object of measured rates")
     bench.set_defaults(func=_cmd_bench)
-    pb = sub.add_parser("plan-bench", help="CAPSO vs APSO, PSO, pyswarms and OMPL RRT* on "
-                                           "seeded fields; prints a table, writes JSON")
-    pb.add_argument("--fields", type=_positive_int, default=20,
-                    help="seeded fields of each kind, static and dynamic (default 20)")
-    pb.add_argument("--ompl-seconds", type=_positive_float, default=1.0,
-                    help="RRT* planning time per field (default 1 s)")
+    pb = sub.add_parser(
+        "plan-bench",
+        help="CAPSO vs APSO, PSO, pyswarms and OMPL RRT* on "
+        "seeded fields; prints a table, writes JSON",
+    )
+    pb.add_argument(
+        "--fields",
+        type=_positive_int,
+        default=20,
+        help="seeded fields of each kind, static and dynamic (default 20)",
+    )
+    pb.add_argument(
+        "--ompl-seconds",
+        type=_positive_float,
+        default=1.0,
+        help="RRT* planning time per field (default 1 s)",
+    )
     pb.add_argument("--out", default="plan_bench.json", help="JSON file to write")
     pb.set_defaults(func=_cmd_plan_bench)
     from terramj.control import CONTROLLERS
-    from terramj.obstacles import LAYOUTS
     from terramj.disturbance import DISTURBANCES
+    from terramj.obstacles import LAYOUTS
     from terramj.rover import NOMINAL_SPEED
     from terramj.soil import PRESETS
-    run = sub.add_parser("run", help="the reference scenario end to end: metrics.json, "
-                                     "figures and run.mp4")
-    def disturbance_option(p):
-        p.add_argument("--disturbance", type=_choice(list(DISTURBANCES), "disturbance"),
-                       default="default",
-                       help="default: 25 N peak lateral push (under half the envelope's limit "
-                            "on seed_sand); reference: the reference's 150 N; none")
 
-    run.add_argument("--out", required=True, type=_folder,
-                     help="output folder (created if missing)")
-    run.add_argument("--force", action="store_true",
-                     help="replace the results of an earlier run in --out")
-    run.add_argument("--soil", type=_choice(list(PRESETS), "soil"), default="seed_sand",
-                     metavar="NAME", help=f"one of {', '.join(PRESETS)} (default seed_sand)")
-    run.add_argument("--controller", type=_choice(list(CONTROLLERS), "controller"),
-                     default="eismc_rbf", metavar="NAME",
-                     help=f"one of {', '.join(CONTROLLERS)} (default eismc_rbf)")
+    run = sub.add_parser(
+        "run", help="the reference scenario end to end: metrics.json, figures and run.mp4"
+    )
+
+    def disturbance_option(p):
+        p.add_argument(
+            "--disturbance",
+            type=_choice(list(DISTURBANCES), "disturbance"),
+            default="default",
+            help="default: 25 N peak lateral push (under half the envelope's limit "
+            "on seed_sand); reference: the reference's 150 N; none",
+        )
+
+    run.add_argument(
+        "--out", required=True, type=_folder, help="output folder (created if missing)"
+    )
+    run.add_argument(
+        "--force", action="store_true", help="replace the results of an earlier run in --out"
+    )
+    run.add_argument(
+        "--soil",
+        type=_choice(list(PRESETS), "soil"),
+        default="seed_sand",
+        metavar="NAME",
+        help=f"one of {', '.join(PRESETS)} (default seed_sand)",
+    )
+    run.add_argument(
+        "--controller",
+        type=_choice(list(CONTROLLERS), "controller"),
+        default="eismc_rbf",
+        metavar="NAME",
+        help=f"one of {', '.join(CONTROLLERS)} (default eismc_rbf)",
+    )
     run.add_argument("--seed", type=_seed, default=0, help="0 to 2**32 - 1 (default 0)")
-    run.add_argument("--layout", type=_choice(list(LAYOUTS), "layout"), default="reference",
-                     metavar="NAME", help=f"one of {', '.join(LAYOUTS)} (default reference)")
-    run.add_argument("--duration", type=_duration, default=None,
-                     help="simulated seconds (default: until the goal)")
+    run.add_argument(
+        "--layout",
+        type=_choice(list(LAYOUTS), "layout"),
+        default="reference",
+        metavar="NAME",
+        help=f"one of {', '.join(LAYOUTS)} (default reference)",
+    )
+    run.add_argument(
+        "--duration",
+        type=_duration,
+        default=None,
+        help="simulated seconds (default: until the goal)",
+    )
     run.add_argument("--no-video", action="store_true", help="skip run.mp4")
     disturbance_option(run)
-    run.add_argument("--speed", type=_positive_float, default=NOMINAL_SPEED,
-                     help=f"nominal speed, m/s (default {NOMINAL_SPEED:g})")
-    run.add_argument("--no-governor", action="store_true",
-                     help="follow the polyline on a fixed schedule, re-timed 3 m behind "
-                          "(the former reference, for comparison)")
-    run.add_argument("--video-speed", type=_positive_float, default=2.0,
-                     help="playback speed of run.mp4 (default 2: twice real time)")
+    run.add_argument(
+        "--speed",
+        type=_positive_float,
+        default=NOMINAL_SPEED,
+        help=f"nominal speed, m/s (default {NOMINAL_SPEED:g})",
+    )
+    run.add_argument(
+        "--no-governor",
+        action="store_true",
+        help="follow the polyline on a fixed schedule, re-timed 3 m behind "
+        "(the former reference, for comparison)",
+    )
+    run.add_argument(
+        "--video-speed",
+        type=_positive_float,
+        default=2.0,
+        help="playback speed of run.mp4 (default 2: twice real time)",
+    )
     run.set_defaults(func=_cmd_run)
-    cmp_ = sub.add_parser("compare", help="every controller on the same scenario and seeds; "
-                                          "writes comparison.json and comparison.md")
+    cmp_ = sub.add_parser(
+        "compare",
+        help="every controller on the same scenario and seeds; "
+        "writes comparison.json and comparison.md",
+    )
     cmp_.add_argument("--out", required=True, type=_folder, help="output folder")
-    cmp_.add_argument("--force", action="store_true",
-                      help="replace the results of an earlier comparison in --out")
+    cmp_.add_argument(
+        "--force", action="store_true", help="replace the results of an earlier comparison in --out"
+    )
     cmp_.add_argument("--seeds", type=_positive_int, default=5, help="seeds 0..N-1 (default 5)")
     cmp_.add_argument("--soil", type=_choice(list(PRESETS), "soil"), default="seed_sand")
     cmp_.add_argument("--layout", type=_choice(list(LAYOUTS), "layout"), default="reference")
@@ -325,34 +440,60 @@ def build_parser() -> argparse.ArgumentParser:
     from terramj.singlewheel import CALIBRATION_CSV, RIG_WHEEL
 
     def data_options(p):
-        p.add_argument("--data", default=str(CALIBRATION_CSV),
-                       help="single-wheel trials CSV in the calibration set's columns "
-                            "(default: the shipped calibration set)")
-        p.add_argument("--wheel-radius", type=_positive_float, default=RIG_WHEEL.radius,
-                       help=f"m (default {RIG_WHEEL.radius}, the calibration rig's wheel)")
-        p.add_argument("--wheel-width", type=_positive_float, default=RIG_WHEEL.width,
-                       help=f"m (default {RIG_WHEEL.width})")
+        p.add_argument(
+            "--data",
+            default=str(CALIBRATION_CSV),
+            help="single-wheel trials CSV in the calibration set's columns "
+            "(default: the shipped calibration set)",
+        )
+        p.add_argument(
+            "--wheel-radius",
+            type=_positive_float,
+            default=RIG_WHEEL.radius,
+            help=f"m (default {RIG_WHEEL.radius}, the calibration rig's wheel)",
+        )
+        p.add_argument(
+            "--wheel-width",
+            type=_positive_float,
+            default=RIG_WHEEL.width,
+            help=f"m (default {RIG_WHEEL.width})",
+        )
 
-    cal = sub.add_parser("calibrate", help="fit the soil's free parameters to single-wheel "
-                                           "trials; writes the fit, residuals, uncertainty")
+    cal = sub.add_parser(
+        "calibrate",
+        help="fit the soil's free parameters to single-wheel "
+        "trials; writes the fit, residuals, uncertainty",
+    )
     data_options(cal)
     cal.add_argument("--out", required=True, help="JSON file to write")
-    cal.add_argument("--generations", type=_nonnegative_int, default=100,
-                     help="generations of the global stage (differential evolution; "
-                          "0: least squares from the start soil only; default 100)")
-    cal.add_argument("--max-evaluations", type=_positive_int, default=500,
-                     help="evaluations of the least-squares refinement (default 500)")
-    cal.add_argument("--seed", type=_seed, default=0,
-                     help="seed of the global stage (default 0)")
+    cal.add_argument(
+        "--generations",
+        type=_nonnegative_int,
+        default=100,
+        help="generations of the global stage (differential evolution; "
+        "0: least squares from the start soil only; default 100)",
+    )
+    cal.add_argument(
+        "--max-evaluations",
+        type=_positive_int,
+        default=500,
+        help="evaluations of the least-squares refinement (default 500)",
+    )
+    cal.add_argument("--seed", type=_seed, default=0, help="seed of the global stage (default 0)")
     cal.set_defaults(func=_cmd_calibrate)
-    val = sub.add_parser("validate", help="predict every row of a single-wheel CSV with a "
-                                          "fixed soil (never fits); validation.json, figures")
+    val = sub.add_parser(
+        "validate",
+        help="predict every row of a single-wheel CSV with a "
+        "fixed soil (never fits); validation.json, figures",
+    )
     data_options(val)
     val.add_argument("--soil", type=_choice(list(PRESETS), "soil"), default="cmu_sand")
-    val.add_argument("--out", required=True, type=_folder,
-                     help="output folder (created if missing)")
-    val.add_argument("--force", action="store_true",
-                     help="replace the results of an earlier validation in --out")
+    val.add_argument(
+        "--out", required=True, type=_folder, help="output folder (created if missing)"
+    )
+    val.add_argument(
+        "--force", action="store_true", help="replace the results of an earlier validation in --out"
+    )
     val.set_defaults(func=_cmd_validate)
     return parser
 

@@ -43,6 +43,7 @@ local y axis is the spin axle):
 
 The kernel is compiled with numba and called between ``mj_step1`` and ``mj_step2``.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -55,12 +56,28 @@ import numpy as np
 from terramj import soil as soil_lib
 from terramj import terramechanics as tm
 
-__all__ = ["Terrain", "SoilMap", "SoilCoupling", "STATE_FIELDS", "MEMORY_FIELDS",
-           "DEFAULT_VERTICAL_DAMPING"]
+__all__ = [
+    "Terrain",
+    "SoilMap",
+    "SoilCoupling",
+    "STATE_FIELDS",
+    "MEMORY_FIELDS",
+    "DEFAULT_VERTICAL_DAMPING",
+]
 
 #: Columns of :attr:`SoilCoupling.state` (per wheel).
-STATE_FIELDS = ("sinkage", "slip", "slip_angle", "fx", "fy", "fz", "torque",
-                "vx", "vy", "rim_speed")
+STATE_FIELDS = (
+    "sinkage",
+    "slip",
+    "slip_angle",
+    "fx",
+    "fy",
+    "fz",
+    "torque",
+    "vx",
+    "vy",
+    "rim_speed",
+)
 #: Columns of :attr:`SoilCoupling.memory` (per wheel): the shear-displacement states (C3).
 MEMORY_FIELDS = ("slip_state", "sin_slip_angle_state", "travel_state", "direction")
 DEFAULT_VERTICAL_DAMPING = 800.0  # c_d, N s/m per wheel
@@ -132,12 +149,32 @@ def _ground(terrain, x, y):
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _couple(bodies, roots, xpos, xmat, xipos, cvel, subtree_com, xfrc, state, memory,
-            terrain, soil_rows, circles, R, b, dt, relaxation, damping, x, w):
+def _couple(
+    bodies,
+    roots,
+    xpos,
+    xmat,
+    xipos,
+    cvel,
+    subtree_com,
+    xfrc,
+    state,
+    memory,
+    terrain,
+    soil_rows,
+    circles,
+    R,
+    b,
+    dt,
+    relaxation,
+    damping,
+    x,
+    w,
+):
     for k in range(bodies.shape[0]):
         bid = bodies[k]
         cx, cy, cz = xpos[bid, 0], xpos[bid, 1], xpos[bid, 2]
-        ax, ay, az = xmat[bid, 1], xmat[bid, 4], xmat[bid, 7]       # body y axis = axle
+        ax, ay, az = xmat[bid, 1], xmat[bid, 4], xmat[bid, 7]  # body y axis = axle
         zg, nx, ny, nz = _ground(terrain, cx, cy)
         # forward t = a x n
         tx, ty, tz = ay * nz - az * ny, az * nx - ax * nz, ax * ny - ay * nx
@@ -156,7 +193,7 @@ def _couple(bodies, roots, xpos, xmat, xipos, cvel, subtree_com, xfrc, state, me
             for j in range(state.shape[1]):
                 state[k, j] = 0.0
             for j in range(3):
-                memory[k, j] = 0.0      # out of contact the soil forgets the wheel
+                memory[k, j] = 0.0  # out of contact the soil forgets the wheel
             continue
         if h > 0.999 * R:
             h = 0.999 * R
@@ -200,7 +237,8 @@ def _couple(bodies, roots, xpos, xmat, xipos, cvel, subtree_com, xfrc, state, me
         slip = min(max(direction * sx, -1.0), 1.0 - 1e-9)
         tan_alpha = sy / max(math.sqrt(1.0 - sy * sy), 1e-3)
         fx, fy, fz, torque, fx_normal, my_lat, mz_lat = tm._one_wheel(
-            h, slip, tan_alpha, soil_rows[row], R, b, x, w)
+            h, slip, tan_alpha, soil_rows[row], R, b, x, w
+        )
         # shear exists once the wheel has rolled or slipped (|psi| or |S| of order one);
         # the compaction resistance opposes the travel, as a Dahl-type state psi in [-1, 1]
         rolling = max(abs(psi), abs(sx))
@@ -245,11 +283,17 @@ class SoilCoupling:
     computed wheel states (columns ``STATE_FIELDS``); ``steps`` counts the applications.
     """
 
-    def __init__(self, model: mujoco.MjModel, wheel_bodies, wheel: tm.Wheel,
-                 soil_map: SoilMap | None = None, terrain: Terrain | None = None,
-                 relaxation_length: float | None = None,
-                 vertical_damping: float = DEFAULT_VERTICAL_DAMPING,
-                 points: int = tm.DEFAULT_POINTS):
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        wheel_bodies,
+        wheel: tm.Wheel,
+        soil_map: SoilMap | None = None,
+        terrain: Terrain | None = None,
+        relaxation_length: float | None = None,
+        vertical_damping: float = DEFAULT_VERTICAL_DAMPING,
+        points: int = tm.DEFAULT_POINTS,
+    ):
         if relaxation_length is not None and not relaxation_length > 0:
             raise ValueError(f"relaxation_length must be > 0 m or None, got {relaxation_length!r}")
         if not vertical_damping >= 0:
@@ -292,14 +336,33 @@ class SoilCoupling:
         """
         if self._views is None or self._views[0] is not data:
             # MjData's arrays are fixed views of its buffers: build them once per data
-            self._views = (data, (data.xpos, data.xmat, data.xipos, data.cvel,
-                                  data.subtree_com, data.xfrc_applied))
+            self._views = (
+                data,
+                (data.xpos, data.xmat, data.xipos, data.cvel, data.subtree_com, data.xfrc_applied),
+            )
         xpos, xmat, xipos, cvel, subtree_com, xfrc = self._views[1]
-        _couple(self.bodies, self.roots, xpos, xmat, xipos, cvel, subtree_com, xfrc,
-                self.state, self.memory, self._terrain, self._rows, self._circles,
-                self.wheel.radius, self.wheel.width,
-                self.model.opt.timestep if dt is None else dt,
-                self.relaxation_length or 0.0, self.vertical_damping, self.x, self.w)
+        _couple(
+            self.bodies,
+            self.roots,
+            xpos,
+            xmat,
+            xipos,
+            cvel,
+            subtree_com,
+            xfrc,
+            self.state,
+            self.memory,
+            self._terrain,
+            self._rows,
+            self._circles,
+            self.wheel.radius,
+            self.wheel.width,
+            self.model.opt.timestep if dt is None else dt,
+            self.relaxation_length or 0.0,
+            self.vertical_damping,
+            self.x,
+            self.w,
+        )
         self.steps += 1
 
     def step(self, data: mujoco.MjData, nstep: int = 1, before=None, after=None) -> None:

@@ -18,6 +18,7 @@ seed_sand (``terramj.mobility.envelope``: 58 N at 2 m/s holding its heading); ``
 Applied through ``data.xfrc_applied`` on the chassis body: the force at its centre of
 mass plus the moment (p - com) x F of a point elsewhere.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -27,8 +28,15 @@ import numpy as np
 
 from terramj.rover import ROVER
 
-__all__ = ["Disturbance", "HarmonicDisturbance", "NO_DISTURBANCE", "DISTURBANCES", "PROFILES",
-           "FRAMES", "get"]
+__all__ = [
+    "Disturbance",
+    "HarmonicDisturbance",
+    "NO_DISTURBANCE",
+    "DISTURBANCES",
+    "PROFILES",
+    "FRAMES",
+    "get",
+]
 
 PROFILES = ("decaying_cosine", "constant", "step")
 FRAMES = ("body", "world")
@@ -36,10 +44,10 @@ FRAMES = ("body", "world")
 
 @dataclasses.dataclass(frozen=True)
 class Disturbance:
-    amplitude: float = 150.0   # N
-    decay: float = 5.0         # tau (s) of the decaying cosine; duration of the step
-    frequency: float = 0.1     # Hz
-    onset: float = 2.0         # s
+    amplitude: float = 150.0  # N
+    decay: float = 5.0  # tau (s) of the decaying cosine; duration of the step
+    frequency: float = 0.1  # Hz
+    onset: float = 2.0  # s
     phase: float = math.pi / 2
     direction_deg: float = 90.0
     frame: str = "body"
@@ -56,17 +64,20 @@ class Disturbance:
         if not (math.isfinite(self.phase) and math.isfinite(self.direction_deg)):
             raise ValueError("Disturbance.phase and direction_deg must be finite")
         if self.frame not in FRAMES:
-            raise ValueError(f"Disturbance.frame must be one of {', '.join(FRAMES)}, got "
-                             f"{self.frame!r}")
+            raise ValueError(
+                f"Disturbance.frame must be one of {', '.join(FRAMES)}, got {self.frame!r}"
+            )
         if self.profile not in PROFILES:
-            raise ValueError(f"Disturbance.profile must be one of {', '.join(PROFILES)}, got "
-                             f"{self.profile!r}")
+            raise ValueError(
+                f"Disturbance.profile must be one of {', '.join(PROFILES)}, got {self.profile!r}"
+            )
         point = ROVER.chassis_com if self.point is None else self.point
         try:
             point = tuple(float(v) for v in point)
         except (TypeError, ValueError):
-            raise ValueError(f"Disturbance.point must be (forward, left, up) in m, got "
-                             f"{self.point!r}") from None
+            raise ValueError(
+                f"Disturbance.point must be (forward, left, up) in m, got {self.point!r}"
+            ) from None
         if len(point) != 3 or not all(math.isfinite(v) for v in point):
             raise ValueError(f"Disturbance.point must be 3 finite numbers, got {self.point!r}")
         object.__setattr__(self, "point", point)
@@ -76,8 +87,11 @@ class Disturbance:
         t = np.asarray(t, dtype=np.float64)
         tau = t - self.onset
         if self.profile == "decaying_cosine":
-            value = (self.amplitude * np.exp(-np.maximum(tau, 0) / self.decay)
-                     * np.sin(2 * np.pi * self.frequency * tau + self.phase))
+            value = (
+                self.amplitude
+                * np.exp(-np.maximum(tau, 0) / self.decay)
+                * np.sin(2 * np.pi * self.frequency * tau + self.phase)
+            )
         elif self.profile == "constant":
             value = np.full(tau.shape, self.amplitude)
         else:
@@ -107,7 +121,7 @@ class Disturbance:
         its point about the chassis body's centre of mass (the rows' reference point)."""
         force = self.world_force(t, heading)
         xmat = data.xmat[chassis].reshape(3, 3)
-        offset = np.asarray(self.point) - np.asarray(ROVER.chassis_com)   # chassis frame
+        offset = np.asarray(self.point) - np.asarray(ROVER.chassis_com)  # chassis frame
         arm = xmat @ offset
         data.xfrc_applied[chassis, :3] = force
         data.xfrc_applied[chassis, 3:] = np.cross(arm, force)
@@ -128,6 +142,7 @@ def get(disturbance) -> Disturbance:
     if isinstance(disturbance, Disturbance):
         return disturbance
     if disturbance not in DISTURBANCES:
-        raise ValueError(f"unknown disturbance {disturbance!r}; valid disturbances: "
-                         f"{', '.join(DISTURBANCES)}")
+        raise ValueError(
+            f"unknown disturbance {disturbance!r}; valid disturbances: {', '.join(DISTURBANCES)}"
+        )
     return DISTURBANCES[disturbance]

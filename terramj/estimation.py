@@ -24,18 +24,21 @@ acceleration leaves unexplained by the soil forces, predicted by the same model 
 current (n, c) at each wheel's measured sinkage, slip and slip angle:
 F_hat = m a_meas - sum_i R(delta_i) f_i, in the body frame, low-pass filtered (0.2 s).
 """
+
 from __future__ import annotations
 
 import numpy as np
 
-from terramj.rover import GRAVITY, ROVER, RoverParams
 from terramj.control.base import wheel_kinematics
+from terramj.rover import GRAVITY, ROVER, RoverParams
 from terramj.soil import Soil
 from terramj.terramechanics import wheel_forces
 
 __all__ = ["SoilEstimator", "DisturbanceEstimator", "wheel_loads", "CG_HEIGHT"]
 
-CG_HEIGHT = ROVER.cg_height  # m above the ground (RoverParams; tests/test_rover.py ties it to the MJCF)
+CG_HEIGHT = (
+    ROVER.cg_height
+)  # m above the ground (RoverParams; tests/test_rover.py ties it to the MJCF)
 
 
 def wheel_loads(m, rover: RoverParams = ROVER) -> np.ndarray:
@@ -43,27 +46,51 @@ def wheel_loads(m, rover: RoverParams = ROVER) -> np.ndarray:
     front, rear = rover.static_wheel_load
     wheelbase = rover.front_axle + rover.rear_axle
     weight = rover.mass * GRAVITY
-    dx = rover.mass * m.acceleration[0] * CG_HEIGHT / wheelbase / 2      # per wheel
-    dy_front = rover.mass * m.acceleration[1] * CG_HEIGHT / (2 * rover.half_track) * rover.rear_axle / wheelbase
-    dy_rear = rover.mass * m.acceleration[1] * CG_HEIGHT / (2 * rover.half_track) * rover.front_axle / wheelbase
-    loads = np.array([rear + dx - dy_rear, rear + dx + dy_rear,
-                      front - dx - dy_front, front - dx + dy_front])
+    dx = rover.mass * m.acceleration[0] * CG_HEIGHT / wheelbase / 2  # per wheel
+    dy_front = (
+        rover.mass
+        * m.acceleration[1]
+        * CG_HEIGHT
+        / (2 * rover.half_track)
+        * rover.rear_axle
+        / wheelbase
+    )
+    dy_rear = (
+        rover.mass
+        * m.acceleration[1]
+        * CG_HEIGHT
+        / (2 * rover.half_track)
+        * rover.front_axle
+        / wheelbase
+    )
+    loads = np.array(
+        [rear + dx - dy_rear, rear + dx + dy_rear, front - dx - dy_front, front - dx + dy_front]
+    )
     return np.clip(loads, 0.05 * weight / 4, None)
 
 
 class SoilEstimator:
     """Online (n, c) estimate; ``prior``: the survey soil (kc, kphi, phi, K, a0, a1 are used)."""
 
-    def __init__(self, prior: Soil, n0: float = 0.8, c0: float = 1000.0,
-                 rover: RoverParams = ROVER, dt: float = 0.02, torque_scale: float = 2.0,
-                 load_noise: float = 0.03, torque_noise: float = 1.0,
-                 walk=(1e-4, 1e2), min_speed: float = 0.3):
+    def __init__(
+        self,
+        prior: Soil,
+        n0: float = 0.8,
+        c0: float = 1000.0,
+        rover: RoverParams = ROVER,
+        dt: float = 0.02,
+        torque_scale: float = 2.0,
+        load_noise: float = 0.03,
+        torque_noise: float = 1.0,
+        walk=(1e-4, 1e2),
+        min_speed: float = 0.3,
+    ):
         self.prior, self.rover, self.dt = prior, rover, dt
         self.theta = np.array([n0, c0], dtype=np.float64)
-        self.P = np.diag([0.5 ** 2, 2000.0 ** 2])
+        self.P = np.diag([0.5**2, 2000.0**2])
         self.Q = np.diag(walk)
         self.torque_scale = torque_scale
-        self.R_load, self.R_torque = load_noise ** 2, (torque_noise / torque_scale) ** 2
+        self.R_load, self.R_torque = load_noise**2, (torque_noise / torque_scale) ** 2
         self.min_speed = min_speed
         self._last_speed = None
         self._accel = np.zeros(2)
@@ -94,8 +121,9 @@ class SoilEstimator:
         slip, _, _, direction = wheel_kinematics(m, rover)
         loads = wheel_loads(m, rover)
         use_torque = abs(m.velocity[0]) > self.min_speed
-        torque_meas = direction[:2] * (rover.gear_ratio * m.motor_torque
-                                       - rover.wheel_inertia * self._accel)
+        torque_meas = direction[:2] * (
+            rover.gear_ratio * m.motor_torque - rover.wheel_inertia * self._accel
+        )
 
         def residual(theta):
             fz, tq = self._predict(theta, h, slip)
@@ -106,8 +134,9 @@ class SoilEstimator:
 
         r0 = residual(self.theta)
         steps = np.array([1e-4, 1.0])
-        J = np.column_stack([(residual(self.theta + np.eye(2)[k] * steps[k]) - r0) / steps[k]
-                             for k in range(2)])
+        J = np.column_stack(
+            [(residual(self.theta + np.eye(2)[k] * steps[k]) - r0) / steps[k] for k in range(2)]
+        )
         Rm = np.diag([self.R_load] * 4 + ([self.R_torque] * 2 if use_torque else []))
         P = self.P + self.Q
         S = J @ P @ J.T + Rm
@@ -123,8 +152,13 @@ class SoilEstimator:
 class DisturbanceEstimator:
     """External force at the C.G. (body frame, N) from acceleration minus predicted soil forces."""
 
-    def __init__(self, soil_estimator: SoilEstimator, rover: RoverParams = ROVER,
-                 dt: float = 0.02, time_constant: float = 0.2):
+    def __init__(
+        self,
+        soil_estimator: SoilEstimator,
+        rover: RoverParams = ROVER,
+        dt: float = 0.02,
+        time_constant: float = 0.2,
+    ):
         self.soil, self.rover, self.dt = soil_estimator, rover, dt
         self.alpha = dt / (time_constant + dt)
         self.force = np.zeros(2)

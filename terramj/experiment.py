@@ -18,6 +18,7 @@ until the goal (the C.G. within 1.5 m) or the give-up time. At every control ste
 
 Every control step is logged; :func:`metrics` computes the metrics of the public contract.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -26,12 +27,11 @@ import time
 
 import numpy as np
 
-from terramj import tasks
-from terramj.control import Reference, make
 from terramj import disturbance as disturbance_lib
-from terramj import trajectory
-from terramj.mobility import envelope
+from terramj import tasks, trajectory
+from terramj.control import Reference, make
 from terramj.estimation import DisturbanceEstimator, SoilEstimator
+from terramj.mobility import envelope
 from terramj.obstacles import LAYOUTS, surface_distance
 from terramj.planning import PlanningError, plan, replan
 from terramj.planning.cost import ROVER_FOOTPRINT
@@ -50,38 +50,44 @@ class ExperimentConfig:
     soil: str = "seed_sand"
     seed: int = 0
     layout: str = "reference"
-    speed: float = NOMINAL_SPEED   # m/s, nominal travel speed of the plan (see README)
-    accel: float = 0.5             # m/s^2, schedule's acceleration from rest
+    speed: float = NOMINAL_SPEED  # m/s, nominal travel speed of the plan (see README)
+    accel: float = 0.5  # m/s^2, schedule's acceleration from rest
     duration: float | None = None  # s; default: until 20 s past the schedule in force
     disturbance: object = "default"  # a name of disturbance.DISTURBANCES or a Disturbance
-    governor: bool = True          # smoothed, envelope-timed path on a governed clock (R1-R4);
+    governor: bool = True  # smoothed, envelope-timed path on a governed clock (R1-R4);
     #                                False: the polyline on a fixed schedule, re-timed when
     #                                the rover is retime_error m behind (the former loop)
     n_moving: int = 3
     replan: bool = True
-    replan_period: float = 1.0     # s
-    lookahead: float = 15.0        # s of reference checked against moving obstacles
-    retime_error: float = 3.0      # m
-    accel_margin: float = 0.7      # share of the envelope's acceleration the schedule uses
-    brake_margin: float = 0.3      # ... of its braking
-    lateral_margin: float = 0.5    # ... of its lateral acceleration (the push shares it)
+    replan_period: float = 1.0  # s
+    lookahead: float = 15.0  # s of reference checked against moving obstacles
+    retime_error: float = 3.0  # m
+    accel_margin: float = 0.7  # share of the envelope's acceleration the schedule uses
+    brake_margin: float = 0.3  # ... of its braking
+    lateral_margin: float = 0.5  # ... of its lateral acceleration (the push shares it)
 
     def __post_init__(self):
         from terramj.control import CONTROLLERS
+
         if self.controller not in CONTROLLERS:
-            raise ValueError(f"unknown controller {self.controller!r}; valid controllers: "
-                             f"{', '.join(CONTROLLERS)}")
+            raise ValueError(
+                f"unknown controller {self.controller!r}; valid controllers: "
+                f"{', '.join(CONTROLLERS)}"
+            )
         get_soil(self.soil)
         if self.layout not in LAYOUTS:
             raise ValueError(f"unknown layout {self.layout!r}; valid layouts: {', '.join(LAYOUTS)}")
         if not (self.speed > 0 and self.accel > 0):
             raise ValueError("speed and accel must be > 0")
-        if self.duration is not None and not (math.isfinite(self.duration)
-                                              and self.duration >= CONTROL_PERIOD):
-            raise ValueError(f"duration must be finite and >= {CONTROL_PERIOD} s (one control "
-                             f"step), got {self.duration!r}")
+        if self.duration is not None and not (
+            math.isfinite(self.duration) and self.duration >= CONTROL_PERIOD
+        ):
+            raise ValueError(
+                f"duration must be finite and >= {CONTROL_PERIOD} s (one control "
+                f"step), got {self.duration!r}"
+            )
         check_seed(self.seed)
-        if isinstance(self.disturbance, bool):   # the former flag: on = the default push
+        if isinstance(self.disturbance, bool):  # the former flag: on = the default push
             object.__setattr__(self, "disturbance", "default" if self.disturbance else "none")
         disturbance_lib.get(self.disturbance)
         for name in ("accel_margin", "brake_margin", "lateral_margin"):
@@ -105,7 +111,7 @@ def _remaining(reference: Reference, t: float, point) -> np.ndarray:
     """``point`` followed by the reference path after its point nearest to ``point``."""
     ahead = np.vstack([reference.position(t), reference.waypoints[reference.times > t]])
     j = int(np.argmin(np.linalg.norm(ahead - point, axis=1)))
-    return np.vstack([point, ahead[min(j + 1, len(ahead) - 1):]])
+    return np.vstack([point, ahead[min(j + 1, len(ahead) - 1) :]])
 
 
 #: R4: the speed caps (shares of the nominal speed) tried, in turn, before a re-plan
@@ -124,8 +130,9 @@ def _options(path, s, caps, limits, world, t, start_speed, lookahead):
     with gap their closest approach (m) to a moving obstacle's surface."""
     arc = _arc(path)
     k = int(np.clip(np.searchsorted(arc, s, side="right") - 1, 0, len(arc) - 2))
-    point = np.stack([np.interp(s, arc, path.waypoints[:, 0]),
-                      np.interp(s, arc, path.waypoints[:, 1])])
+    point = np.stack(
+        [np.interp(s, arc, path.waypoints[:, 0]), np.interp(s, arc, path.waypoints[:, 1])]
+    )
     out = []
     for cap in caps:
         schedule = trajectory.retimed(path, k, point, cap, limits[0], limits[1], t, start_speed)
@@ -148,23 +155,32 @@ def _reference(path, config, limits, t0=0.0, start_speed=0.0, obstacles=()):
     """The reference for ``path``: smoothed and envelope-timed (governor on), else the
     polyline's acceleration-limited schedule."""
     if not config.governor:
-        return Reference.from_path(path, config.speed, config.accel, t0=t0,
-                                   start_speed=start_speed)
+        return Reference.from_path(path, config.speed, config.accel, t0=t0, start_speed=start_speed)
     accel, brake, lateral = limits
-    points, curvature = trajectory.smooth_path(path, config.speed ** 2 / lateral, obstacles)
-    return trajectory.timed_reference(points, curvature, config.speed, accel, brake, lateral,
-                                      t0=t0, start_speed=start_speed)
+    points, curvature = trajectory.smooth_path(path, config.speed**2 / lateral, obstacles)
+    return trajectory.timed_reference(
+        points, curvature, config.speed, accel, brake, lateral, t0=t0, start_speed=start_speed
+    )
 
 
-def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
-                   progress=None, **overrides) -> ExperimentResult:
+def run_experiment(
+    config: ExperimentConfig | None = None, frame_callback=None, progress=None, **overrides
+) -> ExperimentResult:
     """Run the closed loop; ``frame_callback(physics)`` is called every control step."""
     config = dataclasses.replace(config or ExperimentConfig(), **overrides)
     wall0 = time.perf_counter()
     soil = get_soil(config.soil)
-    env = tasks.load("rover", "navigate_dynamic", task_kwargs=dict(
-        random=config.seed, layout=config.layout, soil=soil, n_moving=config.n_moving,
-        time_limit=1e4))
+    env = tasks.load(
+        "rover",
+        "navigate_dynamic",
+        task_kwargs=dict(
+            random=config.seed,
+            layout=config.layout,
+            soil=soil,
+            n_moving=config.n_moving,
+            time_limit=1e4,
+        ),
+    )
     env.reset()
     physics = env.physics
     world = physics.world
@@ -172,13 +188,16 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
     static = [o for o in world.obstacles if o.is_static]
     disturbance = disturbance_lib.get(config.disturbance)
     limits_of = envelope(soil, speed=config.speed)
-    limits = (config.accel_margin * max(limits_of.accel_mps2, 0.05),
-              config.brake_margin * limits_of.brake_mps2,
-              config.lateral_margin * max(limits_of.lateral_accel_mps2, 0.05))
+    limits = (
+        config.accel_margin * max(limits_of.accel_mps2, 0.05),
+        config.brake_margin * limits_of.brake_mps2,
+        config.lateral_margin * max(limits_of.lateral_accel_mps2, 0.05),
+    )
     d_o = ROVER.tracking_offset
     tic = time.perf_counter()
-    first = plan(world.start, world.goal, obstacles, world.bounds, seed=config.seed,
-                 speed=config.speed)
+    first = plan(
+        world.start, world.goal, obstacles, world.bounds, seed=config.seed, speed=config.speed
+    )
     planner_time = time.perf_counter() - tic
     # the rover starts facing along its path, its tracking point on the first segment
     a, b = first.waypoints[0], first.waypoints[1]
@@ -205,67 +224,105 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
     chassis = physics.model.name2id("chassis", "body")
     nominal_time = base.end_time
 
-    def give_up_time():        # one rule: 20 s past the schedule in force, at the latest
+    def give_up_time():  # one rule: 20 s past the schedule in force, at the latest
         # 2x the first schedule + 30 s (a governed clock that waits would never end)
         end = reference.reference.end_time if config.governor else reference.end_time
         return min(max(end, nominal_time) + 20.0, 2.0 * nominal_time + 30.0)
 
     start_distance = max(float(np.linalg.norm(np.asarray(world.start) - world.goal)), 1e-9)
     clearance = ROVER_FOOTPRINT + 0.5
-    log = {k: [] for k in ("t", "position", "tracking_point", "reference", "heading", "velocity",
-                           "yaw_rate", "desired", "action", "motor_torque", "sinkage", "slip",
-                           "n_hat", "c_hat", "force_hat", "force_true", "clearance", "contour",
-                           "along_track", "cross_track", "governor_rate", "governor_delay")}
+    log = {
+        k: []
+        for k in (
+            "t",
+            "position",
+            "tracking_point",
+            "reference",
+            "heading",
+            "velocity",
+            "yaw_rate",
+            "desired",
+            "action",
+            "motor_torque",
+            "sinkage",
+            "slip",
+            "n_hat",
+            "c_hat",
+            "force_hat",
+            "force_true",
+            "clearance",
+            "contour",
+            "along_track",
+            "cross_track",
+            "governor_rate",
+            "governor_delay",
+        )
+    }
     diagnostics = []
     replans = retimes = yields = 0
     next_check = config.replan_period
-    steps = (int(round(config.duration / env.control_timestep())) if config.duration
-             else 10 ** 9)
+    steps = int(round(config.duration / env.control_timestep())) if config.duration else 10**9
     here = m.tracking_point(d_o)
-    for k in range(steps):        # m, here: the state after the last step (measured once)
+    for k in range(steps):  # m, here: the state after the last step (measured once)
         soil_estimator.update(m)
         force_hat = disturbance_estimator.update(m)
         if m.t >= next_check:
             next_check += config.replan_period
-            if abs(soil_estimator.n - traction_n) > 0.02 * traction_n:   # K1 from the estimate
+            if abs(soil_estimator.n - traction_n) > 0.02 * traction_n:  # K1 from the estimate
                 traction_n = soil_estimator.n
                 controller.set_soil(soil.replace(n=traction_n))
             watch = config.replan and bool(world.moving_obstacles)
             gap = _gap(reference, world, m.t, config.lookahead) if watch else math.inf
             conflict = gap < clearance
             start_speed = max(m.velocity[0], 0.0)
-            options = []         # R4's schedules: (gap, schedule, cap, path, s0)
+            options = []  # R4's schedules: (gap, schedule, cap, path, s0)
             if config.governor and watch and (conflict or cap < config.speed):
                 # R4: the same path, slower, until the obstacle has passed; back to the full
                 # speed once that is clear
                 s_now = s0 + float(np.interp(reference.tau, base.times, _arc(base)))
                 caps = [c for c in yield_caps if (c < config.speed if conflict else c > cap)]
-                options = _options(path, s_now, caps, limits, world, m.t, start_speed,
-                                   config.lookahead)
+                options = _options(
+                    path, s_now, caps, limits, world, m.t, start_speed, config.lookahead
+                )
             chosen = next((o for o in options if o[0] >= clearance), None)
             if chosen is None and conflict:
                 tic = time.perf_counter()
                 try:
-                    new = replan(first, here, m.t, obstacles, goal=world.goal,
-                                 bounds=world.bounds, seed=config.seed + k, speed=config.speed,
-                                 start_speed=start_speed,
-                                 accel=limits[0] if config.governor else config.accel)
+                    new = replan(
+                        first,
+                        here,
+                        m.t,
+                        obstacles,
+                        goal=world.goal,
+                        bounds=world.bounds,
+                        seed=config.seed + k,
+                        speed=config.speed,
+                        start_speed=start_speed,
+                        accel=limits[0] if config.governor else config.accel,
+                    )
                 except PlanningError:  # no safe path now: keep the current one, try later
                     new = None
                 planner_time += time.perf_counter() - tic
                 if new is not None:
-                    full = _reference(new.waypoints, config, limits, t0=m.t, obstacles=static,
-                                      start_speed=start_speed)
+                    full = _reference(
+                        new.waypoints,
+                        config,
+                        limits,
+                        t0=m.t,
+                        obstacles=static,
+                        start_speed=start_speed,
+                    )
                     if not config.governor:
                         chosen = (math.inf, full, config.speed, full, 0.0)
                     else:
                         # the planner's timing is not the schedule's (R2 slows in the
                         # fillets): R4 on the new path too
-                        fresh = _options(full, 0.0, yield_caps, limits, world, m.t,
-                                         start_speed, config.lookahead)
+                        fresh = _options(
+                            full, 0.0, yield_caps, limits, world, m.t, start_speed, config.lookahead
+                        )
                         chosen = next((o for o in fresh if o[0] >= clearance), None)
                         options += fresh
-                if chosen is None and options:     # nothing clear: the widest berth
+                if chosen is None and options:  # nothing clear: the widest berth
                     best = max(options, key=lambda o: o[0])
                     chosen = best if best[0] > gap else None
                 if chosen is not None and chosen[3] is not path:
@@ -283,8 +340,13 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
             if error > config.retime_error and m.t < reference.end_time:
                 rest = _remaining(reference, m.t, here)
                 if len(rest) >= 2 and np.linalg.norm(rest[-1] - rest[0]) > 1e-6:
-                    reference = Reference.from_path(rest, config.speed, config.accel, t0=m.t,
-                                                    start_speed=max(m.velocity[0], 0.0))
+                    reference = Reference.from_path(
+                        rest,
+                        config.speed,
+                        config.accel,
+                        t0=m.t,
+                        start_speed=max(m.velocity[0], 0.0),
+                    )
                     controller.reference = reference
                     references.append(reference)
                     retimes += 1
@@ -297,8 +359,11 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
         ref_point = reference.position(m.t)
         tangent = reference.velocity(m.t)
         speed = float(np.linalg.norm(tangent))
-        tangent = tangent / speed if speed > 1e-9 else np.array([math.cos(m.heading),
-                                                                 math.sin(m.heading)])
+        tangent = (
+            tangent / speed
+            if speed > 1e-9
+            else np.array([math.cos(m.heading), math.sin(m.heading)])
+        )
         err = ref_point - here
         near = int(np.searchsorted(base.times, getattr(reference, "tau", m.t)))
         log["t"].append(m.t)
@@ -337,13 +402,19 @@ def run_experiment(config: ExperimentConfig | None = None, frame_callback=None,
         if config.duration is None and m.t > give_up_time():
             break
     log = {k: np.asarray(v) for k, v in log.items()}
-    for key in (diagnostics[0] if diagnostics else {}):
+    for key in diagnostics[0] if diagnostics else {}:
         log[f"ctl_{key}"] = np.array([d[key] for d in diagnostics])
-    result = ExperimentResult(config, world, first, log, {}, references, disturbance,
-                              limits_of)
-    result.metrics = metrics(result, soil, planner_time=planner_time,
-                             wall_time=time.perf_counter() - wall0, collisions=physics.collisions,
-                             replans=replans, retimes=retimes, yields=yields)
+    result = ExperimentResult(config, world, first, log, {}, references, disturbance, limits_of)
+    result.metrics = metrics(
+        result,
+        soil,
+        planner_time=planner_time,
+        wall_time=time.perf_counter() - wall0,
+        collisions=physics.collisions,
+        replans=replans,
+        retimes=retimes,
+        yields=yields,
+    )
     return result
 
 
@@ -362,8 +433,9 @@ def _rms(values) -> float:
     return float(np.sqrt(np.mean(np.square(values))))
 
 
-def metrics(result: ExperimentResult, soil, planner_time, wall_time, collisions, replans,
-            retimes, yields=0) -> dict:
+def metrics(
+    result: ExperimentResult, soil, planner_time, wall_time, collisions, replans, retimes, yields=0
+) -> dict:
     log, world = result.log, result.world
     t = log["t"]
     err = log["tracking_point"] - log["reference"]
@@ -378,7 +450,7 @@ def metrics(result: ExperimentResult, soil, planner_time, wall_time, collisions,
         "seed": result.config.seed,
         "reached_goal": bool(reached),
         "final_distance_m": final,
-        "rms_x_m": float(np.sqrt(np.mean(err[:, 0] ** 2))),      # E46
+        "rms_x_m": float(np.sqrt(np.mean(err[:, 0] ** 2))),  # E46
         "rms_y_m": float(np.sqrt(np.mean(err[:, 1] ** 2))),
         "max_error_m": float(np.max(np.linalg.norm(err, axis=1))),
         "min_clearance_m": float(np.min(log["clearance"])),
@@ -395,8 +467,9 @@ def metrics(result: ExperimentResult, soil, planner_time, wall_time, collisions,
         "nominal_time_s": float(result.references[0].end_time),
         "slip_mean": float(np.mean(np.abs(log["slip"][:, :2]))),
         "slip_max": float(np.max(np.abs(log["slip"][:, :2]))),
-        "disturbance": (result.config.disturbance if isinstance(result.config.disturbance, str)
-                        else "custom"),
+        "disturbance": (
+            result.config.disturbance if isinstance(result.config.disturbance, str) else "custom"
+        ),
         "disturbance_peak_N": float(result.disturbance.amplitude),
         "control_effort": float(np.mean(np.sum(log["motor_torque"] ** 2, axis=1))),
         "replans": int(replans),

@@ -5,6 +5,7 @@ sinkage is re-solved so that fz = W, then the drawbar pull fx (E11) and the axle
 read. ``drawbar_pull / W > 0`` means the wheel can pull (the rover can drive away);
 negative at every slip means it cannot even propel itself.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -15,12 +16,28 @@ from scipy import optimize
 
 from terramj.rover import GRAVITY, ROVER, RoverParams
 from terramj.soil import PRESETS, Soil
-from terramj.terramechanics import (Wheel, contact_at_load, drawbar_pull, static_sinkage,
-                                    wheel_forces)
+from terramj.terramechanics import (
+    Wheel,
+    contact_at_load,
+    drawbar_pull,
+    static_sinkage,
+    wheel_forces,
+)
 
-__all__ = ["MOBILITY_SLIPS", "MobilityRow", "mobility_row", "mobility_table", "format_table",
-           "towed_slip", "rover_net_pull", "Envelope", "envelope", "useful_slip",
-           "PushBalance", "push_balance"]
+__all__ = [
+    "MOBILITY_SLIPS",
+    "MobilityRow",
+    "mobility_row",
+    "mobility_table",
+    "format_table",
+    "towed_slip",
+    "rover_net_pull",
+    "Envelope",
+    "envelope",
+    "useful_slip",
+    "PushBalance",
+    "push_balance",
+]
 
 MOBILITY_SLIPS = (0.0, 0.1, 0.2, 0.4, 0.6)
 TORQUE_SLIP = 0.2
@@ -29,10 +46,10 @@ TORQUE_SLIP = 0.2
 @dataclasses.dataclass(frozen=True)
 class MobilityRow:
     soil: str
-    load: float                  # N
+    load: float  # N
     static_sinkage: float | None  # m; None when the load exceeds the bearing capacity
-    pull_ratio: tuple            # drawbar pull / load at MOBILITY_SLIPS (None if sunk)
-    torque: float | None         # N m at TORQUE_SLIP
+    pull_ratio: tuple  # drawbar pull / load at MOBILITY_SLIPS (None if sunk)
+    torque: float | None  # N m at TORQUE_SLIP
 
     @property
     def mobile(self) -> bool:
@@ -60,25 +77,35 @@ def mobility_table(wheel: Wheel, load: float, soils: dict | None = None) -> list
 
 
 def format_table(rows: list[MobilityRow], wheel: Wheel) -> str:
-    head = (f"wheel R = {wheel.radius} m, b = {wheel.width} m, load = {rows[0].load:.1f} N\n"
-            f"{'soil':<14} {'sinkage mm':>10}  " + "  ".join(f"DP/W@{s:<3}" for s in MOBILITY_SLIPS)
-            + f"  {'T@0.2 Nm':>8}  mobile")
+    head = (
+        f"wheel R = {wheel.radius} m, b = {wheel.width} m, load = {rows[0].load:.1f} N\n"
+        f"{'soil':<14} {'sinkage mm':>10}  "
+        + "  ".join(f"DP/W@{s:<3}" for s in MOBILITY_SLIPS)
+        + f"  {'T@0.2 Nm':>8}  mobile"
+    )
     lines = [head, "-" * len(head.splitlines()[1])]
     for r in rows:
         if r.static_sinkage is None:
-            lines.append(f"{r.soil:<14} {'axle':>10}  " + "  ".join(f"{'-':>8}" for _ in r.pull_ratio)
-                         + f"  {'-':>8}  no")
+            lines.append(
+                f"{r.soil:<14} {'axle':>10}  "
+                + "  ".join(f"{'-':>8}" for _ in r.pull_ratio)
+                + f"  {'-':>8}  no"
+            )
             continue
-        lines.append(f"{r.soil:<14} {1e3 * r.static_sinkage:10.2f}  "
-                     + "  ".join(f"{p:8.3f}" for p in r.pull_ratio)
-                     + f"  {r.torque:8.2f}  {'yes' if r.mobile else 'NO'}")
+        lines.append(
+            f"{r.soil:<14} {1e3 * r.static_sinkage:10.2f}  "
+            + "  ".join(f"{p:8.3f}" for p in r.pull_ratio)
+            + f"  {r.torque:8.2f}  {'yes' if r.mobile else 'NO'}"
+        )
     return "\n".join(lines)
 
 
 def towed_slip(soil: Soil, wheel: Wheel, load: float) -> float:
     """Slip of a free-rolling (towed) wheel: the axle torque is zero there (negative slip)."""
+
     def torque(slip):
         return contact_at_load(soil, wheel, load, slip).torque
+
     return optimize.brentq(torque, -0.95, 0.5, xtol=1e-10)
 
 
@@ -207,10 +234,10 @@ class _Rover:
         fx, _, stiffness, lever = self.towed(load)
         vertical = load - rover.front_wheel_mass * GRAVITY
         fy = vertical * t * sin_roll / max(t - lever, 1e-3)
-        heading = beta - fy / stiffness         # the caster's heading in the body frame
+        heading = beta - fy / stiffness  # the caster's heading in the body frame
         c, s = math.cos(heading), math.sin(heading)
         force_x, force_y = fx * c - fy * s, fx * s + fy * c
-        x = rover.front_axle + t - t * c       # the wheel centre, the trail behind its axis
+        x = rover.front_axle + t - t * c  # the wheel centre, the trail behind its axis
         y = side * rover.half_track - t * s
         return force_x, force_y, x * force_y - y * force_x + lever * fy
 
@@ -243,23 +270,23 @@ def _accel(r: _Rover, sign: float) -> float:
     m, R = rover.mass, rover.wheel_radius
     slips = DRIVE_SLIPS if sign > 0 else BRAKE_SLIPS
 
-    def residual(a):                       # a: signed acceleration
+    def residual(a):  # a: signed acceleration
         rear, front = r.rear, r.front
-        for _ in range(4):                 # loads <-> forces, a fixed point (M1)
+        for _ in range(4):  # loads <-> forces, a fixed point (M1)
             if min(rear, front) <= 0.0:
-                return -a                  # a wheel lifts off: beyond any steady state
+                return -a  # a wheel lifts off: beyond any steady state
             best = r.best_rear(rear, slips, a, sign)
             if best is None:
-                return -a                  # the motors cannot give it
+                return -a  # the motors cannot give it
             fx, torque = best
             f_front = r.towed_fx(front)
             rear, front = r.pitch_loads([(fx, torque)] * 2, [f_front] * 2, m * GRAVITY)
-        force = 2.0 * fx + 2.0 * f_front - 2.0 * rover.front_wheel_inertia * a / R ** 2
+        force = 2.0 * fx + 2.0 * f_front - 2.0 * rover.front_wheel_inertia * a / R**2
         return force / m - a
 
     if sign > 0:
         if residual(0.0) <= 0.0:
-            return float(residual(0.0))     # cannot even hold its speed: the net deceleration
+            return float(residual(0.0))  # cannot even hold its speed: the net deceleration
         return float(optimize.brentq(residual, 0.0, 20.0, xtol=1e-4))
     return float(-optimize.brentq(residual, -20.0, 0.0, xtol=1e-4))
 
@@ -283,25 +310,34 @@ def _hold(r: _Rover, push, direction, point, guess):
     def balance(z):
         """(loads, left contact, right contact, sin(roll)) at z, or None."""
         sl, sr, beta, q = (float(v) for v in z)
-        if not (-0.95 <= sl <= 0.95 and -0.95 <= sr <= 0.95 and abs(beta) < 1.2
-                and -0.5 <= q <= 1.5):
+        if not (
+            -0.95 <= sl <= 0.95 and -0.95 <= sr <= 0.95 and abs(beta) < 1.2 and -0.5 <= q <= 1.5
+        ):
             return None
         rear, front, tilt = r.rear, r.front, 0.0
         try:
-            for _ in range(4):             # loads <-> forces (M1) and roll
+            for _ in range(4):  # loads <-> forces (M1) and roll
                 # load onto the left wheels (N): the push's roll moment about the ground,
                 # and the C.G. moving over the low side as the rover rolls
                 roll = (py * (r.axle_height + zp) + weight * cg_height * tilt) / (2.0 * e)
-                loads = (rear + q * roll, rear - q * roll,
-                         front + (1 - q) * roll, front - (1 - q) * roll)
+                loads = (
+                    rear + q * roll,
+                    rear - q * roll,
+                    front + (1 - q) * roll,
+                    front - (1 - q) * roll,
+                )
                 if min(loads) <= 0.0:
                     return None
                 cl = contact_at_load(r.soil, r.wheel, loads[0], sl, beta)
                 cr = contact_at_load(r.soil, r.wheel, loads[1], sr, beta)
-                tilt = (cl.sinkage - cr.sinkage) / (2.0 * e)            # sin(roll)
+                tilt = (cl.sinkage - cr.sinkage) / (2.0 * e)  # sin(roll)
                 f_front = (r.towed_fx(loads[2]), r.towed_fx(loads[3]))
-                rear, front = r.pitch_loads([(cl.fx, cl.torque), (cr.fx, cr.torque)], f_front,
-                                            weight, moment=(zp - rover.cg_above_axle) * px)
+                rear, front = r.pitch_loads(
+                    [(cl.fx, cl.torque), (cr.fx, cr.torque)],
+                    f_front,
+                    weight,
+                    moment=(zp - rover.cg_above_axle) * px,
+                )
         except ValueError:
             return None
         return loads, cl, cr, tilt
@@ -316,8 +352,18 @@ def _hold(r: _Rover, push, direction, point, guess):
         right = r.caster(loads[3], -1.0, beta, tilt)
         fx = cl.fx + cr.fx + left[0] + right[0] + px
         fy = cl.fy + cr.fy + left[1] + right[1] + py
-        mz = (-d * cl.fy - e * cl.fx + cl.yaw_moment - d * cr.fy + e * cr.fx + cr.yaw_moment
-              + left[2] + right[2] + xp * py - yp * px)
+        mz = (
+            -d * cl.fy
+            - e * cl.fx
+            + cl.yaw_moment
+            - d * cr.fy
+            + e * cr.fx
+            + cr.yaw_moment
+            + left[2]
+            + right[2]
+            + xp * py
+            - yp * px
+        )
         plane = (cl.sinkage - cr.sinkage) - (r.towed(loads[2])[1] - r.towed(loads[3])[1])
         return np.array([fx / 10.0, fy / 10.0, mz / 2.0, plane / 1e-3])
 
@@ -359,7 +405,7 @@ def _max_push(r: _Rover, direction, point, tol=0.25) -> float:
     if held is None:
         return 0.0
     guess, hi = held[0], 20.0
-    while True:                        # bracket
+    while True:  # bracket
         held = _hold(r, hi, direction, point, guess)
         if held is None:
             break
@@ -384,7 +430,7 @@ def _max_slope(r: _Rover) -> float:
     def surplus(theta):
         c, s = math.cos(theta), math.sin(theta)
         rear, front = r.rear * c, r.front * c
-        for _ in range(4):                 # loads <-> forces (M1)
+        for _ in range(4):  # loads <-> forces (M1)
             if min(rear, front) <= 0.0:
                 return -1e3
             best = r.best_rear(rear, DRIVE_SLIPS)
@@ -443,9 +489,15 @@ class PushBalance:
     sin_roll: float
 
 
-def push_balance(soil, push: float, speed: float = 1.0, rover: RoverParams = ROVER,
-                 push_direction_deg: float = 90.0, push_point=None,
-                 max_sideslip_deg: float = MAX_SIDESLIP_DEG) -> PushBalance | None:
+def push_balance(
+    soil,
+    push: float,
+    speed: float = 1.0,
+    rover: RoverParams = ROVER,
+    push_direction_deg: float = 90.0,
+    push_point=None,
+    max_sideslip_deg: float = MAX_SIDESLIP_DEG,
+) -> PushBalance | None:
     """M3's balance against a push of ``push`` N (arguments as :func:`envelope`), followed
     from a 1 N push in steps; None beyond the envelope's limit."""
     if not (math.isfinite(push) and push >= 1.0):
@@ -453,17 +505,25 @@ def push_balance(soil, push: float, speed: float = 1.0, rover: RoverParams = ROV
     r, point = _prepare(soil, speed, rover, push_point, max_sideslip_deg)
     direction = math.radians(push_direction_deg)
     first = _hold(r, 1.0, direction, point, _FIRST_GUESS)
-    held = first if first is None or push == 1.0 else _continued(r, push, direction, point,
-                                                                  first[0], 1.0)
+    held = (
+        first
+        if first is None or push == 1.0
+        else _continued(r, push, direction, point, first[0], 1.0)
+    )
     if held is None:
         return None
     (sl, sr, beta, q), tilt = held
     return PushBalance(float(sl), float(sr), math.degrees(beta), float(q), float(tilt))
 
 
-def envelope(soil, speed: float = 1.0, rover: RoverParams = ROVER,
-             push_direction_deg: float = 90.0, push_point=None,
-             max_sideslip_deg: float = MAX_SIDESLIP_DEG) -> Envelope:
+def envelope(
+    soil,
+    speed: float = 1.0,
+    rover: RoverParams = ROVER,
+    push_direction_deg: float = 90.0,
+    push_point=None,
+    max_sideslip_deg: float = MAX_SIDESLIP_DEG,
+) -> Envelope:
     """The traction envelope of ``rover`` on ``soil`` at ``speed`` (m/s) (M1-M4).
 
     push_direction_deg: of the push in the body frame (90 = toward the left); push_point:
@@ -472,15 +532,21 @@ def envelope(soil, speed: float = 1.0, rover: RoverParams = ROVER,
     inertial force acts; default the chassis body's centre of mass
     (where ``xfrc_applied`` acts on it). Holding the heading allows a body sideslip (the
     angle between the velocity and the heading: the rover crabs) of at most
-    ``max_sideslip_deg``; beyond it a path follower has to turn into the push. The lateral push is resisted either way; its
-    magnitude is the same toward the right by symmetry.
+    ``max_sideslip_deg``; beyond it a path follower has to turn into the push. The lateral
+    push is resisted either way; its magnitude is the same toward the right by symmetry.
     """
     r, point = _prepare(soil, speed, rover, push_point, max_sideslip_deg)
     soil = r.soil
     direction = math.radians(push_direction_deg)
     return Envelope(
-        soil=soil.name, speed=float(speed), accel_mps2=_accel(r, 1.0), brake_mps2=_accel(r, -1.0),
+        soil=soil.name,
+        speed=float(speed),
+        accel_mps2=_accel(r, 1.0),
+        brake_mps2=_accel(r, -1.0),
         max_push_N=_max_push(r, direction, point),
         lateral_accel_mps2=_max_push(r, math.pi / 2, (0.0, 0.0, rover.cg_above_axle)) / rover.mass,
-        max_slope_deg=_max_slope(r), peak_slip=useful_slip(soil, r.wheel, r.rear),
-        push_direction_deg=float(push_direction_deg), push_point=point)
+        max_slope_deg=_max_slope(r),
+        peak_slip=useful_slip(soil, r.wheel, r.rear),
+        push_direction_deg=float(push_direction_deg),
+        push_point=point,
+    )

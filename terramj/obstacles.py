@@ -12,6 +12,7 @@ its origin at a corner (docs/model.md, scenario: about 105 m x 105 m).
 * :class:`World`: field, start, goal, obstacles and regions; vectorized positions at time t.
 * :func:`make_world`: seeded layouts that never block the start or the goal.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -22,8 +23,17 @@ import numpy as np
 
 from terramj import soil as soil_lib
 
-__all__ = ["Obstacle", "EntrapmentRegion", "World", "make_world", "surface_distance",
-           "LAYOUTS", "FIELD", "START", "GOAL"]
+__all__ = [
+    "Obstacle",
+    "EntrapmentRegion",
+    "World",
+    "make_world",
+    "surface_distance",
+    "LAYOUTS",
+    "FIELD",
+    "START",
+    "GOAL",
+]
 
 FIELD = (105.0, 105.0)
 START = (5.0, 5.0)
@@ -104,7 +114,9 @@ class Obstacle:
         if not (math.isfinite(self.height) and self.height > 0):
             raise ValueError(f"Obstacle.height must be > 0, got {self.height!r}")
         if self.waypoints is not None:
-            points = tuple(_pair(f"Obstacle.waypoints[{i}]", p) for i, p in enumerate(self.waypoints))
+            points = tuple(
+                _pair(f"Obstacle.waypoints[{i}]", p) for i, p in enumerate(self.waypoints)
+            )
             if len(points) < 2:
                 raise ValueError("Obstacle.waypoints needs at least 2 points")
             if not (math.isfinite(self.speed) and self.speed >= 0):
@@ -200,11 +212,17 @@ class World:
         # (static ones included), the arrays ``linear_states`` reads; waypoint loops apart
         linear = [i for i, o in enumerate(self.obstacles) if o.waypoints is None]
         radius = np.array([[self.obstacles[i].radius] * 2 for i in linear]).reshape(-1, 2)
-        object.__setattr__(self, "linear_motion", (
-            np.array(linear, dtype=int),
-            np.array([self.obstacles[i].center for i in linear]).reshape(-1, 2),
-            np.array([self.obstacles[i].velocity for i in linear]).reshape(-1, 2),
-            radius, np.asarray(self.bounds) - radius))
+        object.__setattr__(
+            self,
+            "linear_motion",
+            (
+                np.array(linear, dtype=int),
+                np.array([self.obstacles[i].center for i in linear]).reshape(-1, 2),
+                np.array([self.obstacles[i].velocity for i in linear]).reshape(-1, 2),
+                radius,
+                np.asarray(self.bounds) - radius,
+            ),
+        )
 
     @property
     def static_obstacles(self) -> tuple:
@@ -244,6 +262,7 @@ class World:
     def soil_map(self, base="seed_sand"):
         """The :class:`terramj.coupling.SoilMap` of this world: ``base`` plus the regions."""
         from terramj.coupling import SoilMap
+
         return SoilMap(base, patches=tuple((*e.center, e.radius, e.soil) for e in self.entrapments))
 
 
@@ -265,9 +284,20 @@ def _keeps_clear(world_points, center, radius, margin):
     return all(math.dist(center, p) >= radius + margin for p in world_points)
 
 
-def make_world(seed=0, layout="random", n_static=8, n_moving=3, n_entrapment=3,
-               speed=(0.3, 1.0), bounds=FIELD, start=START, goal=GOAL,
-               entrapment_soil="snow", horizon=120.0, margin=4.0) -> World:
+def make_world(
+    seed=0,
+    layout="random",
+    n_static=8,
+    n_moving=3,
+    n_entrapment=3,
+    speed=(0.3, 1.0),
+    bounds=FIELD,
+    start=START,
+    goal=GOAL,
+    entrapment_soil="snow",
+    horizon=120.0,
+    margin=4.0,
+) -> World:
     """A seeded world that never blocks the start or the goal.
 
     layout "random": obstacles anywhere in the field; "reference": mirrors the reference's
@@ -278,8 +308,11 @@ def make_world(seed=0, layout="random", n_static=8, n_moving=3, n_entrapment=3,
     """
     if layout not in LAYOUTS:
         raise ValueError(f"unknown layout {layout!r}; valid layouts: {', '.join(LAYOUTS)}")
-    for name, value in (("n_static", n_static), ("n_moving", n_moving),
-                        ("n_entrapment", n_entrapment)):
+    for name, value in (
+        ("n_static", n_static),
+        ("n_moving", n_moving),
+        ("n_entrapment", n_entrapment),
+    ):
         if int(value) != value or value < 0:
             raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
     lo, hi = (float(v) for v in speed)
@@ -306,8 +339,7 @@ def make_world(seed=0, layout="random", n_static=8, n_moving=3, n_entrapment=3,
     placed = []
     if layout == "reference":
         near = max(n_static // 2, 1) if n_static else 0
-        regions = [(8.0, 20.0, 8.0, 20.0)] * near + \
-                  [(40.0, 62.0, 40.0, 62.0)] * (n_static - near)
+        regions = [(8.0, 20.0, 8.0, 20.0)] * near + [(40.0, 62.0, 40.0, 62.0)] * (n_static - near)
     else:
         regions = [(0.0, bounds[0], 0.0, bounds[1])] * n_static
     for region in regions:
@@ -317,13 +349,17 @@ def make_world(seed=0, layout="random", n_static=8, n_moving=3, n_entrapment=3,
     t = np.linspace(0.0, horizon, int(horizon * 4) + 1)
     for _ in range(n_moving):
         for _ in range(2000):
-            region = (25.0, 80.0, 25.0, 80.0) if layout == "reference" else (0, bounds[0], 0, bounds[1])
+            region = (
+                (25.0, 80.0, 25.0, 80.0) if layout == "reference" else (0, bounds[0], 0, bounds[1])
+            )
             c, r = sample(region, (1.0, 2.0), placed)
             heading = rng.uniform(0, 2 * math.pi)
             v = rng.uniform(lo, hi)
             o = Obstacle(c, r, velocity=(v * math.cos(heading), v * math.sin(heading)))
             path = o.position(t, bounds)
-            if all(np.min(np.linalg.norm(path - np.asarray(p), axis=1)) >= r + margin for p in keep):
+            if all(
+                np.min(np.linalg.norm(path - np.asarray(p), axis=1)) >= r + margin for p in keep
+            ):
                 obstacles.append(o)
                 break
         else:

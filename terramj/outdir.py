@@ -7,6 +7,7 @@ earlier job unless ``force`` (which then removes them first, so that nothing old
 beside the new results). ``atomic_path(path)`` gives the temporary name a file is written
 under before ``os.replace`` moves it into place.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -15,8 +16,7 @@ import fnmatch
 import os
 import pathlib
 
-__all__ = ["FolderError", "claim", "atomic_path", "write_atomic", "write_error_reason",
-           "LOCK_NAME"]
+__all__ = ["FolderError", "claim", "atomic_path", "write_atomic", "write_error_reason", "LOCK_NAME"]
 
 LOCK_NAME = ".terramj.lock"
 
@@ -45,9 +45,11 @@ def _take_lock(lock: pathlib.Path) -> None:
             except (OSError, ValueError):
                 owner = 0
             if owner and owner != os.getpid() and _alive(owner):
-                raise FolderError(f"{lock.parent} is in use by another terramj job (pid "
-                                  f"{owner}); wait for it or choose another --out") from None
-            lock.unlink(missing_ok=True)          # stale: its process is gone
+                raise FolderError(
+                    f"{lock.parent} is in use by another terramj job (pid "
+                    f"{owner}); wait for it or choose another --out"
+                ) from None
+            lock.unlink(missing_ok=True)  # stale: its process is gone
             continue
         with os.fdopen(fd, "w") as f:
             f.write(str(os.getpid()))
@@ -71,15 +73,20 @@ def claim(folder, outputs, force: bool = False):
     lock = out / LOCK_NAME
     _take_lock(lock)
     try:
-        old = sorted(p for p in out.iterdir()
-                     if p.is_file() and any(fnmatch.fnmatch(p.name, g) for g in outputs))
+        old = sorted(
+            p
+            for p in out.iterdir()
+            if p.is_file() and any(fnmatch.fnmatch(p.name, g) for g in outputs)
+        )
         if old and not force:
             names = ", ".join(p.name for p in old[:4]) + (" ..." if len(old) > 4 else "")
-            raise FolderError(f"{out} holds results of an earlier run ({names}); pass --force "
-                              "to replace them, or choose another --out")
+            raise FolderError(
+                f"{out} holds results of an earlier run ({names}); pass --force "
+                "to replace them, or choose another --out"
+            )
         for p in old:
             p.unlink()
-        for p in out.glob(".*.part*"):            # leftovers of an interrupted write
+        for p in out.glob(".*.part*"):  # leftovers of an interrupted write
             p.unlink()
         yield out
     finally:

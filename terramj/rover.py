@@ -15,6 +15,7 @@ Choices (not in the reference):
     best, a net -14 N (compaction resistance of loose sand is 0.14-0.2 of the load).
     With the 0.8 m wheelbase the best net pull is +30 N.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -35,24 +36,24 @@ GRAVITY = 9.81  # m/s^2
 class RoverParams:
     """Yaw-plane rover parameters (SI units; Table 2 names)."""
 
-    mass: float = 60.0            # m, kg
-    yaw_inertia: float = 6.0      # I_z, kg m^2
-    wheel_radius: float = 0.25    # R, m
-    wheel_width: float = 0.15     # b, m (choice)
-    half_track: float = 0.2       # e, m
-    rear_axle: float = 0.2        # d, m behind the C.G.
-    front_axle: float = 0.6       # m ahead of the C.G. (choice: wheelbase 0.8 m)
-    wheel_inertia: float = 0.2    # I_w, kg m^2, motor included
-    gear_ratio: float = 80.0      # eta
+    mass: float = 60.0  # m, kg
+    yaw_inertia: float = 6.0  # I_z, kg m^2
+    wheel_radius: float = 0.25  # R, m
+    wheel_width: float = 0.15  # b, m (choice)
+    half_track: float = 0.2  # e, m
+    rear_axle: float = 0.2  # d, m behind the C.G.
+    front_axle: float = 0.6  # m ahead of the C.G. (choice: wheelbase 0.8 m)
+    wheel_inertia: float = 0.2  # I_w, kg m^2, motor included
+    gear_ratio: float = 80.0  # eta
     tracking_offset: float = 0.3  # d_o, m ahead of the C.G.
-    motor_stall_torque: float = 0.5        # N m at the motor for action 1 (choice)
-    motor_back_emf: float = 1.0416667e-4   # N m s/rad at the motor: no-load 60 rad/s at the wheel
-    front_wheel_inertia: float = 0.1       # spin inertia of a caster wheel, kg m^2 (MJCF)
-    front_wheel_mass: float = 2.0          # a caster wheel's mass, kg (MJCF)
-    caster_trail: float = 0.05             # caster wheel centre behind its steering axis, m
-    cg_height: float = 0.316               # C.G. above the ground, m: the MJCF's home keyframe
+    motor_stall_torque: float = 0.5  # N m at the motor for action 1 (choice)
+    motor_back_emf: float = 1.0416667e-4  # N m s/rad at the motor: no-load 60 rad/s at the wheel
+    front_wheel_inertia: float = 0.1  # spin inertia of a caster wheel, kg m^2 (MJCF)
+    front_wheel_mass: float = 2.0  # a caster wheel's mass, kg (MJCF)
+    caster_trail: float = 0.05  # caster wheel centre behind its steering axis, m
+    cg_height: float = 0.316  # C.G. above the ground, m: the MJCF's home keyframe
     #                                        (0.313 at rest on seed_sand: rear wheels sink more)
-    cg_above_axle: float = 0.0867          # C.G. above the axles' plane, m (MJCF masses)
+    cg_above_axle: float = 0.0867  # C.G. above the axles' plane, m (MJCF masses)
     chassis_com: tuple = (-0.0441, 0.0, 0.1)  # chassis body's centre of mass in the chassis
     #     frame (forward, left, up; origin on the axles' plane below the C.G.), m (MJCF inertial)
 
@@ -61,11 +62,14 @@ class RoverParams:
     @property
     def d1(self) -> float:
         R, e = self.wheel_radius, self.half_track
-        return R ** 2 * (self.yaw_inertia + self.mass * self.rear_axle ** 2) + 2 * e ** 2 * self.wheel_inertia
+        return (
+            R**2 * (self.yaw_inertia + self.mass * self.rear_axle**2)
+            + 2 * e**2 * self.wheel_inertia
+        )
 
     @property
     def d2(self) -> float:
-        return 2 * self.wheel_inertia + self.mass * self.wheel_radius ** 2
+        return 2 * self.wheel_inertia + self.mass * self.wheel_radius**2
 
     @property
     def b_speed(self) -> float:
@@ -79,7 +83,7 @@ class RoverParams:
 
     def drift(self, vx, r):
         """E25 A terms (a_v, a_r): m d r^2 R^2/D2 and -m d v_x r R^2/D1."""
-        k = self.mass * self.rear_axle * self.wheel_radius ** 2
+        k = self.mass * self.rear_axle * self.wheel_radius**2
         return k * r * r / self.d2, -k * vx * r / self.d1
 
     def _back_emf_torque(self, wheel_speed):
@@ -93,7 +97,8 @@ class RoverParams:
         return -self.motor_stall_torque - emf, self.motor_stall_torque - emf
 
     def motor_action(self, torque, wheel_speed):
-        """Normalized motor command that yields motor ``torque`` (N m) at ``wheel_speed`` (rad/s)."""
+        """Normalized motor command that yields motor ``torque`` (N m) at ``wheel_speed``
+        (rad/s)."""
         return (torque + self._back_emf_torque(wheel_speed)) / self.motor_stall_torque
 
     @property

@@ -6,6 +6,7 @@ disturbance on (``experiment.run_experiment``), then writes into the output fold
 metrics.json is written atomically once everything else is done. An interrupted or failed
 run leaves none, and a stale one from an earlier run is removed before any work starts.
 """
+
 from __future__ import annotations
 
 import json
@@ -40,8 +41,10 @@ class Progress:
         self._shown = step
         filled = int(self.width * self.fraction)
         elapsed = time.perf_counter() - self.start
-        line = (f"{self.label:<10} [{'#' * filled}{'.' * (self.width - filled)}] "
-                f"{int(100 * self.fraction):3d}% {elapsed:5.1f} s")
+        line = (
+            f"{self.label:<10} [{'#' * filled}{'.' * (self.width - filled)}] "
+            f"{int(100 * self.fraction):3d}% {elapsed:5.1f} s"
+        )
         self.stream.write(f"\r{line}" if self._tty else f"{line}\n")
         self.stream.flush()
 
@@ -62,9 +65,20 @@ def _write_failed(what, exc) -> RuntimeError:
     return RuntimeError(f"writing {what} failed: {write_error_reason(exc)}")
 
 
-def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="reference",
-            video=True, duration=None, video_speed=2.0, stream=None, disturbance="default",
-            speed=None, governor=True) -> dict:
+def run_job(
+    out_dir,
+    controller="eismc_rbf",
+    soil="seed_sand",
+    seed=0,
+    layout="reference",
+    video=True,
+    duration=None,
+    video_speed=2.0,
+    stream=None,
+    disturbance="default",
+    speed=None,
+    governor=True,
+) -> dict:
     """Run the job into ``out_dir`` (claimed by the caller, see ``outdir.claim``).
 
     ``RuntimeError`` for a failure the user can act on (rendering, a full disk); an
@@ -72,24 +86,29 @@ def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="r
     ``run.interrupted.mp4``. metrics.json is written last and only on success.
     """
     from terramj.experiment import ExperimentConfig, run_experiment
-    from terramj.rover import NOMINAL_SPEED
     from terramj.outdir import atomic_path, write_atomic
+    from terramj.rover import NOMINAL_SPEED
     from terramj.viz.figures import save_figures
-
     from terramj.viz.video import rendering_unavailable
 
     problem = rendering_unavailable() if video else None
-    if problem:                                  # before any work, not at the first frame
+    if problem:  # before any work, not at the first frame
         raise RuntimeError(problem)
     stream = stream or sys.stdout
     out = pathlib.Path(out_dir)
     metrics_path = out / "metrics.json"
     if metrics_path.exists():
         metrics_path.unlink()  # never leave an old success next to a new attempt
-    config = ExperimentConfig(controller=controller, soil=soil, seed=seed, layout=layout,
-                              duration=duration, disturbance=disturbance,
-                              speed=NOMINAL_SPEED if speed is None else speed,
-                              governor=governor)
+    config = ExperimentConfig(
+        controller=controller,
+        soil=soil,
+        seed=seed,
+        layout=layout,
+        duration=duration,
+        disturbance=disturbance,
+        speed=NOMINAL_SPEED if speed is None else speed,
+        governor=governor,
+    )
     video_path, video_part = out / "run.mp4", atomic_path(out / "run.mp4")
     recorder, progress = None, Progress("simulate")
     wall0 = time.perf_counter()
@@ -98,22 +117,24 @@ def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="r
         nonlocal recorder
         if recorder is None:
             from terramj.viz.video import VideoRecorder, check_rendering
+
             problem = check_rendering(physics)
             if problem:
                 raise RuntimeError(problem)
             recorder = VideoRecorder(video_part, physics, physics.world, speed=video_speed)
         try:
             recorder(physics)
-        except OSError as exc:       # ffmpeg stopped: a full disk, found at the frame
+        except OSError as exc:  # ffmpeg stopped: a full disk, found at the frame
             raise _write_failed("run.mp4", exc) from None
 
-    stream.write(f"plan       CAPSO on the {layout} layout (seed {seed}), then simulate "
-                 f"{'until the goal' if duration is None else f'{duration:g} s'}\n")
+    stream.write(
+        f"plan       CAPSO on the {layout} layout (seed {seed}), then simulate "
+        f"{'until the goal' if duration is None else f'{duration:g} s'}\n"
+    )
     stream.flush()
     finished = False
     try:
-        result = run_experiment(config, frame_callback=frames if video else None,
-                                progress=progress)
+        result = run_experiment(config, frame_callback=frames if video else None, progress=progress)
         finished = True
     finally:
         progress.close()
@@ -132,8 +153,11 @@ def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="r
         figures = save_figures(result, out)
         metrics = dict(result.metrics)
         metrics["wall_time_s"] = time.perf_counter() - wall0
-        metrics["video"] = {"path": "run.mp4", "frames": recorder.frames, "fps": 30,
-                            "playback_speed": video_speed} if recorder is not None else None
+        metrics["video"] = (
+            {"path": "run.mp4", "frames": recorder.frames, "fps": 30, "playback_speed": video_speed}
+            if recorder is not None
+            else None
+        )
         metrics["figures"] = [p.name for p in figures]
         if recorder is not None:
             os.replace(video_part, video_path)
@@ -150,5 +174,6 @@ def run_job(out_dir, controller="eismc_rbf", soil="seed_sand", seed=0, layout="r
         f"rms X {m['rms_x_m']:.3f} m, rms Y {m['rms_y_m']:.3f} m, collisions {m['collisions']}, "
         f"min clearance {m['min_clearance_m']:.2f} m, n {m['estimates']['n']['final']:.3f} "
         f"(true {m['estimates']['n']['true']}), wall {m['wall_time_s']:.1f} s\n"
-        f"wrote      {out}/metrics.json" + (", run.mp4" if recorder else "") + ", figures\n")
+        f"wrote      {out}/metrics.json" + (", run.mp4" if recorder else "") + ", figures\n"
+    )
     return metrics

@@ -6,6 +6,7 @@ motor torques (current sensing: MuJoCo's actuator force is the motor torque), wh
 steering encoders, and the IMU's horizontal acceleration with gravity removed using the
 attitude.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -20,7 +21,7 @@ _GRAVITY = np.array([0.0, 0.0, -9.81])
 def measure(physics) -> Measurement:
     data = physics.named.data
     xmat = data.xmat["chassis"].reshape(3, 3)
-    specific = data.sensordata["imu_accel"]                 # site frame = chassis frame
+    specific = data.sensordata["imu_accel"]  # site frame = chassis frame
     accel_world = xmat @ specific + _GRAVITY
     return Measurement(
         t=float(physics.data.time),

@@ -13,6 +13,7 @@ our own. The predicted sinkage is the one at which the model carries the measure
 (``fz == W``); the predicted forces are fx (along the wheel's heading) and fy (along its
 axle) at that sinkage.
 """
+
 from __future__ import annotations
 
 import csv
@@ -26,19 +27,34 @@ import numpy as np
 from terramj import terramechanics as tm
 from terramj.soil import Soil
 
-__all__ = ["Trials", "load_trials", "predict", "errors", "DATA_DIR", "CALIBRATION_CSV",
-           "QUANTITIES", "RIG_WHEEL"]
+__all__ = [
+    "Trials",
+    "load_trials",
+    "predict",
+    "errors",
+    "DATA_DIR",
+    "CALIBRATION_CSV",
+    "QUANTITIES",
+    "RIG_WHEEL",
+]
 
 DATA_DIR = Path(__file__).resolve().parent / "data" / "single_wheel"
 CALIBRATION_CSV = DATA_DIR / "calibration.csv"
 #: The calibration rig's smooth wheel: radius 0.058 m, width 0.05 m.
 RIG_WHEEL = tm.Wheel(radius=0.058, width=0.05)
 #: The predicted / measured quantities, with the CSV column of each.
-QUANTITIES = {"longitudinal_force_N": "longitudinal_force_N",
-              "lateral_force_N": "lateral_force_N",
-              "sinkage_mm": "sinkage_mm"}
-REQUIRED_COLUMNS = ("slip_angle_deg", "carriage_speed_mm_s", "rim_speed_mm_s", "slip",
-                    "normal_load_N")
+QUANTITIES = {
+    "longitudinal_force_N": "longitudinal_force_N",
+    "lateral_force_N": "lateral_force_N",
+    "sinkage_mm": "sinkage_mm",
+}
+REQUIRED_COLUMNS = (
+    "slip_angle_deg",
+    "carriage_speed_mm_s",
+    "rim_speed_mm_s",
+    "slip",
+    "normal_load_N",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,17 +66,23 @@ class Trials:
     rim_speed_mm_s: np.ndarray
     slip: np.ndarray
     normal_load_N: np.ndarray
-    measured: dict                       # QUANTITIES key -> array (NaN where absent)
-    group: np.ndarray                    # index of the (slip angle, slip set point) condition
+    measured: dict  # QUANTITIES key -> array (NaN where absent)
+    group: np.ndarray  # index of the (slip angle, slip set point) condition
 
     def __len__(self) -> int:
         return self.slip.shape[0]
 
-    def subset(self, mask) -> "Trials":
+    def subset(self, mask) -> Trials:
         mask = np.asarray(mask)
-        return Trials(self.slip_angle_deg[mask], self.carriage_speed_mm_s[mask],
-                      self.rim_speed_mm_s[mask], self.slip[mask], self.normal_load_N[mask],
-                      {k: v[mask] for k, v in self.measured.items()}, self.group[mask])
+        return Trials(
+            self.slip_angle_deg[mask],
+            self.carriage_speed_mm_s[mask],
+            self.rim_speed_mm_s[mask],
+            self.slip[mask],
+            self.normal_load_N[mask],
+            {k: v[mask] for k, v in self.measured.items()},
+            self.group[mask],
+        )
 
 
 def load_trials(path=CALIBRATION_CSV) -> Trials:
@@ -88,8 +110,9 @@ def load_trials(path=CALIBRATION_CSV) -> Trials:
             try:
                 out[i] = float(text)
             except ValueError:
-                raise ValueError(f"{path.name} row {i + 2}: column {name} is not a number: "
-                                 f"{text!r}") from None
+                raise ValueError(
+                    f"{path.name} row {i + 2}: column {name} is not a number: {text!r}"
+                ) from None
             if required and not math.isfinite(out[i]):
                 raise ValueError(f"{path.name} row {i + 2}: column {name} must be finite")
         return out
@@ -160,8 +183,15 @@ def wheel_velocities(trials: Trials):
     return trials.rim_speed_mm_s * 1e-3, np.abs(V * np.cos(beta)), vy
 
 
-def predict(soil: Soil, wheel: tm.Wheel, trials: Trials, *, points: int = tm.DEFAULT_POINTS,
-            max_sinkage_ratio: float = tm.MAX_SINKAGE_RATIO, clip: bool = False) -> dict:
+def predict(
+    soil: Soil,
+    wheel: tm.Wheel,
+    trials: Trials,
+    *,
+    points: int = tm.DEFAULT_POINTS,
+    max_sinkage_ratio: float = tm.MAX_SINKAGE_RATIO,
+    clip: bool = False,
+) -> dict:
     """Model predictions of every trial: QUANTITIES key -> array (NaN: no equilibrium).
 
     Uses only the trial's kinematics and load, never its measured outputs.
@@ -169,10 +199,25 @@ def predict(soil: Soil, wheel: tm.Wheel, trials: Trials, *, points: int = tm.DEF
     u, vx, vy = wheel_velocities(trials)
     out = np.empty((len(trials), 3))
     x, w = tm.gauss_legendre(points)
-    _load_balance(np.ascontiguousarray(trials.normal_load_N), u, vx, vy, soil.params()[0],
-                  wheel.radius, wheel.width, x, w, max_sinkage_ratio * wheel.radius, clip, out)
-    return {"longitudinal_force_N": out[:, 0], "lateral_force_N": out[:, 1],
-            "sinkage_mm": out[:, 2] * 1e3}
+    _load_balance(
+        np.ascontiguousarray(trials.normal_load_N),
+        u,
+        vx,
+        vy,
+        soil.params()[0],
+        wheel.radius,
+        wheel.width,
+        x,
+        w,
+        max_sinkage_ratio * wheel.radius,
+        clip,
+        out,
+    )
+    return {
+        "longitudinal_force_N": out[:, 0],
+        "lateral_force_N": out[:, 1],
+        "sinkage_mm": out[:, 2] * 1e3,
+    }
 
 
 def errors(predicted: dict, trials: Trials, wheel: tm.Wheel) -> dict:
@@ -180,10 +225,12 @@ def errors(predicted: dict, trials: Trials, wheel: tm.Wheel) -> dict:
     by the wheel radius. QUANTITIES key -> array (NaN where either side is missing)."""
     load = trials.normal_load_N
     return {
-        "longitudinal_force_N": np.abs(predicted["longitudinal_force_N"]
-                                       - trials.measured["longitudinal_force_N"]) / load,
-        "lateral_force_N": np.abs(predicted["lateral_force_N"]
-                                  - trials.measured["lateral_force_N"]) / load,
+        "longitudinal_force_N": np.abs(
+            predicted["longitudinal_force_N"] - trials.measured["longitudinal_force_N"]
+        )
+        / load,
+        "lateral_force_N": np.abs(predicted["lateral_force_N"] - trials.measured["lateral_force_N"])
+        / load,
         "sinkage_mm": np.abs(predicted["sinkage_mm"] - trials.measured["sinkage_mm"])
         / (wheel.radius * 1e3),
     }

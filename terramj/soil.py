@@ -73,6 +73,7 @@ Presets
 a0 = 0.4 and a1 = 0.3 (Wong-Reece's commonly used values, also Table 1's scenario) are used
 for every classic preset: no better source gives them per soil.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -84,12 +85,33 @@ __all__ = ["Soil", "PRESETS", "get"]
 
 #: Order of the soil parameters in the row that the terramechanics kernel reads.
 #: In the row, a1_brake None is -1 and phi_rim None is 0 (the kernel's "off").
-PARAM_FIELDS = ("kc", "kphi", "n", "c", "phi", "K", "a0", "a1", "rebound",
-                "n1", "n2", "K_lat", "a1_brake", "unit_weight", "phi_rim")
+PARAM_FIELDS = (
+    "kc",
+    "kphi",
+    "n",
+    "c",
+    "phi",
+    "K",
+    "a0",
+    "a1",
+    "rebound",
+    "n1",
+    "n2",
+    "K_lat",
+    "a1_brake",
+    "unit_weight",
+    "phi_rim",
+)
 #: The fields of the extended model terms and their neutral values: at these values each
 #: term vanishes and the wheel model is the classic Wong-Reece model (docs/model.md W2b-W12).
-EXTENDED_NEUTRAL = {"n1": 0.0, "n2": 0.0, "K_lat": 0.0, "a1_brake": None, "unit_weight": 0.0,
-                    "phi_rim": None}
+EXTENDED_NEUTRAL = {
+    "n1": 0.0,
+    "n2": 0.0,
+    "K_lat": 0.0,
+    "a1_brake": None,
+    "unit_weight": 0.0,
+    "phi_rim": None,
+}
 #: Fields that may be None, and the value that stands for None in the kernel's row.
 _OPTIONAL = {"a1_brake": -1.0, "phi_rim": 0.0}
 
@@ -131,7 +153,9 @@ class Soil:
             if getattr(self, field) < 0.0:
                 raise ValueError(f"Soil.{field} must be >= 0, got {getattr(self, field)!r}")
         if self.kc == 0.0 and self.kphi == 0.0:
-            raise ValueError("Soil.kphi and Soil.kc cannot both be 0 (the soil would carry no load)")
+            raise ValueError(
+                "Soil.kphi and Soil.kc cannot both be 0 (the soil would carry no load)"
+            )
         if self.n <= 0.0:
             raise ValueError(f"Soil.n must be > 0, got {self.n!r}")
         if not 0.0 < self.phi < math.pi / 2:
@@ -153,9 +177,13 @@ class Soil:
             raise ValueError(f"Soil.a1_brake must be in [0, 1] or None, got {self.a1_brake!r}")
         if self.n + min(self.n1, 0.0) + min(self.n2, 0.0) <= 0.0:
             raise ValueError("Soil.n + Soil.n1 and Soil.n + Soil.n2 must stay > 0")
-        row = np.array([_OPTIONAL[f] if f in _OPTIONAL and getattr(self, f) is None
-                        else getattr(self, f) for f in PARAM_FIELDS],
-                       dtype=np.float64)[None, :]
+        row = np.array(
+            [
+                _OPTIONAL[f] if f in _OPTIONAL and getattr(self, f) is None else getattr(self, f)
+                for f in PARAM_FIELDS
+            ],
+            dtype=np.float64,
+        )[None, :]
         row.setflags(write=False)
         object.__setattr__(self, "_row", row)
 
@@ -165,7 +193,7 @@ class Soil:
         neutral = all(getattr(self, f) == v for f, v in EXTENDED_NEUTRAL.items())
         return "wong_reece" if neutral else "extended"
 
-    def replace(self, **changes) -> "Soil":
+    def replace(self, **changes) -> Soil:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
@@ -193,21 +221,28 @@ _TABLE1 = dict(kc=1000.0, kphi=1528600.0, c=204.0, phi=0.4712, K=0.024)
 PRESETS: dict[str, Soil] = {
     "seed_table1": Soil(n=2.1, name="seed_table1", **_TABLE1),
     "seed_sand": Soil(n=1.1, name="seed_sand", **_TABLE1),
-    "dry_sand": Soil(kc=0.99e3, kphi=1528.43e3, n=1.1, c=1.04e3, phi=_deg(28.0), K=0.025,
-                     name="dry_sand"),
-    "sandy_loam": Soil(kc=5.27e3, kphi=1515.04e3, n=0.7, c=1.72e3, phi=_deg(29.0), K=0.010,
-                       name="sandy_loam"),
-    "clayey_soil": Soil(kc=13.19e3, kphi=692.15e3, n=0.5, c=4.14e3, phi=_deg(13.0), K=0.006,
-                        name="clayey_soil"),
-    "heavy_clay": Soil(kc=12.70e3, kphi=1555.95e3, n=0.13, c=68.95e3, phi=_deg(34.0), K=0.006,
-                       name="heavy_clay"),
-    "lete_sand": Soil(kc=102.0e3, kphi=5301.0e3, n=0.79, c=1.3e3, phi=_deg(31.1), K=0.010,
-                      name="lete_sand"),
+    "dry_sand": Soil(
+        kc=0.99e3, kphi=1528.43e3, n=1.1, c=1.04e3, phi=_deg(28.0), K=0.025, name="dry_sand"
+    ),
+    "sandy_loam": Soil(
+        kc=5.27e3, kphi=1515.04e3, n=0.7, c=1.72e3, phi=_deg(29.0), K=0.010, name="sandy_loam"
+    ),
+    "clayey_soil": Soil(
+        kc=13.19e3, kphi=692.15e3, n=0.5, c=4.14e3, phi=_deg(13.0), K=0.006, name="clayey_soil"
+    ),
+    "heavy_clay": Soil(
+        kc=12.70e3, kphi=1555.95e3, n=0.13, c=68.95e3, phi=_deg(34.0), K=0.006, name="heavy_clay"
+    ),
+    "lete_sand": Soil(
+        kc=102.0e3, kphi=5301.0e3, n=0.79, c=1.3e3, phi=_deg(31.1), K=0.010, name="lete_sand"
+    ),
     "snow": Soil(kc=4.37e3, kphi=196.72e3, n=1.6, c=1.03e3, phi=_deg(19.7), K=0.025, name="snow"),
-    "lunar_nominal": Soil(kc=1.4e3, kphi=820.0e3, n=1.0, c=170.0, phi=_deg(35.0), K=0.018,
-                          name="lunar_nominal"),
-    "mars_simulant": Soil(kc=1.0e3, kphi=1200.0e3, n=1.0, c=500.0, phi=_deg(35.0), K=0.015,
-                          name="mars_simulant"),
+    "lunar_nominal": Soil(
+        kc=1.4e3, kphi=820.0e3, n=1.0, c=170.0, phi=_deg(35.0), K=0.018, name="lunar_nominal"
+    ),
+    "mars_simulant": Soil(
+        kc=1.0e3, kphi=1200.0e3, n=1.0, c=500.0, phi=_deg(35.0), K=0.015, name="mars_simulant"
+    ),
     "cmu_sand": _fitted("cmu_sand"),
 }
 

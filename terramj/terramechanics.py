@@ -38,6 +38,7 @@ Forces on the wheel, wheel frame (x forward, y to the wheel's left, z up), W13
 The integrals use Gauss-Legendre quadrature on each of the two regions (the stress has a
 kink at theta_m), compiled with numba: the soil forces are evaluated every physics step.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -50,8 +51,16 @@ from scipy import optimize
 
 from terramj.soil import Soil
 
-__all__ = ["Wheel", "WheelForces", "WheelContact", "wheel_forces", "static_sinkage",
-           "drawbar_pull", "contact_at_load", "DEFAULT_POINTS"]
+__all__ = [
+    "Wheel",
+    "WheelForces",
+    "WheelContact",
+    "wheel_forces",
+    "static_sinkage",
+    "drawbar_pull",
+    "contact_at_load",
+    "DEFAULT_POINTS",
+]
 
 #: Gauss-Legendre points per stress region (front and rear). ``tests`` show that doubling
 #: them changes fx, fz and torque by well under 0.1 %.
@@ -139,8 +148,9 @@ def _node(region, k, te, tm, tr, cos_e, x, w):
 
 
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline="always")
-def _shear_integrals(separate, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, vx, vy, R,
-                     inv_uk, inv_ukl, x, w):
+def _shear_integrals(
+    separate, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, vx, vy, R, inv_uk, inv_ukl, x, w
+):
     """The stress integrals of W13 and W14 over the two regions (``separate``: W11 shear,
     else W10); a compile-time flag, so that each variant is a loop without the branch."""
     ix = 0.0
@@ -156,7 +166,7 @@ def _shear_integrals(separate, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, v
             continue
         for k in range(npts):
             th, wt, cth, sth, base = _node(region, k, te, tm, tr, cos_e, x, w)
-            sigma = ks * base ** n if base > 0.0 else 0.0
+            sigma = ks * base**n if base > 0.0 else 0.0
             tmax = c + sigma * tan_rim
             # shear displacements times u (W3): j = (u (te - th) - vx (sin te - sin th), ...)
             jxs = R * (u * (te - th) - vx * (sin_e - sth))
@@ -227,7 +237,7 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
         if top > 0.0:
             push = max(vx - u, 0.0)
             n += (n1 * max(u - vx, 0.0) + n2 * math.sqrt(push * push + vy * vy)) / top
-    ks = (kc / b + kphi) * R ** n
+    ks = (kc / b + kphi) * R**n
     tanphi = math.tan(phi)
     # W2b: a smooth rim slides on the soil at the interface friction angle (0: phi)
     tan_rim = math.tan(phi_rim) if phi_rim > 0.0 else tanphi
@@ -235,20 +245,37 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
     te = math.acos(max(cos_e, -1.0))
     sin_e = math.sin(te)
     tr = -math.acos(1.0 - lam * h / R) if lam > 0.0 else 0.0
-    if slip < 0.0 and a1b >= 0.0:            # a1_brake None is -1 in the row
-        tm = (a0 - a1b * slip) * te          # W8b: braking moves the peak forward
+    if slip < 0.0 and a1b >= 0.0:  # a1_brake None is -1 in the row
+        tm = (a0 - a1b * slip) * te  # W8b: braking moves the peak forward
     else:
-        tm = (a0 + a1 * slip) * te           # W8 (Wong-Reece)
+        tm = (a0 + a1 * slip) * te  # W8 (Wong-Reece)
     tm = min(max(tm, tr), te)
     inv_uk = 1.0 / (u * K) if u > 0.0 else 0.0
     if k_lat > 0.0:
         ix, ixn, iy, iz, it, imx, imz = _shear_integrals(
-            True, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, vx, vy, R, inv_uk,
-            1.0 / (u * k_lat) if u > 0.0 else 0.0, x, w)
+            True,
+            te,
+            tm,
+            tr,
+            cos_e,
+            sin_e,
+            ks,
+            n,
+            c,
+            tan_rim,
+            u,
+            vx,
+            vy,
+            R,
+            inv_uk,
+            1.0 / (u * k_lat) if u > 0.0 else 0.0,
+            x,
+            w,
+        )
     else:
         ix, ixn, iy, iz, it, imx, imz = _shear_integrals(
-            False, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, vx, vy, R, inv_uk, 0.0,
-            x, w)
+            False, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, vx, vy, R, inv_uk, 0.0, x, w
+        )
     npts = x.shape[0]
     rb_ = R * b
     fy = -rb_ * iy
@@ -275,11 +302,11 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
                 continue
             for k in range(npts):
                 th, wt, cth, sth, base = _node(region, k, te, tm, tr, cos_e, x, w)
-                ws = wt * ks * base ** n if base > 0.0 else 0.0
+                ws = wt * ks * base**n if base > 0.0 else 0.0
                 inx -= ws * sth * sth
                 inz += ws * sth * cth
                 if cth > cos_e:
-                    hh = R * (cth - cos_e)          # depth of the rim below the surface
+                    hh = R * (cth - cos_e)  # depth of the rim below the surface
                     rb = wt * d1 * (c * hh + 0.5 * d2 * gamma * hh * hh) * (R - hh * cth)
                     iw += rb
                     iwx += rb * R * sth
@@ -365,16 +392,25 @@ def _batch(out, sinkage, slip, slip_angle, rows, R, b, x, w) -> None:
     half = n // 2
     if not getattr(forces_into_parallel, "signatures", True):
         # compile the threaded kernel first, so that the measurement is of running it
-        forces_into_parallel(out[:1], sinkage[:1], slip[:1], slip_angle[:1], rows[:1], R, b,
-                             x, w)
+        forces_into_parallel(out[:1], sinkage[:1], slip[:1], slip_angle[:1], rows[:1], R, b, x, w)
 
     def part(a, lo, hi):
         return a[lo:hi] if a.shape[0] > 1 else a
+
     rates = []
     for kernel, lo, hi in ((forces_into, 0, half), (forces_into_parallel, half, n)):
         tic = time.perf_counter()
-        kernel(out[lo:hi], part(sinkage, lo, hi), part(slip, lo, hi), part(slip_angle, lo, hi),
-               part(rows, lo, hi), R, b, x, w)
+        kernel(
+            out[lo:hi],
+            part(sinkage, lo, hi),
+            part(slip, lo, hi),
+            part(slip_angle, lo, hi),
+            part(rows, lo, hi),
+            R,
+            b,
+            x,
+            w,
+        )
         rates.append((hi - lo) / max(time.perf_counter() - tic, 1e-12))
     _CHOICE["parallel"] = rates[1] > rates[0]
     _CHOICE["time"] = now
@@ -419,8 +455,9 @@ def _as_float_array(name, value):
         raise ValueError(f"{name} must be a real number or array, got {value!r}") from None
 
 
-def wheel_forces(soil: Soil, wheel: Wheel, sinkage, slip, slip_angle=0.0, *,
-                 points: int = DEFAULT_POINTS) -> WheelForces:
+def wheel_forces(
+    soil: Soil, wheel: Wheel, sinkage, slip, slip_angle=0.0, *, points: int = DEFAULT_POINTS
+) -> WheelForces:
     """Soil forces on a rigid wheel (E8-E11), broadcasting over sinkage, slip and slip angle.
 
     sinkage: m, below the undisturbed surface; <= 0 is out of contact (all forces exactly 0);
@@ -431,12 +468,17 @@ def wheel_forces(soil: Soil, wheel: Wheel, sinkage, slip, slip_angle=0.0, *,
     if not isinstance(soil, Soil):
         raise ValueError(f"soil must be a terramj.soil.Soil, got {type(soil).__name__}")
     if not isinstance(wheel, Wheel):
-        raise ValueError(f"wheel must be a terramj.terramechanics.Wheel, got {type(wheel).__name__}")
-    inputs = [_as_float_array("sinkage", sinkage), _as_float_array("slip", slip),
-              _as_float_array("slip_angle", slip_angle)]
+        raise ValueError(
+            f"wheel must be a terramj.terramechanics.Wheel, got {type(wheel).__name__}"
+        )
+    inputs = [
+        _as_float_array("sinkage", sinkage),
+        _as_float_array("slip", slip),
+        _as_float_array("slip_angle", slip_angle),
+    ]
     shape = max((v.shape for v in inputs), key=len)
     if all(v.size == 1 or v.shape == shape for v in inputs):
-        flat = [v.ravel() for v in inputs]          # the kernel shares single entries
+        flat = [v.ravel() for v in inputs]  # the kernel shares single entries
     else:
         inputs = np.broadcast_arrays(*inputs)
         shape = inputs[0].shape
@@ -473,8 +515,9 @@ def static_sinkage(soil: Soil, wheel: Wheel, load, slip=0.0, *, points: int = DE
     loads = np.broadcast_to(load_arr, shape).ravel()
     slips = np.broadcast_to(slip_arr, shape).ravel()
     x, w = gauss_legendre(points)
-    result = np.array([_sinkage_at(soil, wheel, W, S, 0.0, x, w, 1e-12)
-                       for W, S in zip(loads, slips)]).reshape(shape)
+    result = np.array(
+        [_sinkage_at(soil, wheel, W, S, 0.0, x, w, 1e-12) for W, S in zip(loads, slips)]
+    ).reshape(shape)
     return float(result) if shape == () else result
 
 
@@ -488,8 +531,10 @@ def _sinkage_at(soil, wheel, load, slip, tan_alpha, x, w, tol):
 
     h_max = R * (1.0 - 1e-9)
     if residual(h_max) < 0.0:
-        raise ValueError(f"load {load:.1f} N exceeds the bearing capacity of soil "
-                         f"{soil.name or soil!r} for this wheel (sinks to the axle)")
+        raise ValueError(
+            f"load {load:.1f} N exceeds the bearing capacity of soil "
+            f"{soil.name or soil!r} for this wheel (sinks to the axle)"
+        )
     return optimize.brentq(residual, 0.0, h_max, xtol=tol, rtol=tol)
 
 
@@ -517,8 +562,15 @@ class WheelContact:
     yaw_moment: float
 
 
-def contact_at_load(soil: Soil, wheel: Wheel, load: float, slip: float,
-                    slip_angle: float = 0.0, *, points: int = DEFAULT_POINTS) -> WheelContact:
+def contact_at_load(
+    soil: Soil,
+    wheel: Wheel,
+    load: float,
+    slip: float,
+    slip_angle: float = 0.0,
+    *,
+    points: int = DEFAULT_POINTS,
+) -> WheelContact:
     """The wheel at ``slip`` and ``slip_angle`` (rad) sunk until fz == ``load`` (N).
 
     The scalar, fast form of :func:`static_sinkage` followed by :func:`wheel_forces`, that
@@ -536,6 +588,7 @@ def contact_at_load(soil: Soil, wheel: Wheel, load: float, slip: float,
     x, w = gauss_legendre(points)
     tan_a = math.tan(slip_angle)
     h = _sinkage_at(soil, wheel, load, slip, tan_a, x, w, 1e-10)
-    fx, fy, fz, torque, _, my_lat, _ = _one_wheel(h, slip, tan_a, soil.params()[0],
-                                                  wheel.radius, wheel.width, x, w)
+    fx, fy, fz, torque, _, my_lat, _ = _one_wheel(
+        h, slip, tan_a, soil.params()[0], wheel.radius, wheel.width, x, w
+    )
     return WheelContact(h, fx, fy, fz, torque, my_lat)

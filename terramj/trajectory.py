@@ -14,6 +14,7 @@
   ``catch_up`` and never above the path's curvature and nominal speed limits. The clock
   never runs backward; with the rover on schedule it adds no delay.
 """
+
 from __future__ import annotations
 
 import math
@@ -23,8 +24,14 @@ import numpy as np
 from terramj.control.base import Reference, speed_profile
 from terramj.obstacles import surface_distance
 
-__all__ = ["smooth_path", "timed_reference", "retimed", "GovernedReference",
-           "path_speed_limit", "contour_error"]
+__all__ = [
+    "smooth_path",
+    "timed_reference",
+    "retimed",
+    "GovernedReference",
+    "path_speed_limit",
+    "contour_error",
+]
 
 
 def _segment_samples(a, b, spacing):
@@ -32,8 +39,14 @@ def _segment_samples(a, b, spacing):
     return a + (b - a) * (np.arange(n) / n)[:, None]
 
 
-def smooth_path(waypoints, radius: float, obstacles=(), spacing: float = 0.1,
-                min_radius: float = 0.5, clearance: float = 1.4):
+def smooth_path(
+    waypoints,
+    radius: float,
+    obstacles=(),
+    spacing: float = 0.1,
+    min_radius: float = 0.5,
+    clearance: float = 1.4,
+):
     """(points (N, 2), curvature (N,)) of the polyline with its corners filleted (R1).
 
     radius: the fillet radius wanted (m); each corner gets the largest radius <= ``radius``
@@ -61,13 +74,17 @@ def smooth_path(waypoints, radius: float, obstacles=(), spacing: float = 0.1,
     for k in range(1, len(pts) - 1):
         u0, u1 = unit[k - 1], unit[k]
         cross = u0[0] * u1[1] - u0[1] * u1[0]
-        turn = math.atan2(cross, float(u0 @ u1))      # signed turning angle
+        turn = math.atan2(cross, float(u0 @ u1))  # signed turning angle
         if abs(turn) < 1e-6:
             continue
         half = 0.5 * abs(turn)
         r = min(radius, 0.5 * min(length[k - 1], length[k]) / math.tan(half))
-        near = np.vstack([_segment_samples(pts[k - 1], pts[k], spacing),
-                          _segment_samples(pts[k], pts[k + 1], spacing)])
+        near = np.vstack(
+            [
+                _segment_samples(pts[k - 1], pts[k], spacing),
+                _segment_samples(pts[k], pts[k + 1], spacing),
+            ]
+        )
         corner_clearance = min(float(surface_distance(obstacles, near, 0.0).min()), clearance)
         filleted = False
         while r >= min_radius:
@@ -84,11 +101,11 @@ def smooth_path(waypoints, radius: float, obstacles=(), spacing: float = 0.1,
                 filleted = True
                 break
             r *= 0.8
-        if not filleted:          # a sharp corner: through its point, slowly
-            pieces.append((k, pts[k], pts[k:k + 1], pts[k], math.copysign(1 / min_radius, turn)))
+        if not filleted:  # a sharp corner: through its point, slowly
+            pieces.append((k, pts[k], pts[k : k + 1], pts[k], math.copysign(1 / min_radius, turn)))
     out, curv = [], []
     here = pts[0]
-    for k, start, arc, end, kappa in pieces:
+    for _, start, arc, end, kappa in pieces:
         line = _segment_samples(here, start, spacing)
         out += [line, arc]
         curv += [np.zeros(len(line)), np.full(len(arc), kappa)]
@@ -108,34 +125,55 @@ def path_speed_limit(curvature, speed: float, lateral_accel: float) -> np.ndarra
         return np.minimum(speed, np.sqrt(lateral_accel / np.maximum(k, 1e-12)))
 
 
-def timed_reference(points, curvature, speed: float, accel: float, brake: float,
-                    lateral_accel: float, t0: float = 0.0, start_speed: float = 0.0,
-                    min_speed: float = 0.05) -> Reference:
+def timed_reference(
+    points,
+    curvature,
+    speed: float,
+    accel: float,
+    brake: float,
+    lateral_accel: float,
+    t0: float = 0.0,
+    start_speed: float = 0.0,
+    min_speed: float = 0.05,
+) -> Reference:
     """The samples timed by the forward-backward pass (R2): a :class:`Reference` with its
     ``speed`` and its ``speed_limit`` (the curvature and nominal limits, without the
     acceleration phases: the governor's catch-up stays under it)."""
-    for name, value in (("speed", speed), ("accel", accel), ("brake", brake),
-                        ("lateral_accel", lateral_accel)):
+    for name, value in (
+        ("speed", speed),
+        ("accel", accel),
+        ("brake", brake),
+        ("lateral_accel", lateral_accel),
+    ):
         if not (math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be finite and > 0, got {value!r}")
     limit = path_speed_limit(curvature, speed, lateral_accel)
-    return _timed(np.asarray(points, dtype=np.float64), limit, accel, brake, t0, start_speed,
-                  min_speed)
+    return _timed(
+        np.asarray(points, dtype=np.float64), limit, accel, brake, t0, start_speed, min_speed
+    )
 
 
 def _timed(pts, limit, accel, brake, t0, start_speed, min_speed=0.05) -> Reference:
     """R2's pass over samples ``pts`` under the speed ``limit`` (m/s, one per sample)."""
     ds = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     end = np.array(limit, dtype=np.float64)
-    end[-1] = 0.0                                  # it ends at rest
+    end[-1] = 0.0  # it ends at rest
     v = speed_profile(ds, end, max(start_speed, 0.0), accel, brake)
     v_mean = np.maximum(0.5 * (v[1:] + v[:-1]), min_speed)
     times = t0 + np.concatenate([[0.0], np.cumsum(ds / v_mean)])
     return Reference(pts, times, speed=v, speed_limit=np.asarray(limit, dtype=np.float64))
 
 
-def retimed(reference: Reference, index: int, point, cap: float, accel: float, brake: float,
-            t0: float, start_speed: float = 0.0) -> Reference | None:
+def retimed(
+    reference: Reference,
+    index: int,
+    point,
+    cap: float,
+    accel: float,
+    brake: float,
+    t0: float,
+    start_speed: float = 0.0,
+) -> Reference | None:
     """The rest of a timed ``reference`` from ``point`` (on its segment ``index``) re-timed
     by R2 from ``start_speed`` at t0 under ``cap`` (m/s) as well as the path's own limit: R4's
     slowed schedule for letting a moving obstacle pass. Its ``speed_limit`` includes the cap
@@ -145,10 +183,10 @@ def retimed(reference: Reference, index: int, point, cap: float, accel: float, b
     if not (math.isfinite(cap) and cap > 0):
         raise ValueError(f"cap must be finite and > 0 m/s, got {cap!r}")
     index = int(np.clip(index, 0, len(reference.waypoints) - 2))
-    pts = np.vstack([np.asarray(point, dtype=np.float64), reference.waypoints[index + 1:]])
+    pts = np.vstack([np.asarray(point, dtype=np.float64), reference.waypoints[index + 1 :]])
     limit = np.minimum(reference.speed_limit[index:], cap)
     keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
-    if keep.sum() < 2:                              # at the end: nothing left to re-time
+    if keep.sum() < 2:  # at the end: nothing left to re-time
         return None
     return _timed(pts[keep], limit[keep], accel, brake, t0, start_speed)
 
@@ -161,14 +199,23 @@ class GovernedReference:
     on at the current rate), so a controller uses it as it would a plain Reference.
     """
 
-    def __init__(self, reference: Reference, lag_start: float = 0.05, lag_span: float = 0.3,
-                 catch_up: float = 0.2):
+    def __init__(
+        self,
+        reference: Reference,
+        lag_start: float = 0.05,
+        lag_span: float = 0.3,
+        catch_up: float = 0.2,
+    ):
         self.reference = reference
-        self.lag_start, self.lag_span, self.catch_up = float(lag_start), float(lag_span), float(catch_up)
+        self.lag_start, self.lag_span, self.catch_up = (
+            float(lag_start),
+            float(lag_span),
+            float(catch_up),
+        )
         self.tau = float(reference.times[0])
         self.now = float(reference.times[0])
         self.rate = 1.0
-        self.delay = 0.0          # s of real time the clock has fallen behind
+        self.delay = 0.0  # s of real time the clock has fallen behind
 
     @property
     def waypoints(self):
@@ -231,6 +278,10 @@ def contour_error(point, path, near: int | None = None, window: int = 80) -> flo
         return float(np.linalg.norm(np.asarray(point) - p[0]))
     a, b = p[:-1], p[1:]
     ab = b - a
-    t = np.clip(np.einsum("ij,ij->i", np.asarray(point) - a, ab)
-                / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18), 0.0, 1.0)
+    t = np.clip(
+        np.einsum("ij,ij->i", np.asarray(point) - a, ab)
+        / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18),
+        0.0,
+        1.0,
+    )
     return float(np.min(np.linalg.norm(a + ab * t[:, None] - point, axis=1)))

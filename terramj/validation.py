@@ -6,6 +6,7 @@ equilibrium or the CSV has no value; and a summary of mean absolute errors, forc
 the row's load and sinkage over the wheel radius, by slip angle and over all rows) and one
 figure per quantity: measured points and model lines against slip, a colour per slip angle.
 """
+
 from __future__ import annotations
 
 import json
@@ -21,13 +22,17 @@ from terramj.soil import Soil
 
 __all__ = ["validate", "summary", "write_validation", "LABELS"]
 
-LABELS = {"longitudinal_force_N": ("longitudinal force", "N"),
-          "lateral_force_N": ("lateral force", "N"),
-          "sinkage_mm": ("sinkage", "mm")}
+LABELS = {
+    "longitudinal_force_N": ("longitudinal force", "N"),
+    "lateral_force_N": ("lateral force", "N"),
+    "sinkage_mm": ("sinkage", "mm"),
+}
 #: Keys of the summary's error figures (normalized as the goals state them).
-ERROR_KEYS = {"longitudinal_force_N": "longitudinal_mae_over_load",
-              "lateral_force_N": "lateral_mae_over_load",
-              "sinkage_mm": "sinkage_mae_over_radius"}
+ERROR_KEYS = {
+    "longitudinal_force_N": "longitudinal_mae_over_load",
+    "lateral_force_N": "lateral_mae_over_load",
+    "sinkage_mm": "sinkage_mae_over_radius",
+}
 
 
 def _float_or_none(v):
@@ -49,9 +54,11 @@ def summary(predicted: dict, trials: sw.Trials, wheel: tm.Wheel) -> dict:
     by_angle = {}
     for angle in sorted(set(trials.slip_angle_deg.tolist())):
         by_angle[f"{angle:g}"] = block(trials.slip_angle_deg == angle)
-    return {"all": block(np.ones(len(trials), bool)),
-            "driving": block(trials.slip >= 0),
-            "by_slip_angle_deg": by_angle}
+    return {
+        "all": block(np.ones(len(trials), bool)),
+        "driving": block(trials.slip >= 0),
+        "by_slip_angle_deg": by_angle,
+    }
 
 
 def validate(trials: sw.Trials, soil: Soil, wheel: tm.Wheel) -> dict:
@@ -59,16 +66,22 @@ def validate(trials: sw.Trials, soil: Soil, wheel: tm.Wheel) -> dict:
     predicted = sw.predict(soil, wheel, trials)
     rows = []
     for i in range(len(trials)):
-        rows.append({
-            "slip_angle_deg": float(trials.slip_angle_deg[i]),
-            "slip": float(trials.slip[i]),
-            "normal_load_N": float(trials.normal_load_N[i]),
-            "predicted": {q: _float_or_none(predicted[q][i]) for q in sw.QUANTITIES},
-            "measured": {q: _float_or_none(trials.measured[q][i]) for q in sw.QUANTITIES},
-        })
-    return {"soil": soil.name or "custom", "model": soil.model,
-            "wheel": {"radius_m": wheel.radius, "width_m": wheel.width},
-            "rows": rows, "summary": summary(predicted, trials, wheel)}
+        rows.append(
+            {
+                "slip_angle_deg": float(trials.slip_angle_deg[i]),
+                "slip": float(trials.slip[i]),
+                "normal_load_N": float(trials.normal_load_N[i]),
+                "predicted": {q: _float_or_none(predicted[q][i]) for q in sw.QUANTITIES},
+                "measured": {q: _float_or_none(trials.measured[q][i]) for q in sw.QUANTITIES},
+            }
+        )
+    return {
+        "soil": soil.name or "custom",
+        "model": soil.model,
+        "wheel": {"radius_m": wheel.radius, "width_m": wheel.width},
+        "rows": rows,
+        "summary": summary(predicted, trials, wheel),
+    }
 
 
 def model_lines(soil: Soil, wheel: tm.Wheel, trials: sw.Trials, points: int = 40) -> dict:
@@ -79,19 +92,26 @@ def model_lines(soil: Soil, wheel: tm.Wheel, trials: sw.Trials, points: int = 40
     for angle in sorted(set(trials.slip_angle_deg.tolist())):
         m = trials.slip_angle_deg == angle
         V = float(np.mean(trials.carriage_speed_mm_s[m]))
-        rim = np.where(slips < 0, V * (1 + slips), V / (1 - slips))   # the source's slip
-        grid = sw.Trials(np.full(points, angle), np.full(points, V), rim, slips,
-                         np.full(points, float(np.mean(trials.normal_load_N[m]))),
-                         {q: np.full(points, np.nan) for q in sw.QUANTITIES},
-                         np.zeros(points, dtype=np.int64))
+        rim = np.where(slips < 0, V * (1 + slips), V / (1 - slips))  # the source's slip
+        grid = sw.Trials(
+            np.full(points, angle),
+            np.full(points, V),
+            rim,
+            slips,
+            np.full(points, float(np.mean(trials.normal_load_N[m]))),
+            {q: np.full(points, np.nan) for q in sw.QUANTITIES},
+            np.zeros(points, dtype=np.int64),
+        )
         lines[angle] = (slips, sw.predict(soil, wheel, grid))
     return lines
 
 
-def write_validation(out: Path, document: dict, soil: Soil, wheel: tm.Wheel,
-                     trials: sw.Trials) -> list:
+def write_validation(
+    out: Path, document: dict, soil: Soil, wheel: tm.Wheel, trials: sw.Trials
+) -> list:
     """Write validation.json and the three figures into ``out``; returns the paths."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -126,14 +146,16 @@ def write_validation(out: Path, document: dict, soil: Soil, wheel: tm.Wheel,
 
 def format_summary(summary_doc: dict) -> str:
     """The summary as a text table (the README shows it)."""
-    head = (f"{'slip angle':<12} {'rows':>5} {'no eq.':>6} {'|dFx|/W':>8} {'|dFy|/W':>8} "
-            f"{'|dz|/R':>8}")
+    head = (
+        f"{'slip angle':<12} {'rows':>5} {'no eq.':>6} {'|dFx|/W':>8} {'|dFy|/W':>8} {'|dz|/R':>8}"
+    )
     lines = [head, "-" * len(head)]
 
     def row(name, b):
         vals = [b[k] for k in ERROR_KEYS.values()]
-        text = " ".join(f"{v:8.3f}" if v is not None and math.isfinite(v) else f"{'-':>8}"
-                        for v in vals)
+        text = " ".join(
+            f"{v:8.3f}" if v is not None and math.isfinite(v) else f"{'-':>8}" for v in vals
+        )
         lines.append(f"{name:<12} {b['rows']:>5} {b['rows_without_equilibrium']:>6} {text}")
 
     for angle, b in summary_doc["by_slip_angle_deg"].items():

@@ -1,4 +1,5 @@
 """Command line, README and CI agree."""
+
 import pathlib
 import re
 import subprocess
@@ -13,6 +14,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 def test_soils_prints_every_preset_and_table1_is_immobile(capsys):
     from terramj.soil import PRESETS
+
     assert main(["soils"]) == 0
     out = capsys.readouterr().out
     for name in PRESETS:
@@ -30,9 +32,14 @@ def test_bad_width_exits_2():
     assert exc.value.code == 2
 
 
+@pytest.mark.slow
 def test_python_dash_m_runs():
-    out = subprocess.run([sys.executable, "-m", "terramj", "soils", "--width", "0.2"],
-                         capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "terramj", "soils", "--width", "0.2"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     assert "b = 0.2 m" in out
 
 
@@ -45,13 +52,15 @@ def test_readme_table_is_what_soils_prints(capsys):
 
 
 def test_ci_runs_the_readme_quick_start():
-    commands = subprocess.run(["bash", str(ROOT / ".ci" / "run"), "--print"], capture_output=True,
-                              text=True, check=True).stdout.splitlines()
+    commands = subprocess.run(
+        ["bash", str(ROOT / ".ci" / "run"), "--print"], capture_output=True, text=True, check=True
+    ).stdout.splitlines()
     assert len(commands) == 2
     assert "pip install" in commands[0] and "terramj" in commands[0]
     assert commands[1].endswith("pytest")
 
 
+@pytest.mark.slow
 def test_readme_python_examples_run():
     readme = (ROOT / "README.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", readme, re.S)
@@ -64,8 +73,12 @@ def test_readme_python_examples_run():
 
 
 # Shortening flags for the README's long commands (same code paths, less work).
-_FAST = {"plan-bench": ["--fields", "1", "--ompl-seconds", "0.2"], "compare": ["--seeds", "1"],
-         "run": ["--duration", "4"], "calibrate": ["--generations", "0", "--max-evaluations", "5"]}
+_FAST = {
+    "plan-bench": ["--fields", "1", "--ompl-seconds", "0.2"],
+    "compare": ["--seeds", "1"],
+    "run": ["--duration", "4"],
+    "calibrate": ["--generations", "0", "--max-evaluations", "5"],
+}
 
 
 def _readme_commands():
@@ -75,17 +88,24 @@ def _readme_commands():
     return [line.split() for line in block.splitlines() if line.startswith("terramj ")]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", _readme_commands(), ids=lambda c: " ".join(c[:2]))
 def test_readme_commands_run(command, tmp_path):
     args = command[1:] + _FAST.get(command[1], [])
-    proc = subprocess.run([sys.executable, "-m", "terramj", *args], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-m", "terramj", *args],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     if "--out" in args:
         out = tmp_path / args[args.index("--out") + 1]
         assert out.exists()
     if command[1] == "bench":
         import json
+
         rates = json.loads(proc.stdout)
         assert rates["physics"]["coupled_over_bare"] > 1.0
 
@@ -93,28 +113,39 @@ def test_readme_commands_run(command, tmp_path):
 def test_every_subpackage_is_packaged():
     """A non-editable install ships only the listed packages (a missing one broke CI once)."""
     import tomllib
+
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     listed = set(config["packages"])
-    found = {".".join(("terramj",) + p.parent.relative_to(ROOT / "terramj").parts)
-             for p in (ROOT / "terramj").rglob("__init__.py")}
+    found = {
+        ".".join(("terramj",) + p.parent.relative_to(ROOT / "terramj").parts)
+        for p in (ROOT / "terramj").rglob("__init__.py")
+    }
     assert found <= listed, found - listed
     assert {"terramj.tasks", "terramj.assets"} <= listed
     # every data file the package reads at run time is package data (the fit behind
     # cmu_sand was not, and a non-editable install could not import terramj.soil)
     import fnmatch
+
     globs = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][
-        "package-data"]["terramj"]
-    data = [p.relative_to(ROOT / "terramj").as_posix()
-            for p in (ROOT / "terramj" / "data").rglob("*")
-            if p.is_file() and "__pycache__" not in p.parts]
+        "package-data"
+    ]["terramj"]
+    data = [
+        p.relative_to(ROOT / "terramj").as_posix()
+        for p in (ROOT / "terramj" / "data").rglob("*")
+        if p.is_file() and "__pycache__" not in p.parts
+    ]
     assert data and all(any(fnmatch.fnmatch(d, g) for g in globs) for d in data), data
 
 
 def test_every_cited_document_is_in_the_repository():
     """Citations point into the repository (docs/model.md), never at a file a clone lacks."""
     outside = ("REFERENCE" + ".md", "../" + "shared")
-    sources = [p for folder in ("terramj", "tasks", "assets", "tests", "docs")
-               for p in (ROOT / folder).rglob("*") if p.suffix in (".py", ".xml", ".md")]
+    sources = [
+        p
+        for folder in ("terramj", "tasks", "assets", "tests", "docs")
+        for p in (ROOT / folder).rglob("*")
+        if p.suffix in (".py", ".xml", ".md")
+    ]
     sources.append(ROOT / "README.md")
     cited = set()
     for path in sources:

@@ -1,4 +1,5 @@
 """Controllers: tracking on seed_sand, the nominal sliding dynamics, bounded adaptation."""
+
 import math
 
 import numpy as np
@@ -27,8 +28,9 @@ def _track(name, shape, seconds=30.0, disturbance=None):
         speed, radius = 1.5, 15.0
         a = np.linspace(0.0, 4.0, 201)
         centre = p0 + radius * np.array([-math.sin(psi), math.cos(psi)])
-        path = np.stack([centre[0] + radius * np.sin(psi + a),
-                         centre[1] - radius * np.cos(psi + a)], axis=1)
+        path = np.stack(
+            [centre[0] + radius * np.sin(psi + a), centre[1] - radius * np.cos(psi + a)], axis=1
+        )
     reference = Reference.from_path(path, speed, 0.5)
     controller = make(name)
     controller.reset(reference)
@@ -50,7 +52,8 @@ def _track(name, shape, seconds=30.0, disturbance=None):
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("shape,limit", [("line", 0.05), ("circle", 0.10)])
 def test_tracks_a_line_and_a_circle_on_seed_sand(name, shape, limit):
-    """Stated rms (after the first 5 s): line at 2 m/s <= 5 cm, circle R 15 m at 1.5 m/s <= 10 cm."""
+    """Stated rms (after the first 5 s): line at 2 m/s <= 5 cm, circle R 15 m at 1.5 m/s
+    <= 10 cm."""
     errors, _, _ = _track(name, shape)
     rms = np.sqrt(np.mean(errors[250:] ** 2, axis=0))
     assert np.all(rms <= limit), rms
@@ -58,8 +61,9 @@ def test_tracks_a_line_and_a_circle_on_seed_sand(name, shape, limit):
 
 
 def test_eismc_weights_stay_bounded_under_the_disturbance():
-    errors, weights, controller = _track("eismc_rbf", "line", seconds=60.0,
-                                         disturbance=HarmonicDisturbance())
+    errors, weights, controller = _track(
+        "eismc_rbf", "line", seconds=60.0, disturbance=HarmonicDisturbance()
+    )
     assert np.all(np.isfinite(weights))
     assert weights.max() < 0.9 * controller.approximator.w_max  # never pinned at the bound
     assert np.all(np.isfinite(errors))
@@ -68,9 +72,17 @@ def test_eismc_weights_stay_bounded_under_the_disturbance():
 def _nominal_step(controller, state, t, desired_speed, dt):
     """One control period of the E25 nominal model (no soil, no disturbance)."""
     vx, r = state
-    m = Measurement(t=t, position=np.zeros(2), heading=0.0, velocity=np.array([vx, 0.0]),
-                    yaw_rate=r, wheel_speed=np.zeros(4), motor_torque=np.zeros(2),
-                    sinkage=np.zeros(4), acceleration=np.zeros(2))
+    m = Measurement(
+        t=t,
+        position=np.zeros(2),
+        heading=0.0,
+        velocity=np.array([vx, 0.0]),
+        yaw_rate=r,
+        wheel_speed=np.zeros(4),
+        motor_torque=np.zeros(2),
+        sinkage=np.zeros(4),
+        acceleration=np.zeros(2),
+    )
     desired = np.array([desired_speed(t), 0.3 * math.sin(0.5 * t)])
     rate = controller._desired_derivative(desired)
     torque = controller.inner(m, desired, rate)
@@ -86,10 +98,12 @@ def test_sliding_variable_converges_on_the_nominal_model(name):
     state, dt = np.array([0.0, 0.0]), controller.dt
     s_history = []
     for k in range(int(20.0 / dt)):
-        state = _nominal_step(controller, state, k * dt, lambda t: 1.0 + 0.5 * math.sin(0.3 * t), dt)
+        state = _nominal_step(
+            controller, state, k * dt, lambda t: 1.0 + 0.5 * math.sin(0.3 * t), dt
+        )
         s_history.append(np.abs(controller.s).max())
     s_history = np.array(s_history)
-    assert s_history[-100:].max() < 0.02            # s -> 0 on the nominal model
+    assert s_history[-100:].max() < 0.02  # s -> 0 on the nominal model
     assert s_history[-100:].max() < 0.1 * s_history[:50].max()
 
 
@@ -100,10 +114,18 @@ def test_unknown_controller_lists_the_valid_names():
 
 def test_allocation_respects_motor_limits_and_keeps_steering():
     controller = make("kanayama")
-    m = Measurement(t=0.0, position=np.zeros(2), heading=0.0, velocity=np.array([1.0, 0.0]),
-                    yaw_rate=0.0, wheel_speed=np.array([20.0, 20.0, 4.0, 4.0]),
-                    motor_torque=np.zeros(2), sinkage=np.zeros(4), acceleration=np.zeros(2))
+    m = Measurement(
+        t=0.0,
+        position=np.zeros(2),
+        heading=0.0,
+        velocity=np.array([1.0, 0.0]),
+        yaw_rate=0.0,
+        wheel_speed=np.array([20.0, 20.0, 4.0, 4.0]),
+        motor_torque=np.zeros(2),
+        sinkage=np.zeros(4),
+        acceleration=np.zeros(2),
+    )
     torque = controller.allocate(np.array([3.0, 3.4]), m)  # both far beyond the limits
     emf = ROVER.motor_back_emf * ROVER.gear_ratio * 20.0
     assert np.all(torque <= ROVER.motor_stall_torque - emf + 1e-12)
-    assert torque[1] - torque[0] == pytest.approx(0.4)     # the differential survives
+    assert torque[1] - torque[0] == pytest.approx(0.4)  # the differential survives

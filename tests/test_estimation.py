@@ -1,4 +1,5 @@
 """Online estimators on synthetic data with known parameters, and in the closed loop."""
+
 import numpy as np
 import pytest
 
@@ -9,22 +10,36 @@ from terramj.soil import PRESETS
 from terramj.terramechanics import static_sinkage, wheel_forces
 
 
-def _synthetic(soil, slip, speed=2.0, force=np.zeros(2)):
+def _synthetic(soil, slip, speed=2.0, force=(0.0, 0.0)):
     """Steady straight driving: consistent sinkage, wheel speeds, motor torques, IMU."""
-    m0 = Measurement(t=0.0, position=np.zeros(2), heading=0.0, velocity=np.array([speed, 0.0]),
-                     yaw_rate=0.0, wheel_speed=np.zeros(4), motor_torque=np.zeros(2),
-                     sinkage=np.zeros(4), acceleration=np.zeros(2))
+    m0 = Measurement(
+        t=0.0,
+        position=np.zeros(2),
+        heading=0.0,
+        velocity=np.array([speed, 0.0]),
+        yaw_rate=0.0,
+        wheel_speed=np.zeros(4),
+        motor_torque=np.zeros(2),
+        sinkage=np.zeros(4),
+        acceleration=np.zeros(2),
+    )
     loads = wheel_loads(m0)
     slips = np.array([slip, slip, -0.04, -0.04])
     h = np.array([static_sinkage(soil, ROVER.wheel, w, s) for w, s in zip(loads, slips)])
     f = wheel_forces(soil, ROVER.wheel, h, slips)
     rim = np.where(slips >= 0, speed / (1 - slips), speed * (1 + slips))
     accel = (f.fx.sum() + force[0]) / ROVER.mass, (f.fy.sum() + force[1]) / ROVER.mass
-    return Measurement(t=0.0, position=np.zeros(2), heading=0.0,
-                       velocity=np.array([speed, 0.0]), yaw_rate=0.0,
-                       wheel_speed=rim / ROVER.wheel_radius,
-                       motor_torque=f.torque[:2] / ROVER.gear_ratio, sinkage=h,
-                       acceleration=np.array(accel))
+    return Measurement(
+        t=0.0,
+        position=np.zeros(2),
+        heading=0.0,
+        velocity=np.array([speed, 0.0]),
+        yaw_rate=0.0,
+        wheel_speed=rim / ROVER.wheel_radius,
+        motor_torque=f.torque[:2] / ROVER.gear_ratio,
+        sinkage=h,
+        acceleration=np.array(accel),
+    )
 
 
 @pytest.mark.parametrize("n,c", [(1.1, 204.0), (0.8, 1500.0), (1.5, 800.0)])
@@ -48,6 +63,7 @@ def test_disturbance_estimator_recovers_a_known_force():
     np.testing.assert_allclose(out, force, atol=1.0)
 
 
+@pytest.mark.slow
 def test_estimates_in_the_closed_loop(closed_loop):
     est = closed_loop.metrics["estimates"]
     assert est["n"]["final"] == pytest.approx(est["n"]["true"], rel=0.05)

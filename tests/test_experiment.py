@@ -1,14 +1,26 @@
 """The closed loop on the reference layout."""
+
 import numpy as np
 import pytest
 
-from terramj.experiment import ExperimentConfig, run_experiment
+from terramj.experiment import ExperimentConfig
 
-CONTRACT_KEYS = {"reached_goal", "final_distance_m", "rms_x_m", "rms_y_m", "min_clearance_m",
-                 "collisions", "path_length_m", "planner_time_s", "sim_time_s", "wall_time_s",
-                 "estimates"}
+CONTRACT_KEYS = {
+    "reached_goal",
+    "final_distance_m",
+    "rms_x_m",
+    "rms_y_m",
+    "min_clearance_m",
+    "collisions",
+    "path_length_m",
+    "planner_time_s",
+    "sim_time_s",
+    "wall_time_s",
+    "estimates",
+}
 
 
+@pytest.mark.slow
 def test_closed_loop_reaches_the_goal_without_collision(closed_loop):
     m = closed_loop.metrics
     assert CONTRACT_KEYS <= set(m)
@@ -19,7 +31,8 @@ def test_closed_loop_reaches_the_goal_without_collision(closed_loop):
     # E46 from the log, independently
     assert m["rms_x_m"] == pytest.approx(np.sqrt(np.mean(err[:, 0] ** 2)))
     assert m["path_length_m"] == pytest.approx(
-        np.linalg.norm(np.diff(log["position"], axis=0), axis=1).sum())
+        np.linalg.norm(np.diff(log["position"], axis=0), axis=1).sum()
+    )
     assert m["path_length_m"] > np.hypot(95, 95)
 
 

@@ -1,4 +1,5 @@
 """The extended wheel-soil terms (docs/model.md W8b-W12): limits, an independent quadrature."""
+
 import math
 
 import numpy as np
@@ -11,9 +12,14 @@ from terramj.soil import PRESETS, Soil
 WHEEL = tm.Wheel(0.058, 0.05)
 BASE = Soil(kc=0.0, kphi=8e6, n=1.46, c=1000.0, phi=math.radians(29.0), K=0.021)
 GAMMA = 1330.0 * 9.80665
-TERMS = {"n1": dict(n1=0.3), "n2": dict(n2=0.5), "K_lat": dict(K_lat=0.03),
-         "a1_brake": dict(a1_brake=0.2), "unit_weight": dict(unit_weight=GAMMA),
-         "phi_rim": dict(phi_rim=math.radians(15.0))}
+TERMS = {
+    "n1": dict(n1=0.3),
+    "n2": dict(n2=0.5),
+    "K_lat": dict(K_lat=0.03),
+    "a1_brake": dict(a1_brake=0.2),
+    "unit_weight": dict(unit_weight=GAMMA),
+    "phi_rim": dict(phi_rim=math.radians(15.0)),
+}
 
 
 def contact(soil, h, u, vx, vy, points=tm.DEFAULT_POINTS):
@@ -36,17 +42,28 @@ def test_each_term_vanishes_in_its_limit(term):
     # the limit in which the term must vanish: zero slip and zero slip angle for the
     # slip-sinkage exponents, zero slip angle for the lateral shear and the side wall,
     # driving for the braking rule
-    limit = {"n1": (1.0, 1.0, 0.0), "n2": (1.0, 1.0, 0.0), "K_lat": (1.0, 0.7, 0.0),
-             "a1_brake": (1.0, 0.6, 0.0), "unit_weight": (1.0, 0.7, 0.0),
-             "phi_rim": (1.0, 0.7, 0.3)}[term]
+    limit = {
+        "n1": (1.0, 1.0, 0.0),
+        "n2": (1.0, 1.0, 0.0),
+        "K_lat": (1.0, 0.7, 0.0),
+        "a1_brake": (1.0, 0.6, 0.0),
+        "unit_weight": (1.0, 0.7, 0.0),
+        "phi_rim": (1.0, 0.7, 0.3),
+    }[term]
     # the rim friction's limit is the soil's own friction angle
     at_limit = soil.replace(phi_rim=BASE.phi) if term == "phi_rim" else soil
-    np.testing.assert_allclose(contact(at_limit, h, *limit), contact(BASE, h, *limit),
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        contact(at_limit, h, *limit), contact(BASE, h, *limit), rtol=1e-12, atol=1e-12
+    )
     # away from the limit the term acts
-    away = {"n1": (1.0, 0.6, 0.0), "n2": (0.5, 1.0, 0.0), "K_lat": (1.0, 0.7, 0.5),
-            "a1_brake": (0.6, 1.0, 0.0), "unit_weight": (1.0, 0.7, 0.5),
-            "phi_rim": (1.0, 0.7, 0.3)}[term]
+    away = {
+        "n1": (1.0, 0.6, 0.0),
+        "n2": (0.5, 1.0, 0.0),
+        "K_lat": (1.0, 0.7, 0.5),
+        "a1_brake": (0.6, 1.0, 0.0),
+        "unit_weight": (1.0, 0.7, 0.5),
+        "phi_rim": (1.0, 0.7, 0.3),
+    }[term]
     assert np.max(np.abs(contact(soil, h, *away) - contact(BASE, h, *away))) > 1e-3
     # and the neutral value of the field is the classic model everywhere
     neutral = soil.replace(**{term: (None if term in ("a1_brake", "phi_rim") else 0.0)})
@@ -59,7 +76,7 @@ def reference_forces(soil, h, u, vx, vy):
     R, b = WHEEL.radius, WHEEL.width
     top = max(u, math.hypot(vx, vy))
     n = soil.n + (soil.n1 * max(u - vx, 0) + soil.n2 * math.hypot(max(vx - u, 0), vy)) / top
-    ks = (soil.kc / b + soil.kphi) * R ** n
+    ks = (soil.kc / b + soil.kphi) * R**n
     te = math.acos(1 - h / R)
     tr = -math.acos(1 - soil.rebound * h / R) if soil.rebound > 0 else 0.0
     slip = (u - vx) / max(u, vx)
@@ -78,8 +95,10 @@ def reference_forces(soil, h, u, vx, vy):
         jx = R * ((te - th) - vx / u * (math.sin(te) - math.sin(th)))
         jy = R * vy / u * (te - th)
         if soil.K_lat > 0:
-            return (math.copysign(tmax * (1 - math.exp(-abs(jx) / soil.K)), jx),
-                    math.copysign(tmax * (1 - math.exp(-abs(jy) / soil.K_lat)), jy))
+            return (
+                math.copysign(tmax * (1 - math.exp(-abs(jx) / soil.K)), jx),
+                math.copysign(tmax * (1 - math.exp(-abs(jy) / soil.K_lat)), jy),
+            )
         j = math.hypot(jx, jy)
         if j == 0:
             return 0.0, 0.0
@@ -89,14 +108,29 @@ def reference_forces(soil, h, u, vx, vy):
     beta = math.atan2(vy, vx)
     proj = math.cos(beta) if soil.unit_weight > 0 and vy != 0 else 1.0
     q = dict(points=[tm_], limit=200, epsabs=1e-10)
-    fx = R * b * (integrate.quad(lambda t: shear(t)[0] * math.cos(t), tr, te, **q)[0]
-                  - proj * integrate.quad(lambda t: sigma(t) * math.sin(t), tr, te, **q)[0])
+    fx = (
+        R
+        * b
+        * (
+            integrate.quad(lambda t: shear(t)[0] * math.cos(t), tr, te, **q)[0]
+            - proj * integrate.quad(lambda t: sigma(t) * math.sin(t), tr, te, **q)[0]
+        )
+    )
     fy = -R * b * integrate.quad(lambda t: shear(t)[1], tr, te, **q)[0]
     if soil.unit_weight > 0 and vy != 0:
-        fy -= math.sin(beta) * R * b * integrate.quad(lambda t: sigma(t) * math.sin(t),
-                                                       tr, te, **q)[0]
-    fz = R * b * integrate.quad(lambda t: sigma(t) * math.cos(t) + shear(t)[0] * math.sin(t),
-                                tr, te, **q)[0]
+        fy -= (
+            math.sin(beta)
+            * R
+            * b
+            * integrate.quad(lambda t: sigma(t) * math.sin(t), tr, te, **q)[0]
+        )
+    fz = (
+        R
+        * b
+        * integrate.quad(lambda t: sigma(t) * math.cos(t) + shear(t)[0] * math.sin(t), tr, te, **q)[
+            0
+        ]
+    )
     if soil.unit_weight > 0 and vy != 0:
         xc = math.pi / 4 - soil.phi / 2
         d1 = 1 / math.tan(xc) + math.tan(xc + soil.phi)
@@ -104,19 +138,36 @@ def reference_forces(soil, h, u, vx, vy):
 
         def wall(th):
             hh = R * (math.cos(th) - math.cos(te))
-            return d1 * (soil.c * hh + 0.5 * d2 * soil.unit_weight * hh * hh) * (R - hh * math.cos(th))
+            return (
+                d1 * (soil.c * hh + 0.5 * d2 * soil.unit_weight * hh * hh) * (R - hh * math.cos(th))
+            )
 
         fy -= math.copysign(math.sin(beta) ** 2, vy) * integrate.quad(wall, tr, te, **q)[0]
     return fx, fy, fz
 
 
-FULL = BASE.replace(n1=0.3, n2=0.6, K_lat=0.03, a1_brake=0.2, unit_weight=GAMMA, rebound=0.2,
-                    phi_rim=math.radians(18.0))
+FULL = BASE.replace(
+    n1=0.3,
+    n2=0.6,
+    K_lat=0.03,
+    a1_brake=0.2,
+    unit_weight=GAMMA,
+    rebound=0.2,
+    phi_rim=math.radians(18.0),
+)
 
 
-@pytest.mark.parametrize("h,u,vx,vy", [
-    (0.015, 1.0, 1.0, 0.0), (0.02, 1.0, 0.5, 0.3), (0.03, 0.3, 1.0, 0.5),
-    (0.045, 1.0, 0.0, 1.0), (0.07, 1.0, 0.0, 0.1), (0.03, 0.5, 0.866, 0.5)])
+@pytest.mark.parametrize(
+    "h,u,vx,vy",
+    [
+        (0.015, 1.0, 1.0, 0.0),
+        (0.02, 1.0, 0.5, 0.3),
+        (0.03, 0.3, 1.0, 0.5),
+        (0.045, 1.0, 0.0, 1.0),
+        (0.07, 1.0, 0.0, 0.1),
+        (0.03, 0.5, 0.866, 0.5),
+    ],
+)
 def test_kernel_matches_independent_adaptive_quadrature(h, u, vx, vy):
     fx, fy, fz = contact(FULL, h, u, vx, vy, points=32)[:3]
     ref = reference_forces(FULL, h, u, vx, vy)
@@ -125,9 +176,17 @@ def test_kernel_matches_independent_adaptive_quadrature(h, u, vx, vy):
         assert got == pytest.approx(want, abs=2e-3 * scale)
 
 
-@pytest.mark.parametrize("h,u,vx,vy", [
-    (0.015, 1.0, 1.0, 0.0), (0.02, 1.0, 0.5, 0.3), (0.03, 0.3, 1.0, 0.5),
-    (0.045, 1.0, 0.0, 1.0), (0.07, 1.0, 0.0, 0.1), (0.05, 0.0, 1.0, 0.0)])
+@pytest.mark.parametrize(
+    "h,u,vx,vy",
+    [
+        (0.015, 1.0, 1.0, 0.0),
+        (0.02, 1.0, 0.5, 0.3),
+        (0.03, 0.3, 1.0, 0.5),
+        (0.045, 1.0, 0.0, 1.0),
+        (0.07, 1.0, 0.0, 0.1),
+        (0.05, 0.0, 1.0, 0.0),
+    ],
+)
 def test_quadrature_converged_with_the_new_terms(h, u, vx, vy):
     coarse = contact(FULL, h, u, vx, vy)
     fine = contact(FULL, h, u, vx, vy, points=64)
@@ -144,7 +203,7 @@ def test_side_wall_force_is_odd_and_grows_with_slip_angle():
         without = contact(BASE, 0.03, 1.0, vx, vy)[1]
         mirrored = contact(soil, 0.03, 1.0, vx, -vy)[1]
         assert mirrored == pytest.approx(-with_wall, rel=1e-12)
-        walls.append(without - with_wall)      # the wall pushes against +vy
+        walls.append(without - with_wall)  # the wall pushes against +vy
     assert 0 < walls[0] < walls[1] < walls[2]
 
 
@@ -154,13 +213,14 @@ def test_lateral_force_acts_at_its_centroid_ahead_of_the_axle():
     soil, wheel = PRESETS["seed_sand"], tm.Wheel(0.25, 0.15)
     x, w = tm.gauss_legendre(tm.DEFAULT_POINTS)
     for h, slip, alpha in ((0.02, 0.2, 0.1), (0.025, -0.05, 0.2), (0.015, 0.5, 0.05)):
-        out = tm._one_wheel(h, slip, math.tan(alpha), soil.params()[0], wheel.radius,
-                            wheel.width, x, w)
+        out = tm._one_wheel(
+            h, slip, math.tan(alpha), soil.params()[0], wheel.radius, wheel.width, x, w
+        )
         fy, my = out[1], out[5]
         R, b = wheel.radius, wheel.width
         te = math.acos(1 - h / R)
         tmx = min(max((soil.a0 + soil.a1 * slip) * te, 0.0), te)
-        ks = (soil.kc / b + soil.kphi) * R ** soil.n
+        ks = (soil.kc / b + soil.kphi) * R**soil.n
         q = (1 - slip) if slip >= 0 else 1 / (1 + slip)
 
         def tau_y(th):

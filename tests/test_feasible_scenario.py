@@ -1,5 +1,6 @@
 """A scenario the rover can follow: envelope vs simulation, timed reference, governor,
 traction control, disturbance, one world per seed, closed-loop accuracy."""
+
 import math
 
 import numpy as np
@@ -16,15 +17,16 @@ from terramj.sensing import measure
 from terramj.trajectory import GovernedReference, retimed, smooth_path, timed_reference
 
 
-def _straight(soil, controller, seconds, gravity_slope_deg=0.0, disturbance=None, speed=7.0,
-              accel=20.0):
+def _straight(
+    soil, controller, seconds, gravity_slope_deg=0.0, disturbance=None, speed=7.0, accel=20.0
+):
     """Drive along +heading on ``soil``: (t, forward speed, rear slips, x) per control step.
     controller None: full throttle, open loop."""
     env = tasks.load("rover", "drive", task_kwargs={"soil": soil, "random": 0})
     env.reset()
     ph = env.physics
     if gravity_slope_deg:
-        th = math.radians(gravity_slope_deg)     # a slope: gravity tilted, uphill +x
+        th = math.radians(gravity_slope_deg)  # a slope: gravity tilted, uphill +x
         ph.model.opt.gravity[:] = (-9.81 * math.sin(th), 0.0, -9.81 * math.cos(th))
     chassis = ph.model.name2id("chassis", "body")
     m = measure(ph)
@@ -63,9 +65,15 @@ def test_envelope_slope_brackets_the_simulated_climb_limit():
     e = envelope("seed_sand", speed=0.5)
     progress = {}
     for factor in (0.85, 1.15):
-        log = _straight("seed_sand", make("eismc_rbf", soil="seed_sand"), 12.0,
-                        gravity_slope_deg=factor * e.max_slope_deg, speed=0.5, accel=0.2)
-        progress[factor] = (log[-1, 4] - log[-251, 4]) / 5.0      # m/s over the last 5 s
+        log = _straight(
+            "seed_sand",
+            make("eismc_rbf", soil="seed_sand"),
+            12.0,
+            gravity_slope_deg=factor * e.max_slope_deg,
+            speed=0.5,
+            accel=0.2,
+        )
+        progress[factor] = (log[-1, 4] - log[-251, 4]) / 5.0  # m/s over the last 5 s
     assert progress[0.85] > 0.3
     assert abs(progress[1.15]) < 0.05
 
@@ -75,7 +83,7 @@ def _pushed(soil, push, speed):
     a lateral push ramped in and held (``terramj.envelope_sim.pushed_run``: speed and heading
     held by PI loops on the wheel commands, the rover free to crab)."""
     log = pushed_run(soil, push, speed)
-    return log[-int(round(5.0 / CONTROL_PERIOD)):, 1:3]
+    return log[-int(round(5.0 / CONTROL_PERIOD)) :, 1:3]
 
 
 def test_envelope_push_brackets_the_simulated_push_limit():
@@ -97,14 +105,15 @@ def test_push_balance_is_the_simulated_steady_state():
     from terramj.mobility import push_balance
 
     b = push_balance("seed_sand", 40.0, 1.0)
-    tail = pushed_run("seed_sand", 40.0, 1.0)[-int(round(5.0 / CONTROL_PERIOD)):].mean(axis=0)
+    tail = pushed_run("seed_sand", 40.0, 1.0)[-int(round(5.0 / CONTROL_PERIOD)) :].mean(axis=0)
     sim = dict(zip(LOG_FIELDS, tail))
     assert b.slip_left == pytest.approx(sim["slip_left"], abs=0.03)
     assert b.slip_right == pytest.approx(sim["slip_right"], abs=0.03)
     assert b.sideslip_deg == pytest.approx(sim["sideslip_deg"], abs=0.5)
     assert b.sin_roll == pytest.approx(sim["sin_roll"], rel=0.05)
-    assert push_balance("seed_sand", 1.05 * envelope("seed_sand", speed=1.0).max_push_N,
-                        1.0) is None
+    assert (
+        push_balance("seed_sand", 1.05 * envelope("seed_sand", speed=1.0).max_push_N, 1.0) is None
+    )
 
 
 def test_envelope_values_are_physical():
@@ -139,20 +148,20 @@ def test_traction_control_holds_slip_and_reaches_open_loop_top_speed():
 def test_timed_reference_respects_speed_curvature_and_acceleration_limits():
     path = np.array([[0.0, 0.0], [20.0, 0.0], [20.0, 15.0], [45.0, 40.0], [45.5, 60.0]])
     speed, accel, brake, lateral = 2.0, 0.4, 0.8, 0.5
-    pts, kappa = smooth_path(path, speed ** 2 / lateral)
+    pts, kappa = smooth_path(path, speed**2 / lateral)
     ref = timed_reference(pts, kappa, speed, accel, brake, lateral)
     v = ref.speed
     ds = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     assert v.max() <= speed + 1e-9
-    assert np.all(v ** 2 * np.abs(kappa) <= lateral + 1e-9)
-    dv2 = np.diff(v ** 2) / (2 * ds)
+    assert np.all(v**2 * np.abs(kappa) <= lateral + 1e-9)
+    dv2 = np.diff(v**2) / (2 * ds)
     assert dv2.max() <= accel + 1e-9 and dv2.min() >= -brake - 1e-9
     assert v[0] == 0.0 and v[-1] == 0.0
     # the smooth path passes near every waypoint, the fillets cut each corner by r (sec - 1)
     assert np.allclose(pts[0], path[0]) and np.allclose(pts[-1], path[-1])
     arcs = np.abs(kappa[kappa != 0])
-    assert arcs.min() >= lateral / speed ** 2 - 1e-12      # radius never above the one asked
-    assert arcs.max() == pytest.approx(1 / 7.5)           # the 15 m segment: r tan 45 <= 7.5
+    assert arcs.min() >= lateral / speed**2 - 1e-12  # radius never above the one asked
+    assert arcs.max() == pytest.approx(1 / 7.5)  # the 15 m segment: r tan 45 <= 7.5
     assert np.all(np.diff(ref.times) > 0)
 
 
@@ -181,7 +190,7 @@ def test_smooth_path_keeps_the_clearance_of_the_polyline():
     path = np.array([[0.0, 0.0], [20.0, 0.0], [20.0, 20.0]])
     pts, kappa = smooth_path(path, 8.0, [obstacle], clearance=1.4)
     gap = np.linalg.norm(pts - obstacle.center, axis=1) - obstacle.radius
-    polyline_gap = 1.0      # the polyline's closest approach (at (18, 0) and (20, 2))
+    polyline_gap = 1.0  # the polyline's closest approach (at (18, 0) and (20, 2))
     assert gap.min() >= min(polyline_gap, 1.4) - 1e-9
     assert np.min(np.linalg.norm(pts - path[1], axis=1)) < 3.0
 
@@ -191,18 +200,18 @@ def test_governor_never_runs_backward_and_adds_no_delay_on_schedule():
     ref = timed_reference(pts, kappa, 2.0, 0.5, 1.0, 0.5)
     on = GovernedReference(ref)
     t = 0.0
-    while t < ref.end_time:       # a rover exactly on the reference
+    while t < ref.end_time:  # a rover exactly on the reference
         on.advance(t, ref.position(t))
         t += CONTROL_PERIOD
     assert on.delay == 0.0 and on.tau == pytest.approx(min(t - CONTROL_PERIOD, ref.end_time))
     stuck = GovernedReference(ref)
     taus = []
-    for k in range(500):          # a rover stuck at the start
+    for k in range(500):  # a rover stuck at the start
         stuck.advance(k * CONTROL_PERIOD, pts[0])
         taus.append(stuck.tau)
     assert np.all(np.diff(taus) >= 0.0)
     lag = stuck.lag(pts[0])
-    assert lag <= stuck.lag_start + stuck.lag_span + 0.05   # it waits, within its span
+    assert lag <= stuck.lag_start + stuck.lag_span + 0.05  # it waits, within its span
     # it runs (at most at rate 1) only until the lag reaches lag_start + lag_span: at the
     # schedule's 0.5 m/s^2 from rest that takes sqrt(2 x 0.35 / 0.5) s of the 10 s
     reach = math.sqrt(2 * (stuck.lag_start + stuck.lag_span) / 0.5)
@@ -215,16 +224,18 @@ def test_disturbance_point_direction_and_frame():
     data = env.physics.data
     chassis = env.physics.model.name2id("chassis", "body")
     heading = env.physics.heading()
-    push = Disturbance(amplitude=10.0, profile="constant", onset=0.0, direction_deg=90.0,
-                       point=(0.5, 0.0, 0.1))
+    push = Disturbance(
+        amplitude=10.0, profile="constant", onset=0.0, direction_deg=90.0, point=(0.5, 0.0, 0.1)
+    )
     push.apply(data, chassis, 1.0, heading)
     f, tq = data.xfrc_applied[chassis, :3], data.xfrc_applied[chassis, 3:]
     assert np.allclose(f, [-10 * math.sin(heading), 10 * math.cos(heading), 0.0])
     arm = data.xmat[chassis].reshape(3, 3) @ (np.array([0.5, 0.0, 0.1]) - ROVER.chassis_com)
     assert np.allclose(tq, np.cross(arm, f))
     assert tq[2] == pytest.approx(10 * (0.5 - ROVER.chassis_com[0]), rel=1e-3)  # yaw moment
-    world = Disturbance(amplitude=10.0, profile="constant", onset=0.0, frame="world",
-                        direction_deg=0.0)
+    world = Disturbance(
+        amplitude=10.0, profile="constant", onset=0.0, frame="world", direction_deg=0.0
+    )
     assert np.allclose(world.world_force(1.0, 1.0), [10.0, 0.0, 0.0])
     ref = DISTURBANCES["reference"]
     assert ref.magnitude(ref.onset) == pytest.approx(150.0)
@@ -239,14 +250,17 @@ def test_disturbance_point_direction_and_frame():
 
 def test_run_experiment_world_is_the_task_world():
     result = run_experiment(seed=3, duration=0.1)
-    env = tasks.load("rover", "navigate_dynamic",
-                     task_kwargs={"random": 3, "layout": "reference"})
+    env = tasks.load("rover", "navigate_dynamic", task_kwargs={"random": 3, "layout": "reference"})
     assert env.physics.world == result.world
-    other = tasks.load("rover", "navigate_dynamic",
-                       task_kwargs={"random": 3, "layout": "reference", "time_limit": 30.0})
-    assert other.physics.world == result.world        # the time limit is not the horizon
+    other = tasks.load(
+        "rover",
+        "navigate_dynamic",
+        task_kwargs={"random": 3, "layout": "reference", "time_limit": 30.0},
+    )
+    assert other.physics.world == result.world  # the time limit is not the horizon
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("soil", ["seed_sand", "sandy_loam"])
 def test_closed_loop_tracks_the_governed_reference(soil):
     """The stated accuracy on a loose and a firm soil, default push, seed 0 (README)."""
@@ -257,6 +271,7 @@ def test_closed_loop_tracks_the_governed_reference(soil):
     assert m["time_to_goal_s"] <= 1.3 * m["planned_length_m"] / m["nominal_speed_mps"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [8, 9])
 def test_closed_loop_lets_a_crossing_obstacle_pass(seed):
     """Seeds 8 and 9: a moving obstacle crosses the path. The loop slows on the same path

@@ -1,5 +1,6 @@
 """Bad environments, bad arguments, interruptions, full disks, busy folders: every command
 says what went wrong, exits with the documented status and leaves no false success."""
+
 import errno
 import json
 import math
@@ -25,12 +26,18 @@ def terramj(*args, env=None, cwd=None, timeout=300):
     """``python -m terramj ARGS`` run outside the source tree (so that the installed package,
     not the checkout's ``terramj/`` folder, is what ``-m`` finds)."""
     full = dict(os.environ, **(env or {}))
-    return subprocess.run([sys.executable, "-m", "terramj", *args], capture_output=True,
-                          text=True, env=full, cwd=cwd or tempfile.gettempdir(),
-                          timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "terramj", *args],
+        capture_output=True,
+        text=True,
+        env=full,
+        cwd=cwd or tempfile.gettempdir(),
+        timeout=timeout,
+    )
 
 
 # 1. an unusable MUJOCO_GL breaks only the drawing of a frame
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["bogus", "osmesa-missing"])
 def test_unusable_mujoco_gl_breaks_only_rendering(tmp_path, backend):
     env = {"MUJOCO_GL": backend}
@@ -46,21 +53,27 @@ def test_unusable_mujoco_gl_breaks_only_rendering(tmp_path, backend):
 
 
 # 2. Ctrl-C (and SIGTERM): exit 130 (143), no metrics.json, the video closed and playable
+@pytest.mark.slow
 @pytest.mark.parametrize("signum,status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_interruption_exits_and_keeps_a_playable_video(tmp_path, signum, status):
-    proc = subprocess.Popen([sys.executable, "-m", "terramj", "run", "--out", str(tmp_path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, cwd=tmp_path)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "terramj", "run", "--out", str(tmp_path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        cwd=tmp_path,
+    )
     deadline = time.time() + 120
     part = None
-    while time.time() < deadline:       # wait until frames are being written
+    while time.time() < deadline:  # wait until frames are being written
         parts = list(tmp_path.glob(".run.part*.mp4"))
         if parts and parts[0].stat().st_size > 20000:
             part = parts[0]
             break
         time.sleep(0.2)
     assert part is not None, "the run never started its video"
-    os.killpg(proc.pid, signum)   # what a terminal's Ctrl-C does: the whole group
+    os.killpg(proc.pid, signum)  # what a terminal's Ctrl-C does: the whole group
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == status, err[-2000:]
     assert "interrupted" in err and "Traceback" not in err
@@ -71,9 +84,17 @@ def test_interruption_exits_and_keeps_a_playable_video(tmp_path, signum, status)
 
 
 # 3. arguments that parse but cannot run
-@pytest.mark.parametrize("args", [["--seed", "-1"], ["--seed", str(2 ** 32)],
-                                  ["--duration", "inf"], ["--duration", "nan"],
-                                  ["--duration", "0.001"], ["--video-speed", "inf"]])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--seed", "-1"],
+        ["--seed", str(2**32)],
+        ["--duration", "inf"],
+        ["--duration", "nan"],
+        ["--duration", "0.001"],
+        ["--video-speed", "inf"],
+    ],
+)
 def test_bad_run_arguments_exit_2_before_any_work(tmp_path, args):
     out = tmp_path / "never"
     proc = terramj("run", "--out", str(out), *args)
@@ -101,9 +122,8 @@ def test_a_used_folder_needs_force_and_force_leaves_nothing_stale(tmp_path, caps
     assert main(["run", "--out", str(tmp_path), "--no-video", "--duration", "0.1"]) == 2
     assert "--force" in capsys.readouterr().err
     assert (tmp_path / "run.mp4").exists()
-    assert main(["run", "--out", str(tmp_path), "--no-video", "--duration", "0.1",
-                 "--force"]) == 0
-    assert not (tmp_path / "run.mp4").exists()        # no old video beside new metrics
+    assert main(["run", "--out", str(tmp_path), "--no-video", "--duration", "0.1", "--force"]) == 0
+    assert not (tmp_path / "run.mp4").exists()  # no old video beside new metrics
     assert (tmp_path / "notes.txt").read_text() == "mine"
     assert (tmp_path / "metrics.json").exists()
 
@@ -129,6 +149,7 @@ def _disk_full(*args, **kwargs):
 
 def test_full_disk_while_writing_figures(tmp_path, monkeypatch, capsys):
     import terramj.viz.figures as figures
+
     monkeypatch.setattr(figures.plt.Figure, "savefig", _disk_full)
     assert main(["run", "--out", str(tmp_path), "--no-video", "--duration", "0.1"]) == 1
     err = capsys.readouterr().err
@@ -138,38 +159,41 @@ def test_full_disk_while_writing_figures(tmp_path, monkeypatch, capsys):
 
 def test_full_disk_while_recording_stops_the_run_at_once(tmp_path, monkeypatch, capsys):
     import terramj.viz.video as video
+
     calls = []
 
     def full(self, physics):
         calls.append(physics.data.time)
         raise OSError(errno.ENOSPC, "No space left on device")
+
     monkeypatch.setattr(video.VideoRecorder, "__call__", full)
     assert main(["run", "--out", str(tmp_path), "--duration", "20"]) == 1
     assert "disk is full" in capsys.readouterr().err
-    assert len(calls) == 1                          # found at the first frame, not at the end
+    assert len(calls) == 1  # found at the first frame, not at the end
     assert not (tmp_path / "metrics.json").exists() and not (tmp_path / "run.mp4").exists()
 
 
 # 6. the minimap's trail is a layer: a frame's cost does not grow with the run
 def test_minimap_trail_layer_equals_a_full_redraw():
     from terramj.viz.video import MINIMAP, TRAIL_COLOUR, VideoRecorder
+
     env = tasks.load("rover", "navigate_dynamic", task_kwargs={"random": 0})
     env.reset()
     physics = env.physics
-    rec = VideoRecorder.__new__(VideoRecorder)       # the drawing part, without ffmpeg
+    rec = VideoRecorder.__new__(VideoRecorder)  # the drawing part, without ffmpeg
     rec.physics, rec.world = physics, physics.world
     rec._background = np.zeros((MINIMAP, MINIMAP, 3), dtype=np.uint8)
     rec._centre, rec._half = np.array([52.5, 52.5]), 60.0
     rec._map = rec._background.copy()
     rng = np.random.default_rng(0)
     points = rng.uniform(0, 105, (500, 2))
-    for p in points:                                     # what each frame adds
+    for p in points:  # what each frame adds
         rec._mark(p)
     img = rec._minimap()
     expected = np.zeros((MINIMAP, MINIMAP), dtype=bool)
-    for p in points:                                     # the old full redraw of the trail
+    for p in points:  # the old full redraw of the trail
         u, v = rec._to_pixel(p)
-        expected[max(v, 0):v + 1, max(u, 0):u + 1] = True
+        expected[max(v, 0) : v + 1, max(u, 0) : u + 1] = True
     trail = np.all(img == TRAIL_COLOUR, axis=-1)
     # the rover (blue) and the moving obstacles (red) are drawn over the trail
     drawn_over = np.all(img == (0, 90, 255), axis=-1) | np.all(img == (200, 0, 0), axis=-1)
@@ -178,6 +202,7 @@ def test_minimap_trail_layer_equals_a_full_redraw():
 
 
 # 7. same seed, same numbers: a fresh compile equals a cached one
+@pytest.mark.slow
 def test_first_run_equals_later_runs(tmp_path):
     script = textwrap.dedent("""
         import numpy as np
@@ -189,16 +214,27 @@ def test_first_run_equals_later_runs(tmp_path):
         print(repr(env.physics.data.qpos.tolist()), repr(env.physics.coupling.state.tolist()))
     """)
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
-    runs = [subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                           env=env, check=True, cwd=tmp_path).stdout for _ in range(2)]
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", script],
+            capture_output=True,
+            text=True,
+            env=env,
+            check=True,
+            cwd=tmp_path,
+        ).stdout
+        for _ in range(2)
+    ]
     assert runs[0] == runs[1]
-    assert any((tmp_path / "numba").rglob("*.nbc"))   # the second run did load a cache
+    assert any((tmp_path / "numba").rglob("*.nbc"))  # the second run did load a cache
 
 
 # 8. progress and help
 def test_progress_never_goes_back_and_ends_full_off_a_terminal():
     import io
+
     from terramj.runner import Progress
+
     stream = io.StringIO()
     bar = Progress("simulate", stream=stream)
     for done in (0.0, 0.15, 0.31, 0.22, 0.58, 0.4, 0.97, 1.0):
@@ -211,6 +247,7 @@ def test_progress_never_goes_back_and_ends_full_off_a_terminal():
     assert len(lines) <= 11
 
 
+@pytest.mark.slow
 def test_run_progress_reaches_100_percent_with_duration(tmp_path):
     proc = terramj("run", "--out", str(tmp_path), "--no-video", "--duration", "1")
     assert proc.returncode == 0
@@ -229,10 +266,15 @@ def test_help_lists_the_valid_names_and_version():
 # 9. plan-bench says up front what it leaves out
 def test_plan_bench_names_missing_baselines(tmp_path, monkeypatch, capsys):
     import importlib.util
+
     real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec",
-                        lambda name, *a: None if name in ("pyswarms", "ompl") else real(name, *a))
+    monkeypatch.setattr(
+        importlib.util,
+        "find_spec",
+        lambda name, *a: None if name in ("pyswarms", "ompl") else real(name, *a),
+    )
     from terramj.planning.bench import missing_baselines
+
     assert set(missing_baselines()) == {"pyswarms", "ompl_rrtstar"}
     out = tmp_path / "pb.json"
     assert main(["plan-bench", "--out", str(out), "--fields", "1", "--ompl-seconds", "0.1"]) == 0
@@ -242,10 +284,17 @@ def test_plan_bench_names_missing_baselines(tmp_path, monkeypatch, capsys):
 
 
 # 10. tasks.load and env.step
-@pytest.mark.parametrize("kwargs,match", [
-    ({"time_limit": 0}, "time_limit"), ({"time_limit": -1}, "time_limit"),
-    ({"time_limit": math.nan}, "time_limit"), ({"random": -1}, "random"),
-    ({"random": 1.5}, "random"), ({"random": 2 ** 32}, "random")])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"time_limit": 0}, "time_limit"),
+        ({"time_limit": -1}, "time_limit"),
+        ({"time_limit": math.nan}, "time_limit"),
+        ({"random": -1}, "random"),
+        ({"random": 1.5}, "random"),
+        ({"random": 2**32}, "random"),
+    ],
+)
 @pytest.mark.parametrize("task", ["drive", "navigate_dynamic", "follow_path"])
 def test_bad_task_kwargs_name_the_field(task, kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -272,6 +321,7 @@ def test_wheel_model_rejects_nan_load_and_absurd_quadrature():
 # 12. the threaded batch is chosen only when it is faster
 def test_batch_kernel_falls_back_to_serial_when_threads_are_slower(monkeypatch):
     import terramj.terramechanics as tm
+
     soil, wheel = PRESETS["seed_sand"], Wheel(0.25, 0.15)
     h = np.full(4096, 0.02)
     slip = np.linspace(-0.5, 0.9, 4096)
@@ -279,8 +329,9 @@ def test_batch_kernel_falls_back_to_serial_when_threads_are_slower(monkeypatch):
     serial = tm.forces_into
 
     def slow_parallel(*args):
-        time.sleep(0.05)                 # a machine whose cores are taken
+        time.sleep(0.05)  # a machine whose cores are taken
         serial(*args)
+
     monkeypatch.setattr(tm, "forces_into_parallel", slow_parallel)
     monkeypatch.setattr(tm, "_CHOICE", {"parallel": None, "time": -math.inf})
     monkeypatch.setattr(tm.numba, "get_num_threads", lambda: 2)
@@ -290,4 +341,4 @@ def test_batch_kernel_falls_back_to_serial_when_threads_are_slower(monkeypatch):
     calls = []
     monkeypatch.setattr(tm, "forces_into_parallel", lambda *a: calls.append(1))
     wheel_forces(soil, wheel, h, slip)
-    assert calls == []                   # the serial choice holds for the next batches
+    assert calls == []  # the serial choice holds for the next batches

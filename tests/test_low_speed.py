@@ -1,4 +1,5 @@
 """Slip and traction at rig speeds, and a wheel at rest that holds (coupling C3)."""
+
 import math
 
 import mujoco
@@ -36,7 +37,7 @@ def soil_bin(speed, slip, seconds):
 def test_soil_bin_slip_and_pull_at_rig_speeds(speed, slip):
     # the states settle over a few relaxation lengths (0.1 K = 2.4 mm): 30 mm of travel
     rig_slip, coupled_slip, pull, expected = soil_bin(speed, slip, max(3.0, 0.03 / speed))
-    assert rig_slip == pytest.approx(slip, abs=0.02)           # the rig holds its slip
+    assert rig_slip == pytest.approx(slip, abs=0.02)  # the rig holds its slip
     assert coupled_slip == pytest.approx(rig_slip, rel=0.03)
     assert pull == pytest.approx(expected, rel=0.05)
 
@@ -55,7 +56,7 @@ def tilted_rover(slope_deg, seconds_settle, seconds):
         model.dof_damping[model.joint(name).dofadr[0]] = 1e6
     g = 9.81
     a = math.radians(slope_deg)
-    model.opt.gravity[:] = [-g * math.sin(a), 0.0, -g * math.cos(a)]   # downhill = -x
+    model.opt.gravity[:] = [-g * math.sin(a), 0.0, -g * math.cos(a)]  # downhill = -x
     action = np.zeros(2)
     steps = int(round(seconds_settle / env.control_timestep()))
     for _ in range(steps):

@@ -1,12 +1,12 @@
 """Obstacle model and its use by the tasks: motion, contacts, entrapment."""
+
 import math
 
 import numpy as np
 import pytest
 
 from terramj import tasks
-from terramj.obstacles import (FIELD, GOAL, START, EntrapmentRegion, Obstacle, World,
-                               make_world)
+from terramj.obstacles import FIELD, GOAL, START, EntrapmentRegion, Obstacle, World, make_world
 from terramj.rover import ROVER
 
 
@@ -94,7 +94,7 @@ def test_moving_obstacles_move_as_their_model_says():
         if not o.is_static:
             body = physics.named.data.xpos[f"obstacle_{i}_body"][:2]
             start = np.asarray(o.center)
-            assert np.linalg.norm(body - start) > 1.0           # it moved ...
+            assert np.linalg.norm(body - start) > 1.0  # it moved ...
             np.testing.assert_allclose(body, pos[i], atol=0.05)  # ... as the model says
 
 
@@ -114,8 +114,9 @@ def test_driving_into_an_obstacle_registers_a_collision():
     assert touched and physics.collisions >= 1
     # the obstacle is solid: the front of the chassis (0.7 m ahead of the C.G.) stays out
     assert physics.chassis_position()[0] < 9.5 - 1.0 - 0.5
-    free = tasks.load("rover", "navigate_static",
-                      task_kwargs={"world": _straight_world(), "random": 0})
+    free = tasks.load(
+        "rover", "navigate_static", task_kwargs={"world": _straight_world(), "random": 0}
+    )
     free.reset()
     for _ in range(400):
         free.step([1.0, 1.0])
@@ -136,7 +137,7 @@ def test_entrapment_patch_bogs_the_rover_down():
     patch = EntrapmentRegion((14.0, 52.5), 5.0, "snow")
     s_free, v_free, x_free = drive(_straight_world())
     s_bog, v_bog, x_bog = drive(_straight_world(entrapments=(patch,)))
-    assert s_bog.max() > 3 * s_free.max()               # sinks much deeper in the snow
+    assert s_bog.max() > 3 * s_free.max()  # sinks much deeper in the snow
     assert v_bog[-50:].mean() < 0.5 * v_free[-50:].mean()  # and slows down
     assert x_bog < x_free - 2.0
     assert s_free.max() < 0.05 and s_bog.max() > 0.1 * ROVER.wheel_radius

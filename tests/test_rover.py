@@ -1,4 +1,5 @@
 """MJCF rover and the per-step soil coupling in MuJoCo."""
+
 import xml.etree.ElementTree as ET
 
 import mujoco
@@ -11,8 +12,8 @@ from terramj.coupling import SoilCoupling, SoilMap
 from terramj.mobility import rover_net_pull
 from terramj.rover import GRAVITY, ROVER
 from terramj.soil import PRESETS
-from terramj.terramechanics import Wheel, drawbar_pull, static_sinkage
 from terramj.tasks import rover as rover_domain
+from terramj.terramechanics import Wheel, drawbar_pull, static_sinkage
 
 
 def make_env(soil="seed_sand", seed=0, **kwargs):
@@ -54,7 +55,9 @@ def test_table2_mass_properties(scene):
         assert front[:2] == pytest.approx([ROVER.front_axle, sign * ROVER.half_track])
         joint = model.joint(f"rear_{side}_spin")
         spin_inertia = model.body_inertia[model.body(f"rear_{side}_wheel").id][1]
-        assert spin_inertia + model.dof_armature[joint.dofadr[0]] == pytest.approx(ROVER.wheel_inertia)
+        assert spin_inertia + model.dof_armature[joint.dofadr[0]] == pytest.approx(
+            ROVER.wheel_inertia
+        )
         assert model.actuator(f"rear_{side}_motor").gear[0] == ROVER.gear_ratio
     site = data.site_xpos[model.site("tracking_point").id] - chassis_x
     assert site[:2] == pytest.approx([ROVER.tracking_offset, 0.0])
@@ -73,13 +76,13 @@ def test_rover_facts_are_the_mjcf(scene):
     armature = model.dof_armature[model.joint("front_left_spin").dofadr[0]]
     assert model.body_inertia[wheel][1] + armature == pytest.approx(ROVER.front_wheel_inertia)
     assert model.body_mass[wheel] == pytest.approx(ROVER.front_wheel_mass)
-    assert -model.body_pos[wheel][0] == pytest.approx(ROVER.caster_trail)       # trail
-    caster = model.body("front_left_caster").id     # chassis frame = C.G. frame (below)
+    assert -model.body_pos[wheel][0] == pytest.approx(ROVER.caster_trail)  # trail
+    caster = model.body("front_left_caster").id  # chassis frame = C.G. frame (below)
     assert model.body_pos[caster][0] - ROVER.caster_trail == pytest.approx(ROVER.front_axle)
     mujoco.mj_resetDataKeyframe(model, data, 0)
     mujoco.mj_forward(model, data)
     com = data.subtree_com[chassis]
-    assert com[0] - data.xpos[chassis][0] == pytest.approx(0.0, abs=2e-3)   # C.G. frame
+    assert com[0] - data.xpos[chassis][0] == pytest.approx(0.0, abs=2e-3)  # C.G. frame
     assert com[2] - data.xpos[chassis][2] == pytest.approx(ROVER.cg_above_axle, abs=2e-4)
     # the home keyframe's C.G. height, and within 3 mm of the resting pose on seed_sand
     # (0.313 m: the rear wheels sink 26 mm there, the keyframe has 20.7 mm under every wheel)
@@ -95,14 +98,32 @@ def test_every_element_is_named_and_menagerie_style():
         root = ET.parse(path).getroot()
         for default in root.iter("default"):
             default.clear()  # class defaults carry no names
-        for tag in ("body", "joint", "freejoint", "geom", "site", "camera", "light", "general",
-                    "velocity", "gyro", "accelerometer", "framepos", "framequat", "jointvel"):
+        for tag in (
+            "body",
+            "joint",
+            "freejoint",
+            "geom",
+            "site",
+            "camera",
+            "light",
+            "general",
+            "velocity",
+            "gyro",
+            "accelerometer",
+            "framepos",
+            "framequat",
+            "jointvel",
+        ):
             for element in root.iter(tag):
                 assert element.get("name"), f"unnamed <{tag}> in {path.name}"
         text = path.read_text()
-        indents = {len(line) - len(line.lstrip(" ")) for line in text.splitlines()
-                   if line.strip() and not line.lstrip().startswith(("<!--", "-->"))
-                   and line.lstrip().startswith("<")}
+        indents = {
+            len(line) - len(line.lstrip(" "))
+            for line in text.splitlines()
+            if line.strip()
+            and not line.lstrip().startswith(("<!--", "-->"))
+            and line.lstrip().startswith("<")
+        }
         assert all(i % 2 == 0 for i in indents), path.name
     model = mujoco.MjModel.from_xml_path(str(SCENE_XML))
     assert model.key("home") is not None
@@ -127,8 +148,9 @@ def test_at_rest_the_soil_carries_the_weight():
     states = physics.wheel_states()
     assert sum(w.fz for w in states) == pytest.approx(ROVER.mass * GRAVITY, rel=0.01)
     for w in states:
-        assert w.sinkage == pytest.approx(static_sinkage(PRESETS["seed_sand"], physics.wheel, w.fz),
-                                          rel=0.03)
+        assert w.sinkage == pytest.approx(
+            static_sinkage(PRESETS["seed_sand"], physics.wheel, w.fz), rel=0.03
+        )
     assert abs(physics.data.qvel[2]) < 1e-3
     assert np.linalg.norm(physics.data.qvel[:2]) < 1e-3  # stays put
 
@@ -165,6 +187,7 @@ def test_soil_forces_are_recomputed_every_physics_step():
     def spy(data):
         original(data)
         seen.append(data.xfrc_applied[physics.model.body("rear_left_wheel").id].copy())
+
     physics.coupling.apply = spy
     before = physics.coupling.steps
     env.step([0.8, 0.8])
@@ -248,8 +271,8 @@ def test_e25_state_space_predicts_torque_step_response():
     """
     p = ROVER
     m, R, e, d, eta = p.mass, p.wheel_radius, p.half_track, p.rear_axle, p.gear_ratio
-    D1 = R ** 2 * (p.yaw_inertia + m * d ** 2) + 2 * e ** 2 * p.wheel_inertia
-    D2 = 2 * p.wheel_inertia + m * R ** 2
+    D1 = R**2 * (p.yaw_inertia + m * d**2) + 2 * e**2 * p.wheel_inertia
+    D2 = 2 * p.wheel_inertia + m * R**2
     env = make_env("lete_sand")
     env.reset()
     run(env, [0.4, 0.4], 3.0)
@@ -264,8 +287,8 @@ def test_e25_state_space_predicts_torque_step_response():
         env.step([0.2, 0.8])
         T = physics.data.actuator_force
         u1, u2 = T.sum(), T[1] - T[0]
-        r_dot = -m * d * vx * r * R ** 2 / D1 + eta * e * R / D1 * u2 + zeta_r
-        v_dot = m * d * r ** 2 * R ** 2 / D2 + eta * R / D2 * u1 + zeta_v
+        r_dot = -m * d * vx * r * R**2 / D1 + eta * e * R / D1 * u2 + zeta_r
+        v_dot = m * d * r**2 * R**2 / D2 + eta * R / D2 * u1 + zeta_v
         r, vx = r + r_dot * dt, vx + v_dot * dt
     r_sim, v_sim = physics.yaw_rate(), physics.body_velocity()[0]
     assert r_sim - r0 > 0.2

@@ -1,4 +1,5 @@
 """terramj run: every file written, bad input, interrupted runs."""
+
 import json
 import subprocess
 import sys
@@ -11,6 +12,8 @@ from PIL import Image
 from terramj.cli import main
 from terramj.viz.figures import FIGURES
 
+pytestmark = pytest.mark.slow  # every test here runs `terramj run`
+
 
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
@@ -21,16 +24,26 @@ def short_run(tmp_path_factory):
 
 def test_run_writes_metrics_figures_and_video(short_run):
     metrics = json.loads((short_run / "metrics.json").read_text())
-    for key in ("reached_goal", "final_distance_m", "rms_x_m", "rms_y_m", "min_clearance_m",
-                "collisions", "path_length_m", "planner_time_s", "sim_time_s", "wall_time_s"):
+    for key in (
+        "reached_goal",
+        "final_distance_m",
+        "rms_x_m",
+        "rms_y_m",
+        "min_clearance_m",
+        "collisions",
+        "path_length_m",
+        "planner_time_s",
+        "sim_time_s",
+        "wall_time_s",
+    ):
         assert key in metrics
     assert set(metrics["estimates"]) >= {"n", "c", "disturbance_within_10pct"}
     assert metrics["sim_time_s"] == pytest.approx(6.0, abs=0.05)
     for name in FIGURES:
         img = np.asarray(Image.open(short_run / f"{name}.png").convert("L"), dtype=float)
-        assert img.shape[0] > 200 and img.std() > 10.0, name   # not blank
+        assert img.shape[0] > 200 and img.std() > 10.0, name  # not blank
     frames, _ = imageio_ffmpeg.count_frames_and_secs(str(short_run / "run.mp4"))
-    period = 2.0 / 30.0                                    # playback twice real time
+    period = 2.0 / 30.0  # playback twice real time
     expected = int(metrics["sim_time_s"] / period + 1e-6) + 1
     assert abs(frames - expected) <= 1 and metrics["video"]["frames"] == frames
     reader = imageio_ffmpeg.read_frames(str(short_run / "run.mp4"))
@@ -38,12 +51,20 @@ def test_run_writes_metrics_figures_and_video(short_run):
     assert tuple(meta["size"]) == (640, 480) and meta["fps"] == 30.0
 
 
-@pytest.mark.parametrize("flag,value,valid", [("--soil", "mud", "seed_sand"),
-                                              ("--controller", "pid", "eismc_rbf"),
-                                              ("--layout", "maze", "reference")])
+@pytest.mark.parametrize(
+    "flag,value,valid",
+    [
+        ("--soil", "mud", "seed_sand"),
+        ("--controller", "pid", "eismc_rbf"),
+        ("--layout", "maze", "reference"),
+    ],
+)
 def test_bad_names_exit_2_with_the_valid_list(tmp_path, flag, value, valid):
-    proc = subprocess.run([sys.executable, "-m", "terramj", "run", "--out", str(tmp_path), flag,
-                           value], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "terramj", "run", "--out", str(tmp_path), flag, value],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2
     assert valid in proc.stderr and value in proc.stderr
     assert not (tmp_path / "metrics.json").exists()
@@ -62,6 +83,7 @@ def test_interrupted_run_leaves_no_metrics(tmp_path, monkeypatch, capsys):
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
+
     monkeypatch.setattr(terramj.experiment, "run_experiment", interrupted)
     assert main(["run", "--out", str(tmp_path), "--no-video", "--force"]) == 130
     assert "interrupted" in capsys.readouterr().err

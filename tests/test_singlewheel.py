@@ -1,4 +1,5 @@
 """Single-wheel trials: reading, prediction, validate (never fits) and calibrate."""
+
 import csv
 import json
 import math
@@ -23,8 +24,10 @@ def trials():
 def test_calibration_set_ships_with_its_license(trials):
     assert len(trials) == 108
     assert sorted(set(trials.slip_angle_deg.tolist())) == [0.0, 30.0, 60.0, 90.0]
-    assert "MIT" in (sw.DATA_DIR / "LICENSE").read_text() or \
-        "Permission is hereby granted" in (sw.DATA_DIR / "LICENSE").read_text()
+    assert (
+        "MIT" in (sw.DATA_DIR / "LICENSE").read_text()
+        or "Permission is hereby granted" in (sw.DATA_DIR / "LICENSE").read_text()
+    )
     assert (sw.DATA_DIR / "README.md").exists()
 
 
@@ -71,22 +74,32 @@ def test_calibrate_recovers_known_parameters_from_synthetic_trials(trials):
     truth = PRESETS["cmu_sand"]
     subset = trials.subset(np.isin(trials.slip_angle_deg, [0.0, 30.0, 60.0]))
     predicted = sw.predict(truth, WHEEL, subset)
-    synthetic = sw.Trials(subset.slip_angle_deg, subset.carriage_speed_mm_s,
-                          subset.rim_speed_mm_s, subset.slip, subset.normal_load_N,
-                          predicted, subset.group)
+    synthetic = sw.Trials(
+        subset.slip_angle_deg,
+        subset.carriage_speed_mm_s,
+        subset.rim_speed_mm_s,
+        subset.slip,
+        subset.normal_load_N,
+        predicted,
+        subset.group,
+    )
     start = truth.replace(kphi=truth.kphi * 2.0, n1=truth.n1 * 0.5 + 0.05, c=truth.c * 1.5 + 100)
-    fit = calibrate(synthetic, WHEEL, start, free=("kphi", "n1", "c"), generations=0,
-                    max_evaluations=200)
+    fit = calibrate(
+        synthetic, WHEEL, start, free=("kphi", "n1", "c"), generations=0, max_evaluations=200
+    )
     assert fit.values["kphi"] == pytest.approx(truth.kphi, rel=0.02)
     assert fit.values["n1"] == pytest.approx(truth.n1, abs=0.01)
     assert fit.values["c"] == pytest.approx(truth.c, rel=0.03, abs=10.0)
     assert max(fit.mean_abs_error.values()) < 1e-3
 
 
-@pytest.mark.parametrize("text,match", [
-    ("slip_angle_deg,slip\n0,0.1\n", "lacks the columns"),
-    ("", "no rows"),
-])
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("slip_angle_deg,slip\n0,0.1\n", "lacks the columns"),
+        ("", "no rows"),
+    ],
+)
 def test_bad_csv_names_the_problem(tmp_path, text, match):
     path = tmp_path / "bad.csv"
     path.write_text(text)
@@ -117,8 +130,11 @@ def test_validate_command_writes_the_documented_document(tmp_path, capsys):
     for name in ("longitudinal_force", "lateral_force", "sinkage"):
         assert (out / f"validation_{name}.png").stat().st_size > 10000
     # the summary is the mean of the per-row errors the document holds
-    errs = [abs(r["predicted"]["sinkage_mm"] - r["measured"]["sinkage_mm"]) / 58.0
-            for r in doc["rows"] if r["predicted"]["sinkage_mm"] is not None]
+    errs = [
+        abs(r["predicted"]["sinkage_mm"] - r["measured"]["sinkage_mm"]) / 58.0
+        for r in doc["rows"]
+        if r["predicted"]["sinkage_mm"] is not None
+    ]
     assert doc["summary"]["all"]["sinkage_mae_over_radius"] == pytest.approx(np.mean(errs))
     assert "wrote" in capsys.readouterr().out
 
@@ -137,10 +153,24 @@ def test_bad_command_input_exits_2(tmp_path, capsys):
 def test_calibrate_command_writes_fit_and_uncertainty(tmp_path, capsys):
     small = tmp_path / "small.csv"
     lines = sw.CALIBRATION_CSV.read_text().splitlines()
-    small.write_text("\n".join(lines[:28]) + "\n")        # the 27 trials at 0 deg
+    small.write_text("\n".join(lines[:28]) + "\n")  # the 27 trials at 0 deg
     out = tmp_path / "fit.json"
-    assert main(["calibrate", "--data", str(small), "--out", str(out), "--generations", "0",
-                 "--max-evaluations", "30"]) == 0
+    assert (
+        main(
+            [
+                "calibrate",
+                "--data",
+                str(small),
+                "--out",
+                str(out),
+                "--generations",
+                "0",
+                "--max-evaluations",
+                "30",
+            ]
+        )
+        == 0
+    )
     doc = json.loads(out.read_text())
     assert set(doc["values"]) == set(doc["std"]) == set(doc["free"])
     assert doc["evaluations"] <= 30 + len(doc["free"]) + 1
@@ -158,9 +188,10 @@ def test_cmu_sand_reproduces_the_calibration_set(trials):
     assert doc["all"]["sinkage_mae_over_radius"] <= 0.105
     zero = doc["by_slip_angle_deg"]["0"]
     assert zero["longitudinal_mae_over_load"] <= 0.095
-    assert zero["sinkage_mae_over_radius"] <= 0.05          # within the goal at 0 deg
+    assert zero["sinkage_mae_over_radius"] <= 0.05  # within the goal at 0 deg
     # against the classic model with the source's values, the fit is a real improvement
     from terramj.calibration import START
+
     classic = START.replace(n1=0.0, n2=0.0, a1_brake=None, unit_weight=0.0, phi_rim=None)
     before = validate(trials, classic, WHEEL)["summary"]["all"]
     assert doc["all"]["lateral_mae_over_load"] < 0.5 * before["lateral_mae_over_load"]

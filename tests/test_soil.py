@@ -1,4 +1,5 @@
 """Soil presets and validation."""
+
 import math
 
 import pytest
@@ -14,9 +15,21 @@ def test_table1_verbatim_and_seed_sand():
     assert sand.replace(n=2.1) == t1  # the only difference is the exponent
 
 
-@pytest.mark.parametrize("name", ["seed_table1", "seed_sand", "dry_sand", "sandy_loam",
-                                  "clayey_soil", "heavy_clay", "lete_sand", "snow",
-                                  "lunar_nominal", "mars_simulant"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "seed_table1",
+        "seed_sand",
+        "dry_sand",
+        "sandy_loam",
+        "clayey_soil",
+        "heavy_clay",
+        "lete_sand",
+        "snow",
+        "lunar_nominal",
+        "mars_simulant",
+    ],
+)
 def test_required_presets_exist_and_are_physical(name):
     soil = PRESETS[name]
     assert soil.name == name
@@ -29,13 +42,35 @@ def test_wong_dry_sand_values():
     assert math.degrees(s.phi) == pytest.approx(28.0)
 
 
-@pytest.mark.parametrize("field,value", [
-    ("kc", -1.0), ("kphi", -1.0), ("c", -1.0), ("n", 0.0), ("n", -0.5),
-    ("phi", 0.0), ("phi", math.pi / 2), ("phi", -0.1), ("K", 0.0), ("K", -0.01),
-    ("a0", -0.1), ("a0", 1.0), ("a1", -0.1), ("a1", 1.5), ("rebound", 1.5),
-    ("kc", math.nan), ("kphi", math.inf), ("n", math.nan), ("c", math.inf),
-    ("phi", math.nan), ("K", math.inf), ("a0", math.nan), ("a1", math.inf), ("kc", "soft"),
-])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("kc", -1.0),
+        ("kphi", -1.0),
+        ("c", -1.0),
+        ("n", 0.0),
+        ("n", -0.5),
+        ("phi", 0.0),
+        ("phi", math.pi / 2),
+        ("phi", -0.1),
+        ("K", 0.0),
+        ("K", -0.01),
+        ("a0", -0.1),
+        ("a0", 1.0),
+        ("a1", -0.1),
+        ("a1", 1.5),
+        ("rebound", 1.5),
+        ("kc", math.nan),
+        ("kphi", math.inf),
+        ("n", math.nan),
+        ("c", math.inf),
+        ("phi", math.nan),
+        ("K", math.inf),
+        ("a0", math.nan),
+        ("a1", math.inf),
+        ("kc", "soft"),
+    ],
+)
 def test_bad_soil_field_names_the_field(field, value):
     with pytest.raises(ValueError, match=rf"Soil\.{field}\b"):
         Soil(**{**VALID, field: value})

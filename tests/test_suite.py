@@ -1,4 +1,5 @@
 """dm_control suite checks over every task in ALL_TASKS (after dm_control's suite_test)."""
+
 import numpy as np
 import pytest
 from dm_control.rl import control
@@ -8,10 +9,20 @@ from terramj import tasks
 ALL = list(tasks.ALL_TASKS)
 # Documented constants of the obstacle table (radius, padding mask): by nature not varying.
 CONSTANT_BY_DESIGN = {"obstacle_radius", "obstacle_mask"}
-OBJECT_TYPES = [("body", "nbody"), ("joint", "njnt"), ("geom", "ngeom"), ("site", "nsite"),
-                ("camera", "ncam"), ("light", "nlight"), ("mesh", "nmesh"),
-                ("texture", "ntex"), ("material", "nmat"), ("equality", "neq"),
-                ("actuator", "nu"), ("sensor", "nsensor")]
+OBJECT_TYPES = [
+    ("body", "nbody"),
+    ("joint", "njnt"),
+    ("geom", "ngeom"),
+    ("site", "nsite"),
+    ("camera", "ncam"),
+    ("light", "nlight"),
+    ("mesh", "nmesh"),
+    ("texture", "ntex"),
+    ("material", "nmat"),
+    ("equality", "neq"),
+    ("actuator", "nu"),
+    ("sensor", "nsensor"),
+]
 
 
 def rollout(domain, task, seed, episodes=2, steps=250):
@@ -115,6 +126,7 @@ def test_every_camera_renders_a_non_blank_frame(trajectory):
 
 def test_environment_kwargs_pass_through(trajectory):
     (domain, task), _, _ = trajectory
-    env = tasks.load(domain, task, task_kwargs={"random": 0},
-                     environment_kwargs={"flat_observation": True})
+    env = tasks.load(
+        domain, task, task_kwargs={"random": 0}, environment_kwargs={"flat_observation": True}
+    )
     assert list(env.observation_spec()) == [control.FLAT_OBSERVATION_KEY]

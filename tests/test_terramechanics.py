@@ -1,4 +1,5 @@
 """Wheel-soil model: closed forms, an independent adaptive quadrature, published figures."""
+
 import math
 
 import numpy as np
@@ -14,12 +15,13 @@ LOAD = 147.0
 
 
 def reference_forces(soil, wheel, h, slip, alpha=0.0):
-    """E8-E11 as printed (docs/model.md W1-W13) with scipy's adaptive quadrature (independent code)."""
+    """E8-E11 as printed (docs/model.md W1-W13) with scipy's adaptive quadrature (independent
+    code)."""
     R, b = wheel.radius, wheel.width
     te = math.acos(1 - h / R)
     tr = -math.acos(1 - soil.rebound * h / R) if soil.rebound else 0.0
     tm = min(max((soil.a0 + soil.a1 * slip) * te, tr), te)
-    ks = (soil.kc / b + soil.kphi) * R ** soil.n
+    ks = (soil.kc / b + soil.kphi) * R**soil.n
     q = (1 - slip) if slip >= 0 else (math.inf if slip == -1 else 1 / (1 + slip))
 
     def sigma(t):
@@ -53,10 +55,18 @@ def reference_forces(soil, wheel, h, slip, alpha=0.0):
     return fx, fy, fz, torque
 
 
-CASES = [(name, h, s, a) for name in ("seed_sand", "seed_table1", "sandy_loam", "heavy_clay",
-                                      "snow", "lunar_nominal")
-         for h, s, a in ((0.02, 0.2, 0.0), (0.05, 0.6, 0.2), (0.01, -0.3, -0.1),
-                         (0.03, 0.0, 0.0), (0.02, -1.0, 0.0), (0.08, 0.9, 0.3))]
+CASES = [
+    (name, h, s, a)
+    for name in ("seed_sand", "seed_table1", "sandy_loam", "heavy_clay", "snow", "lunar_nominal")
+    for h, s, a in (
+        (0.02, 0.2, 0.0),
+        (0.05, 0.6, 0.2),
+        (0.01, -0.3, -0.1),
+        (0.03, 0.0, 0.0),
+        (0.02, -1.0, 0.0),
+        (0.08, 0.9, 0.3),
+    )
+]
 
 
 @pytest.mark.parametrize("name,h,slip,alpha", CASES)
@@ -65,8 +75,9 @@ def test_matches_independent_adaptive_quadrature(name, h, slip, alpha):
     got = wheel_forces(soil, WHEEL, h, slip, alpha)
     ref = reference_forces(soil, WHEEL, h, slip, alpha)
     scale = abs(ref[2])  # forces compared on the scale of the load they carry
-    for value, expected, unit in zip((got.fx, got.fy, got.fz, got.torque), ref,
-                                     (scale, scale, scale, scale * WHEEL.radius)):
+    for value, expected, unit in zip(
+        (got.fx, got.fy, got.fz, got.torque), ref, (scale, scale, scale, scale * WHEEL.radius)
+    ):
         assert abs(value - expected) <= 2e-3 * unit
 
 
@@ -109,8 +120,7 @@ def test_static_sinkage_matches_front_contact_closed_form(n):
 def test_static_sinkage_carries_the_load_and_rejects_overload():
     h = static_sinkage(SAND, WHEEL, [50.0, LOAD, 500.0])
     assert np.all(np.diff(h) > 0)
-    np.testing.assert_allclose(wheel_forces(SAND, WHEEL, h, 0.0).fz, [50.0, LOAD, 500.0],
-                               rtol=1e-9)
+    np.testing.assert_allclose(wheel_forces(SAND, WHEEL, h, 0.0).fz, [50.0, LOAD, 500.0], rtol=1e-9)
     with pytest.raises(ValueError, match="bearing capacity"):
         static_sinkage(PRESETS["snow"], WHEEL, 5000.0)
     with pytest.raises(ValueError, match="load"):
@@ -182,27 +192,44 @@ def test_broadcasting_equals_scalar_loop():
             assert isinstance(one.fx, float)
             for key in ("fx", "fy", "fz", "torque"):
                 assert getattr(f, key)[i, j] == getattr(one, key)
-    general = wheel_forces(SAND, WHEEL, np.full((2, 1), 0.02), np.array([0.1, 0.2]),
-                           np.array([[0.0], [0.1]]))
+    general = wheel_forces(
+        SAND, WHEEL, np.full((2, 1), 0.02), np.array([0.1, 0.2]), np.array([[0.0], [0.1]])
+    )
     assert general.fz.shape == (2, 2)
     assert general.fz[1, 0] == wheel_forces(SAND, WHEEL, 0.02, 0.1, 0.1).fz
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    (dict(sinkage=0.25), "sinkage"), (dict(sinkage=0.3), "sinkage"),
-    (dict(sinkage=math.nan), "sinkage"), (dict(slip=1.0), "slip"), (dict(slip=-1.01), "slip"),
-    (dict(slip=math.inf), "slip"), (dict(slip_angle=math.pi / 2), "slip_angle"),
-    (dict(slip_angle=math.nan), "slip_angle"), (dict(sinkage="deep"), "sinkage"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(sinkage=0.25), "sinkage"),
+        (dict(sinkage=0.3), "sinkage"),
+        (dict(sinkage=math.nan), "sinkage"),
+        (dict(slip=1.0), "slip"),
+        (dict(slip=-1.01), "slip"),
+        (dict(slip=math.inf), "slip"),
+        (dict(slip_angle=math.pi / 2), "slip_angle"),
+        (dict(slip_angle=math.nan), "slip_angle"),
+        (dict(sinkage="deep"), "sinkage"),
+    ],
+)
 def test_bad_wheel_inputs(kwargs, match):
     args = dict(sinkage=0.02, slip=0.1, slip_angle=0.0) | kwargs
     with pytest.raises(ValueError, match=match):
         wheel_forces(SAND, WHEEL, **args)
 
 
-@pytest.mark.parametrize("field,value", [("radius", 0.0), ("radius", -1.0), ("width", 0.0),
-                                         ("width", math.nan), ("radius", math.inf),
-                                         ("width", None)])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("radius", 0.0),
+        ("radius", -1.0),
+        ("width", 0.0),
+        ("width", math.nan),
+        ("radius", math.inf),
+        ("width", None),
+    ],
+)
 def test_bad_wheel_fields(field, value):
     with pytest.raises(ValueError, match=rf"Wheel\.{field}"):
         Wheel(**(dict(radius=0.25, width=0.15) | {field: value}))

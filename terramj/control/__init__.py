@@ -1,22 +1,29 @@
 """Path-following controllers behind one protocol (:class:`Controller`): ``make(name)``.
 
-    from terramj.control import make
-    controller = make("eismc_rbf")
-    controller.reset(Reference(plan_result.waypoints, plan_result.times))
-    action = controller(measurement)     # rear motor commands [left, right] in [-1, 1]
+from terramj.control import make
+controller = make("eismc_rbf")
+controller.reset(Reference(plan_result.waypoints, plan_result.times))
+action = controller(measurement)     # rear motor commands [left, right] in [-1, 1]
 """
+
 from terramj.control.base import Controller, Measurement, Reference
 from terramj.control.kanayama import Kanayama
 from terramj.control.sliding import EISMCRBF, GWNNController, Type2FuzzySMC
 
 __all__ = ["make", "CONTROLLERS", "Controller", "Measurement", "Reference"]
 
-CONTROLLERS = {"eismc_rbf": EISMCRBF, "type2_fuzzy": Type2FuzzySMC, "gwnn": GWNNController,
-               "kanayama": Kanayama}
+CONTROLLERS = {
+    "eismc_rbf": EISMCRBF,
+    "type2_fuzzy": Type2FuzzySMC,
+    "gwnn": GWNNController,
+    "kanayama": Kanayama,
+}
 
 
 def make(name: str, **params) -> Controller:
     """A controller by name ("eismc_rbf", "type2_fuzzy", "gwnn", "kanayama")."""
     if name not in CONTROLLERS:
-        raise ValueError(f"unknown controller {name!r}; valid controllers: {', '.join(CONTROLLERS)}")
+        raise ValueError(
+            f"unknown controller {name!r}; valid controllers: {', '.join(CONTROLLERS)}"
+        )
     return CONTROLLERS[name](**params)

@@ -21,6 +21,7 @@ fast enough to set the speed loop oscillating).
     Nie-Tan type reduction xi_k = (f_lower_k + f_upper_k) / sum(f_lower + f_upper); the
     adapted consequents are W (Taghavifar & Rakheja 2019).
 """
+
 from __future__ import annotations
 
 import itertools
@@ -43,7 +44,7 @@ class GaussianRBF:
 
     def __call__(self, z: np.ndarray) -> np.ndarray:
         d2 = np.sum((z[None, :] - self.centres) ** 2, axis=1)
-        phi = np.exp(-d2 / (2.0 * self.sigma ** 2))
+        phi = np.exp(-d2 / (2.0 * self.sigma**2))
         return phi / max(phi.sum(), 1e-12)
 
 
@@ -88,10 +89,12 @@ class IntervalType2Fuzzy:
 
 
 class AdaptiveWeights:
-    """W (size x outputs) adapted by W' = Theta (phi s^T - nu |s| W), projected on ||W|| <= w_max."""
+    """W (size x outputs) adapted by W' = Theta (phi s^T - nu |s| W), projected on
+    ||W|| <= w_max."""
 
-    def __init__(self, basis, outputs: int = 2, theta: float = 1.0, nu: float = 0.05,
-                 w_max: float = 20.0):
+    def __init__(
+        self, basis, outputs: int = 2, theta: float = 1.0, nu: float = 0.05, w_max: float = 20.0
+    ):
         self.basis = basis
         self.theta, self.nu, self.w_max = float(theta), float(nu), float(w_max)
         self.W = np.zeros((basis.size, outputs))

@@ -18,6 +18,7 @@ Structure (docs/model.md, control E32-E45):
     u1 = T_l + T_r, u2 = T_r - T_l, with f the lumped soil, slip and external disturbance.
     Subclasses supply the inner law.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -31,23 +32,29 @@ from terramj.rover import ROVER, RoverParams
 #: (linear in the slip velocity), as a sensor-side estimate must be at rest.
 DEFAULT_SLIP_SPEED = 0.1
 
-__all__ = ["Measurement", "Reference", "Controller", "TractionLimit", "speed_profile",
-           "wheel_kinematics"]
+__all__ = [
+    "Measurement",
+    "Reference",
+    "Controller",
+    "TractionLimit",
+    "speed_profile",
+    "wheel_kinematics",
+]
 
 
 @dataclasses.dataclass
 class Measurement:
     """What a real rover measures at one control step (SI units, z-up yaw convention)."""
 
-    t: float                      # s
-    position: np.ndarray          # (2,) C.G. in the world, m (GPS)
-    heading: float                # psi, rad
-    velocity: np.ndarray          # (2,) (v_x, v_y) in the body frame, m/s
-    yaw_rate: float               # r, rad/s (gyro)
-    wheel_speed: np.ndarray       # (4,) spin rates rear_l, rear_r, front_l, front_r, rad/s
-    motor_torque: np.ndarray      # (2,) motor torques applied over the last step, N m
-    sinkage: np.ndarray           # (4,) wheel sinkage, m
-    acceleration: np.ndarray      # (2,) horizontal body-frame acceleration (IMU), m/s^2
+    t: float  # s
+    position: np.ndarray  # (2,) C.G. in the world, m (GPS)
+    heading: float  # psi, rad
+    velocity: np.ndarray  # (2,) (v_x, v_y) in the body frame, m/s
+    yaw_rate: float  # r, rad/s (gyro)
+    wheel_speed: np.ndarray  # (4,) spin rates rear_l, rear_r, front_l, front_r, rad/s
+    motor_torque: np.ndarray  # (2,) motor torques applied over the last step, N m
+    sinkage: np.ndarray  # (4,) wheel sinkage, m
+    acceleration: np.ndarray  # (2,) horizontal body-frame acceleration (IMU), m/s^2
     steer: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))  # casters, rad
 
     def tracking_point(self, offset: float) -> np.ndarray:
@@ -57,15 +64,22 @@ class Measurement:
 def _wheel_positions(rover: RoverParams) -> np.ndarray:
     """(4, 2) wheel centres in the body frame: rear_l, rear_r, front_l, front_r."""
     e = rover.half_track
-    return np.array([[-rover.rear_axle, e], [-rover.rear_axle, -e],
-                     [rover.front_axle, e], [rover.front_axle, -e]])
+    return np.array(
+        [
+            [-rover.rear_axle, e],
+            [-rover.rear_axle, -e],
+            [rover.front_axle, e],
+            [rover.front_axle, -e],
+        ]
+    )
 
 
 def _wheel_centre_velocity(m, rover: RoverParams) -> np.ndarray:
     """(2, 4) body-frame velocity of each wheel centre: body velocity + r x position."""
     pos = _wheel_positions(rover)
-    return np.array([m.velocity[0] - m.yaw_rate * pos[:, 1],
-                     m.velocity[1] + m.yaw_rate * pos[:, 0]])
+    return np.array(
+        [m.velocity[0] - m.yaw_rate * pos[:, 1], m.velocity[1] + m.yaw_rate * pos[:, 0]]
+    )
 
 
 def wheel_kinematics(m, rover: RoverParams = ROVER, v0: float = DEFAULT_SLIP_SPEED):
@@ -94,9 +108,9 @@ def speed_profile(ds, limit, start_speed: float, accel: float, brake: float) -> 
     v_i^2 <= v_(i-1)^2 + 2 accel ds and v_i^2 <= v_(i+1)^2 + 2 brake ds."""
     v = np.array(limit, dtype=np.float64)
     v[0] = min(v[0], start_speed)
-    for i in range(1, len(v)):                # accelerate
+    for i in range(1, len(v)):  # accelerate
         v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2 * accel * ds[i - 1]))
-    for i in range(len(v) - 2, -1, -1):       # brake
+    for i in range(len(v) - 2, -1, -1):  # brake
         v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2 * brake * ds[i]))
     return v
 
@@ -118,13 +132,21 @@ class Reference:
         if self.times.shape != (len(self.waypoints),) or np.any(np.diff(self.times) <= 0):
             raise ValueError("times must be increasing, one per waypoint")
         self.speed = None if speed is None else np.asarray(speed, dtype=np.float64)
-        self.speed_limit = None if speed_limit is None else np.asarray(speed_limit,
-                                                                       dtype=np.float64)
+        self.speed_limit = (
+            None if speed_limit is None else np.asarray(speed_limit, dtype=np.float64)
+        )
 
     @classmethod
-    def from_path(cls, waypoints, speed: float, accel: float = 0.5, t0: float = 0.0,
-                  start_speed: float = 0.0, corner_gain: float = 2.0,
-                  samples_per_m: float = 2.0) -> "Reference":
+    def from_path(
+        cls,
+        waypoints,
+        speed: float,
+        accel: float = 0.5,
+        t0: float = 0.0,
+        start_speed: float = 0.0,
+        corner_gain: float = 2.0,
+        samples_per_m: float = 2.0,
+    ) -> Reference:
         """Retime a polyline with an acceleration-limited speed profile.
 
         Starts at ``start_speed``, accelerates and decelerates at ``accel`` (m/s^2) toward
@@ -149,8 +171,9 @@ class Reference:
             turn = abs(math.remainder(heading[k] - heading[k - 1], 2 * math.pi))
             limit[np.searchsorted(s, arc[k])] = speed / (1.0 + corner_gain * turn)
         limit[-1] = 0.0
-        v = np.maximum(speed_profile(np.diff(s), limit, min(start_speed, speed), accel, accel),
-                       0.05)
+        v = np.maximum(
+            speed_profile(np.diff(s), limit, min(start_speed, speed), accel, accel), 0.05
+        )
         dt = np.diff(s) / (0.5 * (v[1:] + v[:-1]))
         times = t0 + np.concatenate([[0.0], np.cumsum(dt)])
         xy = np.stack([np.interp(s, arc, pts[:, 0]), np.interp(s, arc, pts[:, 1])], axis=1)
@@ -162,8 +185,13 @@ class Reference:
 
     def position(self, t):
         t = np.asarray(t, dtype=np.float64)
-        return np.stack([np.interp(t, self.times, self.waypoints[:, 0]),
-                         np.interp(t, self.times, self.waypoints[:, 1])], axis=-1)
+        return np.stack(
+            [
+                np.interp(t, self.times, self.waypoints[:, 0]),
+                np.interp(t, self.times, self.waypoints[:, 1]),
+            ],
+            axis=-1,
+        )
 
     def velocity(self, t: float) -> np.ndarray:
         if t < self.times[0] or t >= self.times[-1]:
@@ -186,7 +214,7 @@ class TractionLimit:
     min_speed: float = 0.3
 
     @classmethod
-    def for_soil(cls, soil, rover: RoverParams = ROVER) -> "TractionLimit":
+    def for_soil(cls, soil, rover: RoverParams = ROVER) -> TractionLimit:
         from terramj.mobility import useful_slip
         from terramj.soil import get as get_soil
         from terramj.terramechanics import contact_at_load
@@ -201,9 +229,18 @@ class TractionLimit:
 class Controller:
     """Base class: outer tracking-point loop, motor conversion, shared state."""
 
-    def __init__(self, rover: RoverParams = ROVER, rate_hz: float = 50.0, k_position=1.2,
-                 max_speed=6.0, max_yaw_rate=2.0, catch_up_speed=1.0, derivative_filter=0.1,
-                 max_error=2.0, soil="seed_sand"):
+    def __init__(
+        self,
+        rover: RoverParams = ROVER,
+        rate_hz: float = 50.0,
+        k_position=1.2,
+        max_speed=6.0,
+        max_yaw_rate=2.0,
+        catch_up_speed=1.0,
+        derivative_filter=0.1,
+        max_error=2.0,
+        soil="seed_sand",
+    ):
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
         self.rover = rover
@@ -217,7 +254,7 @@ class Controller:
         # soil=None: slip held at 0.6 by wheel-speed feedback alone
         self.traction = TractionLimit() if soil is None else TractionLimit.for_soil(soil, rover)
         self.max_error = float(max_error)
-        self.saturated = False   # the last command was cut by the motor or slip limits
+        self.saturated = False  # the last command was cut by the motor or slip limits
         self.derivative_filter = float(derivative_filter)  # s, time constant of y_d'
         self.reference = None
 
@@ -228,7 +265,7 @@ class Controller:
             self.rover = rover
         self._previous_desired = None
         self._desired_rate = np.zeros(2)
-        self.desired = np.zeros(2)   # last desired (v_x, r)
+        self.desired = np.zeros(2)  # last desired (v_x, r)
         self.saturated = False
         self.reset_inner()
 
@@ -243,8 +280,12 @@ class Controller:
         torque = self.limit_slip(self.allocate(wanted, m), m)
         self.saturated = bool(np.any(np.abs(torque - wanted) > 1e-9))
         rover = self.rover
-        action = np.array([rover.motor_action(torque[0], m.wheel_speed[0]),
-                           rover.motor_action(torque[1], m.wheel_speed[1])])
+        action = np.array(
+            [
+                rover.motor_action(torque[0], m.wheel_speed[0]),
+                rover.motor_action(torque[1], m.wheel_speed[1]),
+            ]
+        )
         return np.clip(action, -1.0, 1.0)
 
     def set_soil(self, soil) -> None:
@@ -264,12 +305,12 @@ class Controller:
         """
         tc = self.traction
         rover = self.rover
-        v = _wheel_centre_velocity(m, rover)[0, :2]         # the driven wheels, forward
+        v = _wheel_centre_velocity(m, rover)[0, :2]  # the driven wheels, forward
         direction = np.where(m.wheel_speed[:2] >= 0.0, 1.0, -1.0)
         speed = np.maximum(direction * v, tc.min_speed)
         omega_star = speed / (rover.wheel_radius * (1.0 - tc.peak_slip))
         cap = tc.hold_torque + tc.gain * (omega_star - direction * m.wheel_speed[:2])
-        cap = np.maximum(cap, 0.0) / rover.gear_ratio       # at the motor
+        cap = np.maximum(cap, 0.0) / rover.gear_ratio  # at the motor
         driving = torque * direction > 0
         return np.where(driving, direction * np.minimum(np.abs(torque), cap), torque)
 
@@ -313,8 +354,9 @@ class Controller:
         # E25's reading of E18-E19 with E15 (v_y = d r, no skid): P'_lat = (d + d_o) r
         r = (-s * p_dot[0] + c * p_dot[1]) / (self.rover.rear_axle + self.rover.tracking_offset)
         vmax = min(self.max_speed, float(np.linalg.norm(v_ref)) + self.catch_up_speed)
-        return np.array([np.clip(vx, -vmax, vmax),
-                         np.clip(r, -self.max_yaw_rate, self.max_yaw_rate)])
+        return np.array(
+            [np.clip(vx, -vmax, vmax), np.clip(r, -self.max_yaw_rate, self.max_yaw_rate)]
+        )
 
     def _desired_derivative(self, desired: np.ndarray) -> np.ndarray:
         if self._previous_desired is not None:

@@ -6,6 +6,7 @@ reference pose (the tracking-point reference moved back by d_o along the referen
 K_x = 1.0 1/s, K_y = 0.3 1/m^2, K_theta = 2.0 1/m (units as in the paper).
 Inner loop: PI on (v_x, r) through E25's b (feedforward of the desired rates), no adaptation.
 """
+
 from __future__ import annotations
 
 import math
@@ -50,8 +51,12 @@ class Kanayama(Controller):
         th = math.remainder(heading - m.heading, 2 * math.pi)
         v = speed * math.cos(th) + self.kx * xe
         w = omega_ref + speed * (self.ky * ye + self.ktheta * math.sin(th))
-        return np.array([np.clip(v, -self.max_speed, self.max_speed),
-                         np.clip(w, -self.max_yaw_rate, self.max_yaw_rate)])
+        return np.array(
+            [
+                np.clip(v, -self.max_speed, self.max_speed),
+                np.clip(w, -self.max_yaw_rate, self.max_yaw_rate),
+            ]
+        )
 
     def inner(self, m, desired, desired_rate):
         e = desired - np.array([m.velocity[0], m.yaw_rate])

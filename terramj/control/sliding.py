@@ -26,18 +26,23 @@ and rho the reaching law:
   * IT2 fuzzy SMC and GWNN: the constant-plus-proportional reaching law of their papers'
     family, rho = -K sat(s/phi) - k s.
 """
+
 from __future__ import annotations
 
 import numpy as np
 
-from terramj.control.approximators import (AdaptiveWeights, GaussianRBF, IntervalType2Fuzzy,
-                                           MexicanHatWavelets)
+from terramj.control.approximators import (
+    AdaptiveWeights,
+    GaussianRBF,
+    IntervalType2Fuzzy,
+    MexicanHatWavelets,
+)
 from terramj.control.base import Controller, Measurement
 
 __all__ = ["AdaptiveSlidingMode", "EISMCRBF", "Type2FuzzySMC", "GWNNController"]
 
-_SPEED_SCALE = 1.0   # m/s: normalizes e_v
-_YAW_SCALE = 1.0     # rad/s: normalizes e_r
+_SPEED_SCALE = 1.0  # m/s: normalizes e_v
+_YAW_SCALE = 1.0  # rad/s: normalizes e_r
 _STATE_RANGE = np.array([1.0, 1.0, 6.0, 2.0])  # |e_v|, |e_r|, v_x, r for the basis inputs
 
 
@@ -48,8 +53,14 @@ def _sat(x):
 class AdaptiveSlidingMode(Controller):
     """Integral sliding-mode inner loop with an adaptive approximator (subclasses: law, basis)."""
 
-    def __init__(self, approximator: AdaptiveWeights, lam=(2.0, 2.0), k=(2.0, 2.0),
-                 boundary=(0.3, 0.3), **outer):
+    def __init__(
+        self,
+        approximator: AdaptiveWeights,
+        lam=(2.0, 2.0),
+        k=(2.0, 2.0),
+        boundary=(0.3, 0.3),
+        **outer,
+    ):
         super().__init__(**outer)
         self.approximator = approximator
         self.lam = np.asarray(lam, dtype=np.float64)
@@ -84,16 +95,29 @@ class AdaptiveSlidingMode(Controller):
         return self.split(u[0], u[1])
 
     def diagnostics(self):
-        return {"s_v": float(self.s[0]), "s_r": float(self.s[1]),
-                "d_hat_v": float(self.d_hat[0]), "d_hat_r": float(self.d_hat[1]),
-                "weight_norm": self.approximator.norm}
+        return {
+            "s_v": float(self.s[0]),
+            "s_r": float(self.s[1]),
+            "d_hat_v": float(self.d_hat[0]),
+            "d_hat_r": float(self.d_hat[1]),
+            "weight_norm": self.approximator.norm,
+        }
 
 
 class EISMCRBF(AdaptiveSlidingMode):
     """Exponential integral sliding mode (E32, E33, E41) with an adaptive RBF network (E34-E40)."""
 
-    def __init__(self, sigma1=1.3, sigma2=0.9, sigma3=0.05, sigma4=1.1, theta=1.0,
-                 s_cap=2.0, levels=3, **kwargs):
+    def __init__(
+        self,
+        sigma1=1.3,
+        sigma2=0.9,
+        sigma3=0.05,
+        sigma4=1.1,
+        theta=1.0,
+        s_cap=2.0,
+        levels=3,
+        **kwargs,
+    ):
         self.sigma = (float(sigma1), float(sigma2), float(sigma3), float(sigma4))
         self.s_cap = float(s_cap)
         super().__init__(AdaptiveWeights(GaussianRBF(4, levels), theta=theta), **kwargs)
@@ -102,9 +126,11 @@ class EISMCRBF(AdaptiveSlidingMode):
         s1, s2, s3, s4 = self.sigma
         n_inf = max(abs(e[0]) / _SPEED_SCALE, abs(e[1]) / _YAW_SCALE)
         a = np.abs(s)
-        return (-s1 * n_inf * np.exp(-s2 * a) * _sat(s / self.boundary)
-                - s3 * n_inf * s * np.exp(s1 * np.minimum(a, self.s_cap)) / s4
-                - self.k * s)
+        return (
+            -s1 * n_inf * np.exp(-s2 * a) * _sat(s / self.boundary)
+            - s3 * n_inf * s * np.exp(s1 * np.minimum(a, self.s_cap)) / s4
+            - self.k * s
+        )
 
 
 class Type2FuzzySMC(AdaptiveSlidingMode):
@@ -113,7 +139,6 @@ class Type2FuzzySMC(AdaptiveSlidingMode):
     Inputs of the fuzzy system: the two sliding variables (normalized); 5 IT2 sets each,
     25 rules, Nie-Tan type reduction, consequents adapted by the Lyapunov law.
     """
-
 
     def __init__(self, gain=(0.5, 0.5), theta=1.0, sets=5, **kwargs):
         self.gain = np.asarray(gain, dtype=np.float64)

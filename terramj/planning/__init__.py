@@ -1,11 +1,20 @@
 """Path planning: CAPSO and its relatives on the E26 cost, with moving-obstacle re-planning.
 
-    from terramj.planning import plan, Obstacle
-    result = plan((5, 5), (100, 100), [Obstacle((50, 50), 5.0)], bounds=(105, 105))
+from terramj.planning import plan, Obstacle
+result = plan((5, 5), (100, 100), [Obstacle((50, 50), 5.0)], bounds=(105, 105))
 """
+
 from terramj.obstacles import EntrapmentRegion, Obstacle
 from terramj.planning.cost import PlanningProblem
 from terramj.planning.planner import METHODS, PlanningError, PlanResult, plan, replan
 
-__all__ = ["plan", "replan", "Obstacle", "EntrapmentRegion", "PlanResult", "PlanningError",
-           "PlanningProblem", "METHODS"]
+__all__ = [
+    "plan",
+    "replan",
+    "Obstacle",
+    "EntrapmentRegion",
+    "PlanResult",
+    "PlanningError",
+    "PlanningProblem",
+    "METHODS",
+]

@@ -13,6 +13,7 @@ path, ``PlanningProblem.evaluate``) and wall time.
   path-length objective, for a fixed time (1 s by default); it knows nothing of time, so on
   dynamic fields its path is checked like the others'.
 """
+
 from __future__ import annotations
 
 import json
@@ -39,14 +40,24 @@ def _fields(n, seed0=0):
 
 def _score(problem, path, seconds, optimum):
     if path is None:
-        return {"success": False, "length_ratio": None, "min_clearance": None, "cost": None,
-                "time_s": seconds}
+        return {
+            "success": False,
+            "length_ratio": None,
+            "min_clearance": None,
+            "cost": None,
+            "time_s": seconds,
+        }
     path = np.asarray(path, dtype=np.float64)
     cols = problem.evaluate(path, goal_leg=False)[0]
     length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
     ends = np.allclose(path[0], problem.start) and np.allclose(path[-1], problem.goal)
-    return {"success": bool(ends and cols[3] == 0.0), "length_ratio": length / optimum,
-            "min_clearance": float(cols[4]), "cost": float(cols[0]), "time_s": seconds}
+    return {
+        "success": bool(ends and cols[3] == 0.0),
+        "length_ratio": length / optimum,
+        "min_clearance": float(cols[4]),
+        "cost": float(cols[0]),
+        "time_s": seconds,
+    }
 
 
 def _pyswarms(problem, budget, n_particles, waypoints, seed):
@@ -57,10 +68,15 @@ def _pyswarms(problem, budget, n_particles, waypoints, seed):
     rng = np.random.default_rng(seed)
     init = planner._initial_swarm(problem, n_points, n_particles, rng)
     optimizer = pyswarms.single.GlobalBestPSO(
-        n_particles=n_particles, dimensions=lo.size,
-        options={"c1": 0.5, "c2": 0.3, "w": 0.9}, bounds=(lo, hi), init_pos=init)
-    _, best = optimizer.optimize(problem.cost, iters=max(1, budget // n_particles - 1),
-                                 verbose=False)
+        n_particles=n_particles,
+        dimensions=lo.size,
+        options={"c1": 0.5, "c2": 0.3, "w": 0.9},
+        bounds=(lo, hi),
+        init_pos=init,
+    )
+    _, best = optimizer.optimize(
+        problem.cost, iters=max(1, budget // n_particles - 1), verbose=False
+    )
     return planner._finish(problem, problem.paths_from(best[None])[0], 0.5)
 
 
@@ -82,6 +98,7 @@ def _ompl(problem, seconds):
 
     def valid(state):
         return bool(np.all(np.hypot(state[0] - centers[:, 0], state[1] - centers[:, 1]) > radii))
+
     setup.setStateValidityChecker(valid)
     info = setup.getSpaceInformation()
     info.setStateValidityCheckingResolution(0.001)
@@ -94,34 +111,53 @@ def _ompl(problem, seconds):
     if not setup.solve(seconds) or not setup.haveExactSolutionPath():
         return None
     path = setup.getSolutionPath()
-    return np.array([[path.getState(i)[0], path.getState(i)[1]]
-                     for i in range(path.getStateCount())])
+    return np.array(
+        [[path.getState(i)[0], path.getState(i)[1]] for i in range(path.getStateCount())]
+    )
 
 
 def run_plan_bench(n_fields=20, ompl_seconds=1.0, seed=0, methods=("capso", "apso", "pso")):
     rows = []
     for kind, layout, field_seed, world in _fields(n_fields, seed):
         obstacles = list(world.obstacles) + list(world.entrapments)
-        problem = PlanningProblem(world.start, world.goal, tuple(obstacles), world.bounds,
-                                  speed=SPEED)
-        optimum, _ = shortest_path(problem.start, problem.goal, problem.static_centers,
-                                   problem.static_radii, problem.required_clearance,
-                                   problem.bounds)
+        problem = PlanningProblem(
+            world.start, world.goal, tuple(obstacles), world.bounds, speed=SPEED
+        )
+        optimum, _ = shortest_path(
+            problem.start,
+            problem.goal,
+            problem.static_centers,
+            problem.static_radii,
+            problem.required_clearance,
+            problem.bounds,
+        )
         row = {"kind": kind, "layout": layout, "seed": field_seed, "optimum_m": optimum}
         budget = None
         for method in methods:
             tic = time.perf_counter()
-            result = planner.plan(world.start, world.goal, obstacles, world.bounds,
-                                  method=method, seed=field_seed, speed=SPEED,
-                                  raise_on_failure=False)
-            row[method] = _score(problem, result.waypoints if result.feasible else None,
-                                 time.perf_counter() - tic, optimum)
+            result = planner.plan(
+                world.start,
+                world.goal,
+                obstacles,
+                world.bounds,
+                method=method,
+                seed=field_seed,
+                speed=SPEED,
+                raise_on_failure=False,
+            )
+            row[method] = _score(
+                problem,
+                result.waypoints if result.feasible else None,
+                time.perf_counter() - tic,
+                optimum,
+            )
             row[method]["evaluations"] = result.evaluations
             if method == "capso":
                 budget = result.evaluations
-        for name, fn in (("pyswarms", lambda: _pyswarms(problem, budget or 72000, 40, 3,
-                                                          field_seed)),
-                         ("ompl_rrtstar", lambda: _ompl(problem, ompl_seconds))):
+        for name, fn in (
+            ("pyswarms", lambda: _pyswarms(problem, budget or 72000, 40, 3, field_seed)),
+            ("ompl_rrtstar", lambda: _ompl(problem, ompl_seconds)),
+        ):
             tic = time.perf_counter()
             try:
                 path = fn()
@@ -156,37 +192,49 @@ def summarize(rows):
                 "time_s_median": statistics.median([s["time_s"] for s in scores]),
             }
         if all(n in names for n in ("capso", "pyswarms")):
-            pairs = [(r["capso"], r["pyswarms"]) for r in subset
-                     if "unavailable" not in r["pyswarms"] and r["capso"]["success"]
-                     and r["pyswarms"]["success"]]
+            pairs = [
+                (r["capso"], r["pyswarms"])
+                for r in subset
+                if "unavailable" not in r["pyswarms"]
+                and r["capso"]["success"]
+                and r["pyswarms"]["success"]
+            ]
             summary[f"{kind}/capso_vs_pyswarms"] = {
                 "fields_both_succeed": len(pairs),
                 "capso_lower_cost": sum(a["cost"] < b["cost"] for a, b in pairs),
-                "cost_ratio_median": (statistics.median([a["cost"] / b["cost"] for a, b in pairs])
-                                      if pairs else None),
+                "cost_ratio_median": (
+                    statistics.median([a["cost"] / b["cost"] for a, b in pairs]) if pairs else None
+                ),
             }
     return summary
 
 
 def format_summary(summary) -> str:
-    head = (f"{'field/method':<24} {'success':>7} {'L/opt med':>9} {'L/opt max':>9} "
-            f"{'<=2%':>5} {'clear m':>7} {'cost med':>8} {'time s':>7}")
+    head = (
+        f"{'field/method':<24} {'success':>7} {'L/opt med':>9} {'L/opt max':>9} "
+        f"{'<=2%':>5} {'clear m':>7} {'cost med':>8} {'time s':>7}"
+    )
     lines = [head, "-" * len(head)]
 
     def fmt(value, spec):
         return format(value, spec) if value is not None else "-"
+
     for key, s in summary.items():
         if "capso_vs" in key or s.get("unavailable"):
             continue
-        lines.append(f"{key:<24} {s['success_rate']:7.0%} {fmt(s['length_ratio_median'], '9.4f')} "
-                     f"{fmt(s['length_ratio_max'], '9.4f')} {fmt(s['within_2pct'], '5.0%')} "
-                     f"{fmt(s['min_clearance_m'], '7.2f')} {fmt(s['cost_median'], '8.4f')} "
-                     f"{s['time_s_median']:7.2f}")
+        lines.append(
+            f"{key:<24} {s['success_rate']:7.0%} {fmt(s['length_ratio_median'], '9.4f')} "
+            f"{fmt(s['length_ratio_max'], '9.4f')} {fmt(s['within_2pct'], '5.0%')} "
+            f"{fmt(s['min_clearance_m'], '7.2f')} {fmt(s['cost_median'], '8.4f')} "
+            f"{s['time_s_median']:7.2f}"
+        )
     for key, s in summary.items():
         if "capso_vs" in key and s["fields_both_succeed"]:
-            lines.append(f"{key}: CAPSO lower cost on {s['capso_lower_cost']} of "
-                         f"{s['fields_both_succeed']} fields, median cost ratio "
-                         f"{fmt(s['cost_ratio_median'], '.4f')}")
+            lines.append(
+                f"{key}: CAPSO lower cost on {s['capso_lower_cost']} of "
+                f"{s['fields_both_succeed']} fields, median cost ratio "
+                f"{fmt(s['cost_ratio_median'], '.4f')}"
+            )
     return "\n".join(lines)
 
 
@@ -197,7 +245,7 @@ def missing_baselines() -> dict:
     missing = {}
     for name, module in (("pyswarms", "pyswarms"), ("ompl_rrtstar", "ompl")):
         if importlib.util.find_spec(module) is None:
-            missing[name] = f"the {module} package is not installed (pip install \".[bench]\")"
+            missing[name] = f'the {module} package is not installed (pip install ".[bench]")'
     return missing
 
 

@@ -6,6 +6,7 @@ doublings, the logistic map can land on 0 or 3/4); :class:`ChaoticSequence` dete
 that leaves (eps, 1 - eps) or repeats and re-seeds it by an irrational rotation, so the
 sequence stays inside (0, 1) and keeps moving.
 """
+
 from __future__ import annotations
 
 import math
@@ -46,8 +47,15 @@ def gauss(x):
     return np.mod(1.0 / np.maximum(x, 1e-12), 1.0)
 
 
-MAPS = {"logistic": logistic, "sinusoidal": sinusoidal, "tent": tent, "chebyshev": chebyshev,
-        "sine": sine, "circle": circle, "gauss": gauss}
+MAPS = {
+    "logistic": logistic,
+    "sinusoidal": sinusoidal,
+    "tent": tent,
+    "chebyshev": chebyshev,
+    "sine": sine,
+    "circle": circle,
+    "gauss": gauss,
+}
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 

@@ -27,6 +27,7 @@ Cost (E26), both terms made dimensionless so that w1 = w2 = 0.5 weigh comparable
   * Field bounds: the swarm clips waypoints into the field, a convex box, so the polyline stays
     inside it.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -44,8 +45,30 @@ ROVER_FOOTPRINT = 0.9
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _path_costs(paths, goal, v, horizon, kappa, w1, w2, wl, j1_ref, t_ref, required, penalty,
-                ds, sc, sr, moving_t0, moving_dt, moving_pos, mr, footprint, goal_leg, out):
+def _path_costs(
+    paths,
+    goal,
+    v,
+    horizon,
+    kappa,
+    w1,
+    w2,
+    wl,
+    j1_ref,
+    t_ref,
+    required,
+    penalty,
+    ds,
+    sc,
+    sr,
+    moving_t0,
+    moving_dt,
+    moving_pos,
+    mr,
+    footprint,
+    goal_leg,
+    out,
+):
     P, n = paths.shape[0], paths.shape[1]
     ns, nm, nt = sc.shape[0], mr.shape[0], moving_pos.shape[0]
     for p in range(P):
@@ -81,8 +104,9 @@ def _path_costs(paths, goal, v, horizon, kappa, w1, w2, wl, j1_ref, t_ref, requi
             # J1 closed form over the part of the segment before the horizon
             Lh = min(L, max(v * (horizon - t), 0.0))
             a_x, a_y = ax - goal[0], ay - goal[1]
-            j1 += ((a_x * a_x + a_y * a_y) * Lh + (a_x * ex + a_y * ey) * Lh * Lh
-                   + Lh * Lh * Lh / 3.0) / v
+            j1 += (
+                (a_x * a_x + a_y * a_y) * Lh + (a_x * ex + a_y * ey) * Lh * Lh + Lh * Lh * Lh / 3.0
+            ) / v
             # J2 and moving clearance at samples
             m = max(1, int(math.ceil(L / ds)))
             h = L / m
@@ -179,9 +203,12 @@ class PlanningProblem:
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
         for name, point in (("start", self.start), ("goal", self.goal)):
-            if not (np.all(np.isfinite(point)) and np.all(point >= 0)
-                    and np.all(point <= self.bounds)):
-                raise ValueError(f"{name} {point.tolist()} is outside the field {self.bounds.tolist()}")
+            if not (
+                np.all(np.isfinite(point)) and np.all(point >= 0) and np.all(point <= self.bounds)
+            ):
+                raise ValueError(
+                    f"{name} {point.tolist()} is outside the field {self.bounds.tolist()}"
+                )
         static_c, static_r, moving = [], [], []
         for i, o in enumerate(self.obstacles):
             if isinstance(o, EntrapmentRegion) or (isinstance(o, Obstacle) and o.is_static):
@@ -203,13 +230,14 @@ class PlanningProblem:
             self.horizon = 1.6 * self.t_ref
         if not self.horizon >= self.t_ref:
             raise ValueError("horizon must be at least the straight-line travel time")
-        self.j1_ref = self.distance ** 3 / (3.0 * self.speed)
+        self.j1_ref = self.distance**3 / (3.0 * self.speed)
         if self.start_speed is not None:
             if not (math.isfinite(self.start_speed) and self.start_speed >= 0):
                 raise ValueError(f"start_speed must be finite and >= 0, got {self.start_speed!r}")
             if self.accel is None or not (math.isfinite(self.accel) and self.accel > 0):
-                raise ValueError(f"accel must be finite and > 0 with start_speed, got "
-                                 f"{self.accel!r}")
+                raise ValueError(
+                    f"accel must be finite and > 0 with start_speed, got {self.accel!r}"
+                )
         self._tabulate_moving()
 
     def arrival_time(self, arc) -> np.ndarray:
@@ -219,7 +247,7 @@ class PlanningProblem:
         if self.start_speed is None or self.start_speed >= v:
             return self.t0 + arc / v
         v0, a = self.start_speed, self.accel
-        ramp = (v * v - v0 * v0) / (2.0 * a)        # m to reach the nominal speed
+        ramp = (v * v - v0 * v0) / (2.0 * a)  # m to reach the nominal speed
         early = (np.sqrt(v0 * v0 + 2.0 * a * np.minimum(arc, ramp)) - v0) / a
         return self.t0 + early + np.maximum(arc - ramp, 0.0) / v
 
@@ -244,11 +272,15 @@ class PlanningProblem:
         """Distance (m) the path's centre line keeps from every obstacle surface."""
         return self.footprint + self.margin
 
-    def static_only(self) -> "PlanningProblem":
+    def static_only(self) -> PlanningProblem:
         """The same problem without the moving obstacles (stage 1 of the planner)."""
-        return dataclasses.replace(self, obstacles=tuple(
-            o for o in self.obstacles if not (isinstance(o, Obstacle) and not o.is_static)),
-            horizon=self.horizon)
+        return dataclasses.replace(
+            self,
+            obstacles=tuple(
+                o for o in self.obstacles if not (isinstance(o, Obstacle) and not o.is_static)
+            ),
+            horizon=self.horizon,
+        )
 
     def evaluate(self, paths, goal_leg=True) -> np.ndarray:
         """(P, 5) columns cost, J1, J2, violation, min_clearance for paths (P, n, 2)."""
@@ -256,11 +288,30 @@ class PlanningProblem:
         if paths.ndim == 2:
             paths = paths[None]
         out = np.empty((paths.shape[0], 5))
-        _path_costs(paths, self.goal, self.speed, self.horizon, self.kappa, self.w1, self.w2,
-                    self.w_length, self.j1_ref, self.t_ref, self.required_clearance, self.penalty, self.ds,
-                    self.static_centers, self.static_radii, self.moving_times[0],
-                    self.moving_dt, self.moving_positions, self.moving_radii,
-                    self.footprint, goal_leg, out)
+        _path_costs(
+            paths,
+            self.goal,
+            self.speed,
+            self.horizon,
+            self.kappa,
+            self.w1,
+            self.w2,
+            self.w_length,
+            self.j1_ref,
+            self.t_ref,
+            self.required_clearance,
+            self.penalty,
+            self.ds,
+            self.static_centers,
+            self.static_radii,
+            self.moving_times[0],
+            self.moving_dt,
+            self.moving_positions,
+            self.moving_radii,
+            self.footprint,
+            goal_leg,
+            out,
+        )
         return out
 
     def paths_from(self, x) -> np.ndarray:
@@ -273,4 +324,3 @@ class PlanningProblem:
     def cost(self, x) -> np.ndarray:
         """The swarm's objective: E26 plus the clearance penalty, (P, D) -> (P,)."""
         return self.evaluate(self.paths_from(x))[:, 0]
-

@@ -9,6 +9,7 @@ sub-paths, on the full cost with the obstacles where they will be when the rover
 ``replan`` starts the same from the rover's position at time t0, warm-started from the
 remaining part of the previous path.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -23,7 +24,7 @@ from terramj.planning.cost import PlanningProblem
 __all__ = ["plan", "replan", "PlanResult", "PlanningError", "METHODS"]
 
 METHODS = ("capso", "apso", "pso", "pso_inertia")
-_STEP = {"capso": 0.1, "apso": 0.1}          # alpha0 of the global stage, per method
+_STEP = {"capso": 0.1, "apso": 0.1}  # alpha0 of the global stage, per method
 _REFINE_ALPHA0 = 0.01
 
 
@@ -37,17 +38,17 @@ class PlanningError(RuntimeError):
 
 @dataclasses.dataclass
 class PlanResult:
-    waypoints: np.ndarray     # (N, 2), start first, goal last, m
-    times: np.ndarray         # (N,), arrival time at each waypoint, s (absolute: from t0)
-    cost: float               # E26 cost of the returned path (dimensionless)
-    iterations: int           # swarm iterations, both stages
-    evaluations: int          # cost evaluations (one per particle per iteration)
-    history: np.ndarray       # (iterations, 3): best cost, best path end X, end Y (Fig. 8)
-    length: float             # m
-    min_clearance: float      # m, from the rover footprint to the nearest obstacle surface
+    waypoints: np.ndarray  # (N, 2), start first, goal last, m
+    times: np.ndarray  # (N,), arrival time at each waypoint, s (absolute: from t0)
+    cost: float  # E26 cost of the returned path (dimensionless)
+    iterations: int  # swarm iterations, both stages
+    evaluations: int  # cost evaluations (one per particle per iteration)
+    history: np.ndarray  # (iterations, 3): best cost, best path end X, end Y (Fig. 8)
+    length: float  # m
+    min_clearance: float  # m, from the rover footprint to the nearest obstacle surface
     feasible: bool
     method: str
-    planner_time: float       # s, wall clock
+    planner_time: float  # s, wall clock
 
     def position(self, t):
         """Reference point on the path at absolute time(s) t (linear in time between
@@ -106,8 +107,12 @@ def _conflicts(problem, path):
         if L == 0.0:
             continue
         s = np.linspace(0.0, L, max(2, int(np.ceil(L / problem.ds)) + 1))
-        d = surface_distance(problem.moving, a + (b - a) * (s / L)[:, None],
-                             problem.arrival_time(arc + s), tuple(problem.bounds))
+        d = surface_distance(
+            problem.moving,
+            a + (b - a) * (s / L)[:, None],
+            problem.arrival_time(arc + s),
+            tuple(problem.bounds),
+        )
         if d.min() < problem.required_clearance:
             bad.append(k)
         arc += L
@@ -147,19 +152,57 @@ def _refine(problem, path, method, rng, n_particles, iterations, chaos, tol, pat
     init = z0 + rng.normal(0.0, 0.03, (n_particles, z0.size)) * span
     init[0] = z0
     rule = method if method in ("capso", "apso") else "capso"
-    result = swarm.minimize(cost, sub_lo, sub_hi, rule=rule, n_particles=n_particles,
-                            iterations=iterations, seed=int(rng.integers(2 ** 31)),
-                            init=init, alpha0=_REFINE_ALPHA0, chaos=chaos, tol=tol,
-                            patience=patience)
+    result = swarm.minimize(
+        cost,
+        sub_lo,
+        sub_hi,
+        rule=rule,
+        n_particles=n_particles,
+        iterations=iterations,
+        seed=int(rng.integers(2**31)),
+        init=init,
+        alpha0=_REFINE_ALPHA0,
+        chaos=chaos,
+        tol=tol,
+        patience=patience,
+    )
     return embed(result.x[None])[0], result
 
 
-def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoints=3,
-         n_particles=40, iterations=300, restarts=6, refine_iterations=150,
-         refine_attempts=3, speed=1.0, horizon=None,
-         kappa=0.5, w1=0.5, w2=0.5, w_length=1.0, footprint=None, margin=0.5, chaos="sinusoidal",
-         alpha0=None, gamma=0.985, t0=0.0, init_path=None, tol=1e-7, patience=80,
-         snap=0.5, raise_on_failure=True, start_speed=None, accel=None) -> PlanResult:
+def plan(
+    start,
+    goal,
+    obstacles,
+    bounds=FIELD,
+    method="capso",
+    seed=0,
+    *,
+    waypoints=3,
+    n_particles=40,
+    iterations=300,
+    restarts=6,
+    refine_iterations=150,
+    refine_attempts=3,
+    speed=1.0,
+    horizon=None,
+    kappa=0.5,
+    w1=0.5,
+    w2=0.5,
+    w_length=1.0,
+    footprint=None,
+    margin=0.5,
+    chaos="sinusoidal",
+    alpha0=None,
+    gamma=0.985,
+    t0=0.0,
+    init_path=None,
+    tol=1e-7,
+    patience=80,
+    snap=0.5,
+    raise_on_failure=True,
+    start_speed=None,
+    accel=None,
+) -> PlanResult:
     """The shortest safe path from ``start`` to ``goal`` (m) among ``obstacles``.
 
     obstacles: :class:`terramj.obstacles.Obstacle` (static or moving) and
@@ -180,8 +223,18 @@ def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoi
     if int(waypoints) != waypoints or waypoints < 1:
         raise ValueError(f"waypoints must be an integer >= 1, got {waypoints!r}")
     tic = time.perf_counter()
-    kwargs = dict(speed=speed, horizon=horizon, kappa=kappa, w1=w1, w2=w2, w_length=w_length,
-                  margin=margin, t0=t0, start_speed=start_speed, accel=accel)
+    kwargs = dict(
+        speed=speed,
+        horizon=horizon,
+        kappa=kappa,
+        w1=w1,
+        w2=w2,
+        w_length=w_length,
+        margin=margin,
+        t0=t0,
+        start_speed=start_speed,
+        accel=accel,
+    )
     if footprint is not None:
         kwargs["footprint"] = footprint
     problem = PlanningProblem(start, goal, tuple(obstacles), bounds, **kwargs)
@@ -193,15 +246,25 @@ def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoi
         """One global swarm over k free points (stage 1, and stage 2's last resort)."""
         lo, hi = _box(problem, k)
         return swarm.minimize(
-            cost, lo, hi, rule=method, n_particles=n_particles, iterations=iterations,
-            seed=swarm_seed, init=init,
-            alpha0=_STEP.get(method, 0.2) if alpha0 is None else alpha0, gamma=gamma,
-            chaos=chaos, tol=tol, patience=patience)
+            cost,
+            lo,
+            hi,
+            rule=method,
+            n_particles=n_particles,
+            iterations=iterations,
+            seed=swarm_seed,
+            init=init,
+            alpha0=_STEP.get(method, 0.2) if alpha0 is None else alpha0,
+            gamma=gamma,
+            chaos=chaos,
+            tol=tol,
+            patience=patience,
+        )
 
     runs = []
     for _ in range(int(restarts)):
         init = _initial_swarm(problem, n_points, n_particles, rng, init_path)
-        runs.append(global_swarm(stage1.cost, n_points, init, int(rng.integers(2 ** 31))))
+        runs.append(global_swarm(stage1.cost, n_points, init, int(rng.integers(2**31))))
     result = min(runs, key=lambda r: r.cost)
     path = _finish(problem, problem.paths_from(result.x[None])[0], snap)
     history = [np.column_stack([result.history_cost, result.history_x[:, -2:]])]
@@ -209,10 +272,19 @@ def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoi
     evaluations = sum(r.evaluations for r in runs)
     if problem.moving:
         static_path, tries = path, []
-        for _ in range(int(refine_attempts)):   # stage 2, a fresh swarm until one is safe
-            candidate, refined = _refine(problem, static_path, method, rng, n_particles,
-                                         refine_iterations, chaos, tol, patience)
-            if refined is None:                 # no conflict with a moving obstacle
+        for _ in range(int(refine_attempts)):  # stage 2, a fresh swarm until one is safe
+            candidate, refined = _refine(
+                problem,
+                static_path,
+                method,
+                rng,
+                n_particles,
+                refine_iterations,
+                chaos,
+                tol,
+                patience,
+            )
+            if refined is None:  # no conflict with a moving obstacle
                 break
             end = np.broadcast_to(candidate[-1], (refined.iterations, 2))
             history.append(np.column_stack([refined.history_cost, end]))
@@ -225,7 +297,7 @@ def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoi
             # no local detour: swarms on the full cost, from the static path, with as many
             # and twice as many free points
             for k in (n_points, 2 * n_points):
-                swarm_seed = int(rng.integers(2 ** 31))
+                swarm_seed = int(rng.integers(2**31))
                 init = _initial_swarm(problem, k, n_particles, rng, static_path, 0.05)
                 run = global_swarm(problem.cost, k, init, swarm_seed)
                 iterations_run += run.iterations
@@ -234,20 +306,32 @@ def plan(start, goal, obstacles, bounds=FIELD, method="capso", seed=0, *, waypoi
                 tries.append((problem.evaluate(candidate, goal_leg=False)[0], candidate))
                 if tries[-1][0][3] == 0.0:
                     break
-        if tries:      # the first safe one, else the one that comes least close
+        if tries:  # the first safe one, else the one that comes least close
             path = min(tries, key=lambda c: (c[0][3] != 0.0, c[0][3]))[1]
     cols = problem.evaluate(path, goal_leg=False)[0]
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
     times = problem.arrival_time(np.concatenate([[0.0], np.cumsum(seg)]))
     feasible = bool(cols[3] == 0.0)
-    out = PlanResult(path, times, float(cols[0]), iterations_run, evaluations,
-                     np.vstack(history), float(seg.sum()), float(cols[4]), feasible, method,
-                     time.perf_counter() - tic)
+    out = PlanResult(
+        path,
+        times,
+        float(cols[0]),
+        iterations_run,
+        evaluations,
+        np.vstack(history),
+        float(seg.sum()),
+        float(cols[4]),
+        feasible,
+        method,
+        time.perf_counter() - tic,
+    )
     if not feasible and raise_on_failure:
         raise PlanningError(
             f"no collision-free path found by {method}: the best path comes within "
             f"{out.min_clearance:.2f} m of an obstacle (required {problem.margin:.2f} m beyond "
-            f"the {problem.footprint:.2f} m rover footprint)", best=out)
+            f"the {problem.footprint:.2f} m rover footprint)",
+            best=out,
+        )
     return out
 
 

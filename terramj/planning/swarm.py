@@ -14,6 +14,7 @@ Positions are clipped to the bounds (the field). The cost function takes the who
 (P, D) -> (P,), in one vectorized call. ``history`` records, per iteration, the best cost
 and the best position.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -29,17 +30,30 @@ RULES = ("pso", "pso_inertia", "apso", "capso")
 
 @dataclasses.dataclass
 class SwarmResult:
-    x: np.ndarray            # best position (D,)
-    cost: float              # its cost
-    iterations: int          # iterations run
-    evaluations: int         # cost evaluations (particles x (iterations + 1))
-    history_cost: np.ndarray     # (iterations,) best cost after each iteration
-    history_x: np.ndarray        # (iterations, D) best position after each iteration
+    x: np.ndarray  # best position (D,)
+    cost: float  # its cost
+    iterations: int  # iterations run
+    evaluations: int  # cost evaluations (particles x (iterations + 1))
+    history_cost: np.ndarray  # (iterations,) best cost after each iteration
+    history_x: np.ndarray  # (iterations, D) best position after each iteration
 
 
-def minimize(cost, lo, hi, rule="capso", n_particles=40, iterations=300, seed=0,
-             init=None, alpha0=0.2, gamma=0.985, beta=0.5, chaos="sinusoidal",
-             tol=None, patience=60) -> SwarmResult:
+def minimize(
+    cost,
+    lo,
+    hi,
+    rule="capso",
+    n_particles=40,
+    iterations=300,
+    seed=0,
+    init=None,
+    alpha0=0.2,
+    gamma=0.985,
+    beta=0.5,
+    chaos="sinusoidal",
+    tol=None,
+    patience=60,
+) -> SwarmResult:
     """Minimize ``cost`` over the box [lo, hi] with the swarm rule ``rule``.
 
     init: optional (P, D) initial positions (else uniform in the box). Stops early when the
@@ -55,8 +69,11 @@ def minimize(cost, lo, hi, rule="capso", n_particles=40, iterations=300, seed=0,
     rng = np.random.default_rng(seed)
     span = hi - lo
     dim = lo.size
-    x = rng.uniform(lo, hi, (n_particles, dim)) if init is None else np.clip(
-        np.array(init, dtype=np.float64), lo, hi)
+    x = (
+        rng.uniform(lo, hi, (n_particles, dim))
+        if init is None
+        else np.clip(np.array(init, dtype=np.float64), lo, hi)
+    )
     if x.shape != (n_particles, dim):
         raise ValueError(f"init must have shape ({n_particles}, {dim})")
     f = np.asarray(cost(x), dtype=np.float64)
@@ -79,7 +96,7 @@ def minimize(cost, lo, hi, rule="capso", n_particles=40, iterations=300, seed=0,
             x = x + v
         else:
             b = sequence.next() if rule == "capso" else beta
-            alpha = alpha0 * gamma ** t * span
+            alpha = alpha0 * gamma**t * span
             x = (1.0 - b) * x + b * g + alpha * rng.standard_normal(x.shape)
         x = np.clip(x, lo, hi)
         f = np.asarray(cost(x), dtype=np.float64)

@@ -5,6 +5,7 @@ Each obstacle's circle, inflated by the required clearance, is replaced by the r
 and the goal (an edge wherever a segment keeps clear of every inflated circle) is searched
 with Dijkstra (scipy). With 64 sides the polygon overestimates an arc by at most 0.08 %.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -15,11 +16,11 @@ __all__ = ["shortest_path"]
 
 def _segment_clear(a, b, centers, radii, tol=1e-9):
     """(len(a), len(b)) mask: segment a_i -> b_j keeps clear of every circle."""
-    d = b[None, :, :] - a[:, None, :]                     # (A, B, 2)
+    d = b[None, :, :] - a[:, None, :]  # (A, B, 2)
     L2 = np.maximum(np.einsum("abk,abk->ab", d, d), 1e-300)
     clear = np.ones(L2.shape, dtype=bool)
     for c, r in zip(centers, radii):
-        ac = c - a                                        # (A, 2)
+        ac = c - a  # (A, 2)
         u = np.clip(np.einsum("ak,abk->ab", ac, d) / L2, 0.0, 1.0)
         q = a[:, None, :] + u[..., None] * d - c
         clear &= np.einsum("abk,abk->ab", q, q) >= (r - tol) ** 2

@@ -5,6 +5,7 @@ path over the risk field, 8 X and Y of the best path's end over the planner's it
 9 followed vs planned path, 10 yaw rate and tracking error, 11 n estimate, 12 c estimate,
 13 disturbance force and its estimate with the +-10 % band; plus per-wheel slip and sinkage.
 """
+
 from __future__ import annotations
 
 import pathlib
@@ -17,9 +18,19 @@ import numpy as np  # noqa: E402
 
 from terramj.outdir import write_atomic  # noqa: E402
 
-FIGURES = ("fig04_goal_cost", "fig05_risk_field", "fig06_combined_cost", "fig07_planned_path",
-           "fig08_convergence", "fig09_followed_path", "fig10_yaw_and_error",
-           "fig11_n_estimate", "fig12_c_estimate", "fig13_disturbance", "wheels_slip_sinkage")
+FIGURES = (
+    "fig04_goal_cost",
+    "fig05_risk_field",
+    "fig06_combined_cost",
+    "fig07_planned_path",
+    "fig08_convergence",
+    "fig09_followed_path",
+    "fig10_yaw_and_error",
+    "fig11_n_estimate",
+    "fig12_c_estimate",
+    "fig13_disturbance",
+    "wheels_slip_sinkage",
+)
 _WHEELS = ("rear left", "rear right", "front left", "front right")
 
 
@@ -44,8 +55,11 @@ def _fields(world, kappa=0.5, w1=0.5, w2=0.5, grid=160):
 def _draw_world(ax, world, t=0.0):
     pos, _ = world.obstacle_states(t)
     for i, o in enumerate(world.obstacles):
-        ax.add_patch(plt.Circle(pos[i], o.radius, color="tab:red" if not o.is_static else "saddlebrown",
-                                alpha=0.8))
+        ax.add_patch(
+            plt.Circle(
+                pos[i], o.radius, color="tab:red" if not o.is_static else "saddlebrown", alpha=0.8
+            )
+        )
     for e in world.entrapments:
         ax.add_patch(plt.Circle(e.center, e.radius, color="lightsteelblue", alpha=0.8))
     ax.plot(*world.start, "go", ms=8, label="start")
@@ -67,9 +81,8 @@ def save_figures(result, out_dir) -> list[pathlib.Path]:
 
     def save(fig, name):
         path = out / f"{name}.png"
-        try:                                     # written aside, then moved into place
-            write_atomic(path, lambda p: fig.savefig(p, dpi=90, bbox_inches="tight",
-                                                     format="png"))
+        try:  # written aside, then moved into place
+            write_atomic(path, lambda p: fig.savefig(p, dpi=90, bbox_inches="tight", format="png"))
         finally:
             plt.close(fig)
         paths.append(path)
@@ -120,10 +133,20 @@ def save_figures(result, out_dir) -> list[pathlib.Path]:
     fig, ax = plt.subplots(figsize=(6, 5))
     _draw_world(ax, world, t=float(t[-1]))
     for k, ref in enumerate(result.references):
-        ax.plot(ref.waypoints[:, 0], ref.waypoints[:, 1], "b--", lw=1,
-                label="planned / re-planned" if k == 0 else None)
-    ax.plot(log["tracking_point"][:, 0], log["tracking_point"][:, 1], "k-", lw=1.5,
-            label="followed (tracking point)")
+        ax.plot(
+            ref.waypoints[:, 0],
+            ref.waypoints[:, 1],
+            "b--",
+            lw=1,
+            label="planned / re-planned" if k == 0 else None,
+        )
+    ax.plot(
+        log["tracking_point"][:, 0],
+        log["tracking_point"][:, 1],
+        "k-",
+        lw=1.5,
+        label="followed (tracking point)",
+    )
     ax.legend(loc="upper left", fontsize=7)
     ax.set_title("Fig. 9: followed vs planned path")
     save(fig, FIGURES[5])
@@ -156,8 +179,9 @@ def save_figures(result, out_dir) -> list[pathlib.Path]:
 
     fig, ax = plt.subplots(figsize=(7, 3.5))
     band = 0.1 * result.disturbance.amplitude
-    ax.fill_between(t, log["force_true"] - band, log["force_true"] + band, color="0.85",
-                    label="+-10 % band")
+    ax.fill_between(
+        t, log["force_true"] - band, log["force_true"] + band, color="0.85", label="+-10 % band"
+    )
     ax.plot(t, log["force_true"], "k-", label="applied")
     ax.plot(t, log["force_hat"], "r-", lw=1, label="estimate")
     ax.set_xlabel("t (s)")

@@ -6,6 +6,7 @@ Ctrl-C in the terminal reaches terramj only, which then closes the file properly
 are switched off for the video: with Mesa's software renderer they cost three times the
 frame time.
 """
+
 from __future__ import annotations
 
 import math
@@ -16,12 +17,13 @@ WIDTH, HEIGHT, FPS = 640, 480, 30
 MINIMAP = 160
 TRAIL_COLOUR = (255, 220, 0)
 
-__all__ = ["VideoRecorder", "check_rendering", "rendering_unavailable", "WIDTH", "HEIGHT",
-           "FPS"]
+__all__ = ["VideoRecorder", "check_rendering", "rendering_unavailable", "WIDTH", "HEIGHT", "FPS"]
 
 
-FIX = ("Install an EGL or OSMesa library (Debian: libegl1 or libosmesa6), set MUJOCO_GL=egl "
-       "or osmesa, or run with --no-video.")
+FIX = (
+    "Install an EGL or OSMesa library (Debian: libegl1 or libosmesa6), set MUJOCO_GL=egl "
+    "or osmesa, or run with --no-video."
+)
 
 
 def rendering_unavailable() -> str | None:
@@ -46,8 +48,10 @@ def check_rendering(physics) -> str | None:
         if frame.shape != (24, 32, 3):
             raise RuntimeError("unexpected frame shape")
     except Exception as exc:  # no GL backend
-        return (f"offscreen rendering failed with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} "
-                f"({type(exc).__name__}: {exc}). {FIX}")
+        return (
+            f"offscreen rendering failed with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} "
+            f"({type(exc).__name__}: {exc}). {FIX}"
+        )
     return None
 
 
@@ -67,14 +71,21 @@ class VideoRecorder:
         self.frames = 0
         physics.model.light_castshadow[:] = 0
         self._background = physics.render(MINIMAP, MINIMAP, camera_id="overhead").copy()
-        cam = physics.model.camera("overhead")   # looks straight down
+        cam = physics.model.camera("overhead")  # looks straight down
         self._centre = cam.pos[:2].copy()
         self._half = float(cam.pos[2] * math.tan(math.radians(cam.fovy[0] / 2)))
-        self._map = self._background.copy()      # the background with the trail drawn in
+        self._map = self._background.copy()  # the background with the trail drawn in
         self._writer = imageio_ffmpeg.write_frames(
-            str(path), (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
-            quality=7, macro_block_size=16, output_params=["-f", "mp4"])
-        self._writer.send(None)                 # starts ffmpeg
+            str(path),
+            (width, height),
+            fps=fps,
+            codec="libx264",
+            pix_fmt_out="yuv420p",
+            quality=7,
+            macro_block_size=16,
+            output_params=["-f", "mp4"],
+        )
+        self._writer.send(None)  # starts ffmpeg
 
     def _to_pixel(self, xy):
         u = (xy[0] - self._centre[0]) / self._half * (MINIMAP / 2) + MINIMAP / 2
@@ -95,7 +106,8 @@ class VideoRecorder:
 
         def dot(xy, color, r):
             u, v = self._to_pixel(xy)
-            img[max(v - r, 0):v + r + 1, max(u - r, 0):u + r + 1] = color
+            img[max(v - r, 0) : v + r + 1, max(u - r, 0) : u + r + 1] = color
+
         pos, _ = self.world.obstacle_states(t)
         for i, o in enumerate(self.world.obstacles):
             if not o.is_static:
@@ -109,7 +121,7 @@ class VideoRecorder:
         self.next_time += self.period
         self._mark(physics.chassis_position()[:2])
         frame = physics.render(self.height, self.width, camera_id="chase")
-        frame[4:4 + MINIMAP, -4 - MINIMAP:-4] = self._minimap()
+        frame[4 : 4 + MINIMAP, -4 - MINIMAP : -4] = self._minimap()
         self._writer.send(np.ascontiguousarray(frame))
         self.frames += 1
 
