@@ -55,6 +55,7 @@ import numpy as np
 
 from terramj import soil as soil_lib
 from terramj import terramechanics as tm
+from terramj.soil import SoilMap  # re-exported: SoilCoupling takes one
 
 __all__ = [
     "Terrain",
@@ -100,43 +101,6 @@ class Terrain:
 
     def array(self) -> np.ndarray:
         return np.array([self.z0, self.gx, self.gy], dtype=np.float64)
-
-
-@dataclasses.dataclass(frozen=True)
-class SoilMap:
-    """Soil by position: ``base`` everywhere except inside circular ``patches``.
-
-    patches: sequence of (center_x, center_y, radius, soil) in m; the first patch that holds
-    a point wins. Soils are :class:`terramj.soil.Soil` or preset names.
-    """
-
-    base: object = "seed_sand"
-    patches: tuple = ()
-
-    def __post_init__(self):
-        object.__setattr__(self, "base", soil_lib.get(self.base))
-        patches = []
-        for i, patch in enumerate(self.patches):
-            try:
-                cx, cy, radius, soil = patch
-            except (TypeError, ValueError):
-                raise ValueError(f"SoilMap.patches[{i}] must be (x, y, radius, soil)") from None
-            if not (np.isfinite([cx, cy, radius]).all() and radius > 0):
-                raise ValueError(f"SoilMap.patches[{i}]: centre must be finite and radius > 0")
-            patches.append((float(cx), float(cy), float(radius), soil_lib.get(soil)))
-        object.__setattr__(self, "patches", tuple(patches))
-
-    def soil_at(self, x: float, y: float):
-        for cx, cy, r, soil in self.patches:
-            if (x - cx) ** 2 + (y - cy) ** 2 <= r * r:
-                return soil
-        return self.base
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """(rows, circles): soil rows [base, patch 0, ...] and patch circles (x, y, r)."""
-        rows = np.vstack([self.base.params()] + [p[3].params() for p in self.patches])
-        circles = np.array([p[:3] for p in self.patches], dtype=np.float64).reshape(-1, 3)
-        return rows, circles
 
 
 @numba.njit(cache=True, nogil=True, inline="always")

@@ -107,6 +107,24 @@ class ExperimentResult:
     envelope: object = None
 
 
+class Recorder:
+    """The closed loop's log: one :meth:`record` per control step, named values; the same
+    names at every step (a missing or new name is an error, not a ragged log)."""
+
+    def __init__(self):
+        self._columns: dict[str, list] = {}
+
+    def record(self, **values) -> None:
+        if self._columns and values.keys() != self._columns.keys():
+            raise ValueError(f"the log's names changed: {sorted(set(values) ^ set(self._columns))}")
+        for name, value in values.items():
+            self._columns.setdefault(name, []).append(value)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Each name's values stacked over the steps."""
+        return {name: np.asarray(column) for name, column in self._columns.items()}
+
+
 def _remaining(reference: Reference, t: float, point) -> np.ndarray:
     """``point`` followed by the reference path after its point nearest to ``point``."""
     ahead = np.vstack([reference.position(t), reference.waypoints[reference.times > t]])
@@ -202,10 +220,7 @@ def run_experiment(
     # the rover starts facing along its path, its tracking point on the first segment
     a, b = first.waypoints[0], first.waypoints[1]
     yaw = math.atan2(b[1] - a[1], b[0] - a[0])
-    physics.data.qpos[:7] = resting_pose(soil, *world.start, yaw)
-    physics.forward()
-    physics.coupling.reset()
-    physics.coupling.apply(physics.data.ptr, dt=0.0)
+    physics.place_rover(resting_pose(soil, *world.start, yaw))
     m = measure(physics)
     path = first.waypoints.copy()
     path[0] = m.tracking_point(d_o)
@@ -217,11 +232,15 @@ def run_experiment(
     path, s0, cap = base, 0.0, config.speed
     yield_caps = [c * config.speed for c in YIELD_SPEEDS]
     controller = make(config.controller, soil=soil)
+    if not math.isclose(controller.dt, env.control_timestep(), rel_tol=1e-9):
+        raise ValueError(
+            f"controller {config.controller!r} runs at {controller.rate_hz:g} Hz; the "
+            f"environment's control step is {env.control_timestep():g} s"
+        )
     controller.reset(reference)
     soil_estimator = SoilEstimator(soil, dt=controller.dt)
     disturbance_estimator = DisturbanceEstimator(soil_estimator, dt=controller.dt)
     traction_n = soil.n
-    chassis = physics.model.name2id("chassis", "body")
     nominal_time = base.end_time
 
     def give_up_time():  # one rule: 20 s past the schedule in force, at the latest
@@ -231,34 +250,7 @@ def run_experiment(
 
     start_distance = max(float(np.linalg.norm(np.asarray(world.start) - world.goal)), 1e-9)
     clearance = ROVER_FOOTPRINT + 0.5
-    log = {
-        k: []
-        for k in (
-            "t",
-            "position",
-            "tracking_point",
-            "reference",
-            "heading",
-            "velocity",
-            "yaw_rate",
-            "desired",
-            "action",
-            "motor_torque",
-            "sinkage",
-            "slip",
-            "n_hat",
-            "c_hat",
-            "force_hat",
-            "force_true",
-            "clearance",
-            "contour",
-            "along_track",
-            "cross_track",
-            "governor_rate",
-            "governor_delay",
-        )
-    }
-    diagnostics = []
+    log = Recorder()
     replans = retimes = yields = 0
     next_check = config.replan_period
     steps = int(round(config.duration / env.control_timestep())) if config.duration else 10**9
@@ -351,7 +343,7 @@ def run_experiment(
                     references.append(reference)
                     retimes += 1
         action = controller(m)
-        disturbance.apply(physics.data, chassis, m.t, m.heading)
+        physics.apply_disturbance(disturbance, m.t, m.heading)
         timestep = env.step(action)
         m = measure(physics)
         here = m.tracking_point(d_o)
@@ -366,29 +358,31 @@ def run_experiment(
         )
         err = ref_point - here
         near = int(np.searchsorted(base.times, getattr(reference, "tau", m.t)))
-        log["t"].append(m.t)
-        log["position"].append(m.position)
-        log["tracking_point"].append(here)
-        log["reference"].append(ref_point)
-        log["heading"].append(m.heading)
-        log["velocity"].append(m.velocity)
-        log["yaw_rate"].append(m.yaw_rate)
-        log["desired"].append(controller.desired.copy())
-        log["action"].append(action)
-        log["motor_torque"].append(m.motor_torque)
-        log["sinkage"].append(m.sinkage)
-        log["slip"].append(physics.coupling.state[:, 1].copy())
-        log["n_hat"].append(soil_estimator.n)
-        log["c_hat"].append(soil_estimator.c)
-        log["force_hat"].append(force_hat[1])
-        log["force_true"].append(float(disturbance.lateral_force(m.t, m.heading)))
-        log["clearance"].append(surface - ROVER_FOOTPRINT)
-        log["contour"].append(trajectory.contour_error(here, base.waypoints, near))
-        log["along_track"].append(float(err @ tangent))
-        log["cross_track"].append(float(err[0] * tangent[1] - err[1] * tangent[0]))
-        log["governor_rate"].append(getattr(reference, "rate", 1.0))
-        log["governor_delay"].append(getattr(reference, "delay", 0.0))
-        diagnostics.append(controller.diagnostics())
+        log.record(
+            t=m.t,
+            position=m.position,
+            tracking_point=here,
+            reference=ref_point,
+            heading=m.heading,
+            velocity=m.velocity,
+            yaw_rate=m.yaw_rate,
+            desired=controller.desired.copy(),
+            action=action,
+            motor_torque=m.motor_torque,
+            sinkage=m.sinkage,
+            slip=physics.wheel_slip(),
+            n_hat=soil_estimator.n,
+            c_hat=soil_estimator.c,
+            force_hat=force_hat[1],
+            force_true=float(disturbance.lateral_force(m.t, m.heading)),
+            clearance=surface - ROVER_FOOTPRINT,
+            contour=trajectory.contour_error(here, base.waypoints, near),
+            along_track=float(err @ tangent),
+            cross_track=float(err[0] * tangent[1] - err[1] * tangent[0]),
+            governor_rate=getattr(reference, "rate", 1.0),
+            governor_delay=getattr(reference, "delay", 0.0),
+            **{f"ctl_{key}": value for key, value in controller.diagnostics().items()},
+        )
         if frame_callback is not None:
             frame_callback(physics)
         to_goal = float(np.linalg.norm(m.position - np.asarray(world.goal)))
@@ -401,9 +395,7 @@ def run_experiment(
             break
         if config.duration is None and m.t > give_up_time():
             break
-    log = {k: np.asarray(v) for k, v in log.items()}
-    for key in diagnostics[0] if diagnostics else {}:
-        log[f"ctl_{key}"] = np.array([d[key] for d in diagnostics])
+    log = log.arrays()
     result = ExperimentResult(config, world, first, log, {}, references, disturbance, limits_of)
     result.metrics = metrics(
         result,

@@ -260,8 +260,8 @@ class World:
         return d.min(axis=-1)
 
     def soil_map(self, base="seed_sand"):
-        """The :class:`terramj.coupling.SoilMap` of this world: ``base`` plus the regions."""
-        from terramj.coupling import SoilMap
+        """The :class:`terramj.soil.SoilMap` of this world: ``base`` plus the regions."""
+        from terramj.soil import SoilMap
 
         return SoilMap(base, patches=tuple((*e.center, e.radius, e.soil) for e in self.entrapments))
 

@@ -46,6 +46,8 @@ class RoverParams:
     wheel_inertia: float = 0.2  # I_w, kg m^2, motor included
     gear_ratio: float = 80.0  # eta
     tracking_offset: float = 0.3  # d_o, m ahead of the C.G.
+    footprint_radius: float = 0.9  # m: the circle about the C.G. that holds all of the rover
+    #                                (chassis, wheels, casters: tests/test_rover.py, MJCF)
     motor_stall_torque: float = 0.5  # N m at the motor for action 1 (choice)
     motor_back_emf: float = 1.0416667e-4  # N m s/rad at the motor: no-load 60 rad/s at the wheel
     front_wheel_inertia: float = 0.1  # spin inertia of a caster wheel, kg m^2 (MJCF)

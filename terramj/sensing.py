@@ -31,7 +31,7 @@ def measure(physics) -> Measurement:
         yaw_rate=physics.yaw_rate(),
         wheel_speed=physics.wheel_spin_rates(),
         motor_torque=physics.data.actuator_force.copy(),
-        sinkage=physics.coupling.state[:, 0].copy(),
+        sinkage=physics.wheel_sinkage(),
         acceleration=physics.to_body_frame(accel_world[:2]),
         steer=data.qpos[["front_left_steer", "front_right_steer"]].copy(),
     )

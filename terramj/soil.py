@@ -81,7 +81,7 @@ import math
 
 import numpy as np
 
-__all__ = ["Soil", "PRESETS", "get"]
+__all__ = ["Soil", "SoilMap", "PRESETS", "get"]
 
 #: Order of the soil parameters in the row that the terramechanics kernel reads.
 #: In the row, a1_brake None is -1 and phi_rim None is 0 (the kernel's "off").
@@ -254,3 +254,45 @@ def get(soil) -> Soil:
     if isinstance(soil, str) and soil in PRESETS:
         return PRESETS[soil]
     raise ValueError(f"unknown soil {soil!r}; valid presets: {', '.join(PRESETS)}")
+
+
+@dataclasses.dataclass(frozen=True)
+class SoilMap:
+    """Soil by position: ``base`` everywhere except inside circular ``patches``.
+
+    patches: sequence of (center_x, center_y, radius, soil) in m; the first patch that holds
+    a point wins. Soils are :class:`terramj.soil.Soil` or preset names.
+    """
+
+    base: object = "seed_sand"
+    patches: tuple = ()
+
+    def __post_init__(self):
+        object.__setattr__(self, "base", get(self.base))
+        patches = []
+        for i, patch in enumerate(self.patches):
+            try:
+                cx, cy, radius, soil = patch
+            except (TypeError, ValueError):
+                raise ValueError(f"SoilMap.patches[{i}] must be (x, y, radius, soil)") from None
+            if not (np.isfinite([cx, cy, radius]).all() and radius > 0):
+                raise ValueError(f"SoilMap.patches[{i}]: centre must be finite and radius > 0")
+            patches.append((float(cx), float(cy), float(radius), get(soil)))
+        object.__setattr__(self, "patches", tuple(patches))
+
+    @classmethod
+    def of(cls, soil) -> SoilMap:
+        """``soil`` as a SoilMap: a SoilMap as it is, a preset name or Soil everywhere."""
+        return soil if isinstance(soil, cls) else cls(soil)
+
+    def soil_at(self, x: float, y: float):
+        for cx, cy, r, soil in self.patches:
+            if (x - cx) ** 2 + (y - cy) ** 2 <= r * r:
+                return soil
+        return self.base
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, circles): soil rows [base, patch 0, ...] and patch circles (x, y, r)."""
+        rows = np.vstack([self.base.params()] + [p[3].params() for p in self.patches])
+        circles = np.array([p[:3] for p in self.patches], dtype=np.float64).reshape(-1, 3)
+        return rows, circles

@@ -43,3 +43,25 @@ def test_bad_experiment_config():
         ExperimentConfig(soil="mud")
     with pytest.raises(ValueError, match="reference"):
         ExperimentConfig(layout="maze")
+
+
+def test_recorder_stacks_steps_and_refuses_a_ragged_log():
+    from terramj.experiment import Recorder
+
+    log = Recorder()
+    log.record(t=0.0, position=np.array([1.0, 2.0]))
+    log.record(t=0.02, position=np.array([1.5, 2.5]))
+    arrays = log.arrays()
+    assert arrays["t"].tolist() == [0.0, 0.02]
+    assert arrays["position"].shape == (2, 2) and arrays["position"][1, 0] == 1.5
+    with pytest.raises(ValueError, match="position"):
+        log.record(t=0.04)
+
+
+def test_controller_rate_must_match_the_control_step(monkeypatch):
+    import terramj.experiment as experiment
+    from terramj.control import make
+
+    monkeypatch.setattr(experiment, "make", lambda name, **kw: make(name, rate_hz=100.0, **kw))
+    with pytest.raises(ValueError, match="100 Hz"):
+        experiment.run_experiment(seed=0, duration=0.1)

@@ -12,6 +12,7 @@ from terramj.coupling import SoilCoupling, SoilMap
 from terramj.mobility import rover_net_pull
 from terramj.rover import GRAVITY, ROVER
 from terramj.soil import PRESETS
+from terramj.tasks import constants
 from terramj.tasks import rover as rover_domain
 from terramj.terramechanics import Wheel, drawbar_pull, static_sinkage
 
@@ -91,6 +92,42 @@ def test_rover_facts_are_the_mjcf(scene):
     pitch = 2.0 * np.arcsin(pose[5])
     at_rest = pose[2] + ROVER.cg_above_axle * np.cos(pitch)
     assert at_rest == pytest.approx(ROVER.cg_height, abs=3e-3)
+
+
+def test_motor_line_and_scene_names_are_the_mjcf(scene):
+    """The DC motor line of RoverParams is the MJCF's actuator (torque = stall x action -
+    back EMF x motor speed), and the names the tasks index by exist in the scene."""
+    model, data = scene
+    for side in ("left", "right"):
+        act = model.actuator(f"rear_{side}_motor")
+        assert act.gainprm[0] == pytest.approx(ROVER.motor_stall_torque)
+        assert act.biasprm[:3] == pytest.approx([0.0, 0.0, -ROVER.motor_back_emf])
+        # the motor speed is the gear times the joint's: the action that holds a torque
+        omega = 10.0
+        action = ROVER.motor_action(0.2, omega)
+        motor = act.gainprm[0] * action + act.biasprm[2] * omega * ROVER.gear_ratio
+        assert motor == pytest.approx(0.2)
+    assert model.body(constants.CHASSIS).id == model.body("chassis").id
+    assert model.site(constants.TRACKING_SITE).id >= 0
+    for body, joint in zip(constants.WHEELS, constants.SPIN_JOINTS, strict=True):
+        assert model.jnt_bodyid[model.joint(joint).id] == model.body(body).id
+
+
+def test_footprint_holds_every_rover_geom(scene):
+    """ROVER.footprint_radius (the planner's clearance) holds the rover's geoms: the largest
+    horizontal reach of any geom's bounding sphere from the C.G., and is at most 10 cm more."""
+    model, data = scene
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_forward(model, data)
+    chassis = model.body("chassis").id
+    cg = data.subtree_com[chassis][:2]
+    rover = model.body_rootid[model.geom_bodyid] == chassis
+    reach = [
+        np.linalg.norm(data.geom_xpos[g][:2] - cg) + model.geom_rbound[g]
+        for g in np.flatnonzero(rover)
+    ]
+    assert max(reach) <= ROVER.footprint_radius
+    assert max(reach) >= ROVER.footprint_radius - 0.1
 
 
 def test_every_element_is_named_and_menagerie_style():

@@ -37,11 +37,12 @@ import numba
 import numpy as np
 
 from terramj.obstacles import FIELD, EntrapmentRegion, Obstacle
+from terramj.rover import ROVER
 
 __all__ = ["PlanningProblem", "ROVER_FOOTPRINT"]
 
 #: Radius (m) of the circle around the rover's C.G. that holds all of it (chassis and wheels).
-ROVER_FOOTPRINT = 0.9
+ROVER_FOOTPRINT = ROVER.footprint_radius
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")

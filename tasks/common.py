@@ -1,0 +1,88 @@
+"""What every rover task shares: episode set-up, action checks, the rover's observations,
+and the environment factory's argument checks."""
+
+from __future__ import annotations
+
+import collections
+
+import mujoco as mj
+import numpy as np
+from dm_control.rl import control
+from dm_control.suite import base
+
+from terramj.seeds import check_seed
+from terramj.tasks.constants import CONTROL_TIMESTEP
+from terramj.tasks.physics import resting_pose
+
+__all__ = ["RoverTask", "environment", "seeded"]
+
+
+class RoverTask(base.Task):
+    """Shared episode set-up and observations of the rover tasks."""
+
+    def __init__(self, soil_map, start, heading, random=None):
+        self.soil_map = soil_map
+        self.start = tuple(float(v) for v in start)
+        self.start_heading = float(heading)
+        super().__init__(random=random)
+
+    def before_step(self, action, physics):
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != (2,):
+            raise ValueError(
+                f"action must be the 2 rear motor commands [left, right], got shape {action.shape}"
+            )
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"action must be finite, got {action.tolist()}")
+        super().before_step(action, physics)
+
+    def initialize_episode(self, physics):
+        physics.set_soil(self.soil_map)
+        mj.mj_resetDataKeyframe(physics.model.ptr, physics.data.ptr, 0)
+        yaw = self.start_heading + self.random.uniform(-0.2, 0.2)
+        physics.data.qpos[:7] = resting_pose(self.soil_map.soil_at(*self.start), *self.start, yaw)
+        if physics.world is not None:
+            for i, o in enumerate(physics.world.obstacles):
+                if not o.is_static:  # moving obstacle bodies start on their targets
+                    adr = physics.model.jnt_qposadr[
+                        physics.model.name2id(f"obstacle_{i}_free", "joint")
+                    ]
+                    physics.data.qpos[adr : adr + 7] = (*o.center, 0.0, 1.0, 0.0, 0.0, 0.0)
+        super().initialize_episode(physics)
+
+    def rover_observation(self, physics) -> collections.OrderedDict:
+        psi = physics.heading()
+        obs = collections.OrderedDict()
+        obs["position"] = physics.chassis_position()
+        obs["heading"] = np.array([np.cos(psi), np.sin(psi)])
+        obs["body_velocity"] = physics.body_velocity()
+        obs["yaw_rate"] = np.array([physics.yaw_rate()])
+        obs["wheel_spin"] = physics.wheel_spin_rates()
+        obs["sinkage"] = physics.wheel_sinkage()
+        obs["slip"] = physics.wheel_slip()
+        return obs
+
+
+def _time_limit(time_limit) -> float:
+    """``time_limit`` in s, checked: > 0 (inf: no limit); 0, negatives and nan are refused."""
+    try:
+        limit = float(time_limit)
+    except (TypeError, ValueError):
+        raise ValueError(f"time_limit must be a number of seconds, got {time_limit!r}") from None
+    if not limit > 0:  # nan would never end
+        raise ValueError(f"time_limit must be > 0 s (or inf), got {time_limit!r}")
+    return limit
+
+
+def environment(physics, task, time_limit, environment_kwargs):
+    time_limit = _time_limit(time_limit)
+    environment_kwargs = dict(environment_kwargs or {})
+    environment_kwargs.setdefault("control_timestep", CONTROL_TIMESTEP)
+    return control.Environment(physics, task, time_limit=time_limit, **environment_kwargs)
+
+
+def seeded(random):
+    """A RandomState from ``random``: None, a seed (an integer in [0, 2**32)) or a RandomState."""
+    if random is None or isinstance(random, np.random.RandomState):
+        return random if random is not None else np.random.RandomState()
+    return np.random.RandomState(check_seed(random, "random"))

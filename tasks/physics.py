@@ -1,0 +1,216 @@
+"""The rover's :class:`Physics`: soil coupling, moving obstacles and contact counting at
+every physics step, and small named accessors; :func:`resting_pose`."""
+
+from __future__ import annotations
+
+import collections
+import math
+
+import mujoco as mj
+import numpy as np
+from dm_control import mujoco
+
+from terramj import coupling as coupling_lib
+from terramj import obstacles as obstacles_lib
+from terramj import soil as soil_lib
+from terramj.rover import ROVER
+from terramj.tasks.constants import (
+    CHASSIS,
+    SINKAGE_COLUMN,
+    SLIP_COLUMN,
+    SPIN_JOINTS,
+    TRACKING_SITE,
+    WHEELS,
+)
+from terramj.terramechanics import static_sinkage
+
+__all__ = ["Physics", "WheelState", "resting_pose"]
+
+WheelState = collections.namedtuple(
+    "WheelState", ("name", "sinkage", "slip", "slip_angle", "fx", "fy", "fz", "torque")
+)
+
+
+class Physics(mujoco.Physics):
+    """Rover physics: soil coupling and moving obstacles updated at every physics step.
+
+    ``world`` (a :class:`terramj.obstacles.World`, or None) is attached by the task's model
+    builder; ``collisions`` counts rover-obstacle contact events (a contact that starts).
+    """
+
+    wheel = ROVER.wheel
+    world = None
+
+    def _reload_from_data(self, data):
+        model = data.model.ptr
+        self.coupling = coupling_lib.SoilCoupling(model, WHEELS, self.wheel)
+        self.collisions = 0
+        rover_root = mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, CHASSIS)
+        self._rover_geom = model.body_rootid[model.geom_bodyid] == rover_root
+        self._obstacle_of_geom = np.full(model.ngeom, -1, dtype=np.int64)
+        self._touching = np.zeros(0, dtype=bool)
+        self._chassis = rover_root
+        # moving obstacles: none until a world is attached (attach_world)
+        self._looping, self._mocap = [], {}
+        self._lin = tuple(np.zeros((0, 2)) for _ in range(4))
+        self._lin_pos, self._lin_vel = np.zeros((0, 2)), np.zeros((0, 2))
+        self._lin_mocap = np.zeros(0, dtype=np.int64)
+        super()._reload_from_data(data)
+
+    def attach_world(self, world) -> None:
+        """Index the world's obstacles in this model (geoms named ``obstacle_<i>...``)."""
+        self.world = world
+        model = self.model.ptr
+        n = len(world.obstacles)
+        self._obstacle_of_geom[:] = -1
+        for g in range(model.ngeom):
+            name = mj.mj_id2name(model, mj.mjtObj.mjOBJ_GEOM, g) or ""
+            if name.startswith("obstacle_"):
+                self._obstacle_of_geom[g] = int(name.split("_")[1])
+        self._touching = np.zeros(n, dtype=bool)
+        moving = [i for i, o in enumerate(world.obstacles) if not o.is_static]
+        self._looping = [i for i in moving if world.obstacles[i].waypoints is not None]
+        self._mocap = {
+            i: model.body_mocapid[
+                mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, f"obstacle_{i}_target")
+            ]
+            for i in moving
+        }
+        # the moving rows of the world's constant-velocity motion arrays
+        index, *arrays = world.linear_motion
+        rows = np.array([k for k, i in enumerate(index) if i in self._mocap], dtype=np.int64)
+        self._lin = tuple(np.ascontiguousarray(a[rows]) for a in arrays)
+        self._lin_pos = np.empty_like(self._lin[0])
+        self._lin_vel = np.empty_like(self._lin[0])
+        self._lin_mocap = np.array([self._mocap[index[k]] for k in rows], dtype=np.int64)
+
+    def set_soil(self, soil_map) -> None:
+        """Soil under the rover: a preset name, a Soil, or a :class:`terramj.soil.SoilMap`."""
+        self.coupling.set_soil_map(soil_lib.SoilMap.of(soil_map))
+
+    def place_rover(self, qpos) -> None:
+        """Put the rover's free joint at ``qpos`` ([x, y, z, quat]) at rest on undisturbed
+        soil: kinematics, the soil's memory reset and the wheel states of that pose."""
+        self.data.qpos[:7] = qpos
+        self.data.qvel[:6] = 0.0
+        self.forward()
+        self.coupling.reset()
+        self.coupling.apply(self.data.ptr, dt=0.0)
+
+    def apply_disturbance(self, disturbance, t: float, heading: float) -> None:
+        """Write ``disturbance`` (a :class:`terramj.disturbance.Disturbance`) at time t (s)
+        and rover heading (rad) onto the chassis (``xfrc_applied``)."""
+        disturbance.apply(self.data, self._chassis, t, heading)
+
+    def after_reset(self):
+        self.collisions = 0
+        self._touching[:] = False
+        self._move_obstacles()
+        super().after_reset()
+        self.coupling.reset()  # undisturbed soil
+        self.coupling.apply(self.data.ptr, dt=0.0)  # wheel states of the initial state
+
+    def _move_obstacles(self) -> None:
+        if self.world is None or not self._mocap:
+            return
+        t = self.data.time
+        mocap_pos = self.data.mocap_pos
+        if self._lin_mocap.size:
+            obstacles_lib.linear_states(*self._lin, t, self._lin_pos, self._lin_vel)
+            mocap_pos[self._lin_mocap, :2] = self._lin_pos
+        for i in self._looping:
+            mocap_pos[self._mocap[i], :2] = self.world.obstacles[i].position(t, self.world.bounds)
+
+    def _count_contacts(self) -> None:
+        data = self.data.ptr
+        if not data.ncon and not self._touching.any():
+            return  # the common case: nothing touches, nothing to allocate
+        touching = np.zeros_like(self._touching)
+        if data.ncon and touching.size:
+            geoms = data.contact.geom[: data.ncon]
+            for g1, g2 in geoms:
+                for a, b in ((g1, g2), (g2, g1)):
+                    k = self._obstacle_of_geom[b]
+                    if k >= 0 and self._rover_geom[a]:
+                        touching[k] = True
+        self.collisions += int(np.count_nonzero(touching & ~self._touching))
+        self._touching = touching
+
+    def step(self, nstep: int = 1) -> None:
+        """``nstep`` physics steps; at each: obstacles moved, soil forces recomputed."""
+        with self.check_invalid_state():
+            self.coupling.step(
+                self.data.ptr, nstep, before=self._move_obstacles, after=self._count_contacts
+            )
+
+    # --- accessors -----------------------------------------------------------------------
+    def wheel_states(self) -> list[WheelState]:
+        """Per wheel: name, sinkage (m), slip, slip_angle (rad), fx, fy, fz (N), torque (N m)."""
+        return [WheelState(name, *row[:7]) for name, row in zip(WHEELS, self.coupling.state)]
+
+    def wheel_sinkage(self) -> np.ndarray:
+        """Sinkage of each wheel (m), order of ``WHEELS``."""
+        return self.coupling.state[:, SINKAGE_COLUMN].copy()
+
+    def wheel_slip(self) -> np.ndarray:
+        """Slip of each wheel (the coupling's shear state), order of ``WHEELS``."""
+        return self.coupling.state[:, SLIP_COLUMN].copy()
+
+    def chassis_position(self) -> np.ndarray:
+        return self.named.data.xpos[CHASSIS].copy()
+
+    def heading(self) -> float:
+        """psi (rad), counter-clockwise from +x."""
+        xmat = self.named.data.xmat[CHASSIS]
+        return float(np.arctan2(xmat[3], xmat[0]))
+
+    def body_velocity(self) -> np.ndarray:
+        """(forward, lateral) velocity of the C.G. in the chassis frame, m/s."""
+        xmat = self.named.data.xmat[CHASSIS].reshape(3, 3)
+        return (xmat.T @ self.data.qvel[:3])[:2].copy()
+
+    def yaw_rate(self) -> float:
+        """r = dpsi/dt (rad/s), from the world angular velocity of the chassis."""
+        xmat = self.named.data.xmat[CHASSIS].reshape(3, 3)
+        return float((xmat @ self.data.qvel[3:6])[2])  # free joint angular velocity is local
+
+    def wheel_spin_rates(self) -> np.ndarray:
+        """Spin joint velocities (rad/s), order of ``SPIN_JOINTS``."""
+        return self.named.data.qvel[list(SPIN_JOINTS)].copy()
+
+    def tracking_point(self) -> np.ndarray:
+        return self.named.data.site_xpos[TRACKING_SITE][:2].copy()
+
+    def to_body_frame(self, vectors) -> np.ndarray:
+        """World-plane vectors (..., 2) expressed in the rover's heading frame."""
+        c, s = math.cos(self.heading()), math.sin(self.heading())
+        v = np.asarray(vectors, dtype=np.float64)
+        return np.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1]], axis=-1)
+
+    def obstacle_states(self):
+        """(positions, velocities) of the world's obstacles now (from the obstacle model)."""
+        return self.world.obstacle_states(self.data.time)
+
+    def touching(self) -> bool:
+        """True if the rover is in contact with an obstacle now."""
+        return bool(self._touching.any())
+
+
+def resting_pose(soil, x: float, y: float, yaw: float) -> np.ndarray:
+    """Free-joint qpos [x, y, z, quat] with every wheel at its static sinkage on ``soil``.
+
+    The rear wheels carry more load and sink deeper than the front ones: the chassis rests
+    pitched nose-up by atan((h_rear - h_front)/wheelbase).
+    """
+    soil = soil_lib.get(soil)
+    front, rear = ROVER.static_wheel_load
+    h_front = static_sinkage(soil, ROVER.wheel, front)
+    h_rear = static_sinkage(soil, ROVER.wheel, rear)
+    wheelbase = ROVER.front_axle + ROVER.rear_axle
+    pitch = -np.arctan2(h_rear - h_front, wheelbase)  # about +y: negative = nose up
+    z = ROVER.wheel_radius - h_rear + ROVER.rear_axle * np.tan(-pitch)
+    q_yaw = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+    q_pitch = np.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0])
+    quat = np.empty(4)
+    mj.mju_mulQuat(quat, q_yaw, q_pitch)
+    return np.concatenate([[x, y, z], quat])

@@ -1,0 +1,99 @@
+"""The scene builder: the rover's ``scene.xml`` plus a world's obstacles (static geoms, or
+bodies welded to mocap targets), entrapment markers, start, goal and a drawn path."""
+
+from __future__ import annotations
+
+import mujoco as mj
+import numpy as np
+
+from terramj.assets import SCENE_XML
+from terramj.tasks.constants import GOAL_RADIUS, MOVING_RGBA, OBSTACLE_MASS, OBSTACLE_RGBA
+from terramj.tasks.physics import Physics
+
+__all__ = ["build_model_xml", "make_physics"]
+
+
+def _cone_vertices(radius: float, height: float, sides: int = 24) -> list:
+    ang = np.linspace(0.0, 2 * np.pi, sides, endpoint=False)
+    ring = np.stack([radius * np.cos(ang), radius * np.sin(ang), np.zeros(sides)], axis=1)
+    return np.concatenate([ring.ravel(), [0.0, 0.0, height]]).tolist()
+
+
+def _add_shape(spec, parent, name: str, obstacle, rgba, pos) -> None:
+    if obstacle.shape == "cone":
+        spec.add_mesh(
+            name=f"{name}_mesh", uservert=_cone_vertices(obstacle.radius, obstacle.height)
+        )
+        geom = parent.add_geom(
+            name=name,
+            type=mj.mjtGeom.mjGEOM_MESH,
+            meshname=f"{name}_mesh",
+            pos=[pos[0], pos[1], 0.0],
+        )
+    else:
+        geom = parent.add_geom(
+            name=name,
+            type=mj.mjtGeom.mjGEOM_CYLINDER,
+            size=[obstacle.radius, obstacle.height / 2, 0.0],
+            pos=[pos[0], pos[1], obstacle.height / 2],
+        )
+    geom.rgba = rgba
+    geom.contype, geom.conaffinity = 1, 1
+
+
+def _marker(parent, name, center, radius, rgba, z=0.004, height=0.004):
+    geom = parent.add_geom(
+        name=name,
+        type=mj.mjtGeom.mjGEOM_CYLINDER,
+        size=[radius, height, 0.0],
+        pos=[center[0], center[1], z],
+    )
+    geom.rgba = rgba
+    geom.contype, geom.conaffinity = 0, 0
+    geom.group = 2
+
+
+def build_model_xml(world=None, path=None) -> str:
+    """The scene MJCF with the world's obstacles, entrapment regions, markers and path."""
+    spec = mj.MjSpec.from_file(str(SCENE_XML))
+    wb = spec.worldbody
+    if world is not None:
+        for i, o in enumerate(world.obstacles):
+            if o.is_static:
+                _add_shape(spec, wb, f"obstacle_{i}", o, OBSTACLE_RGBA, o.center)
+                continue
+            wb.add_body(name=f"obstacle_{i}_target", mocap=True, pos=[*o.center, 0.0])
+            body = wb.add_body(name=f"obstacle_{i}_body", pos=[*o.center, 0.0])
+            body.add_freejoint(name=f"obstacle_{i}_free")
+            _add_shape(spec, body, f"obstacle_{i}", o, MOVING_RGBA, (0.0, 0.0))
+            body.geoms[0].mass = OBSTACLE_MASS
+            spec.add_equality(
+                name=f"obstacle_{i}_weld",
+                type=mj.mjtEq.mjEQ_WELD,
+                name1=f"obstacle_{i}_body",
+                name2=f"obstacle_{i}_target",
+                objtype=mj.mjtObj.mjOBJ_BODY,
+            )
+        for i, e in enumerate(world.entrapments):
+            _marker(wb, f"entrapment_{i}", e.center, e.radius, (0.95, 0.95, 1.0, 1.0))
+        _marker(wb, "start_marker", world.start, 1.0, (0.1, 0.7, 0.2, 1.0), z=0.006)
+        _marker(wb, "goal_marker", world.goal, GOAL_RADIUS, (0.85, 0.1, 0.1, 1.0), z=0.006)
+    if path is not None:
+        pts = np.asarray(path, dtype=np.float64)
+        for k in range(len(pts) - 1):
+            geom = wb.add_geom(
+                name=f"path_{k}",
+                type=mj.mjtGeom.mjGEOM_CAPSULE,
+                fromto=[*pts[k], 0.02, *pts[k + 1], 0.02],
+                size=[0.06, 0, 0],
+            )
+            geom.rgba = (0.1, 0.4, 0.95, 1.0)
+            geom.contype, geom.conaffinity, geom.group = 0, 0, 2
+    return spec.to_xml()
+
+
+def make_physics(world=None, path=None) -> Physics:
+    physics = Physics.from_xml_string(build_model_xml(world, path))
+    if world is not None:
+        physics.attach_world(world)
+    return physics
