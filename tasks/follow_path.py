@@ -11,6 +11,7 @@ from terramj.rover import ROVER
 from terramj.soil import SoilMap
 from terramj.tasks.common import RoverTask, environment, seeded
 from terramj.tasks.scene import make_physics
+from terramj.trajectory import Reference
 
 __all__ = ["FollowPath", "follow_path", "default_reference_path"]
 
@@ -43,7 +44,10 @@ class FollowPath(RoverTask):
             raise ValueError(f"speed must be > 0 m/s, got {speed!r}")
         self.speed = float(speed)
         seg = np.diff(self.path, axis=0)
+        if np.any(np.linalg.norm(seg, axis=1) == 0.0):
+            raise ValueError("path must not repeat a waypoint (zero-length segment)")
         self._arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(seg, axis=1))])
+        self._schedule = Reference(self.path, self._arc / self.speed)
         heading = math.atan2(seg[0, 1], seg[0, 0])
         # the rover starts with its tracking point on the path's first point
         start = self.path[0] - ROVER.tracking_offset * np.array(
@@ -57,13 +61,7 @@ class FollowPath(RoverTask):
 
     def reference(self, t: float):
         """(point, velocity) of the reference at time t (s)."""
-        s = min(self.speed * t, self._arc[-1])
-        k = int(min(np.searchsorted(self._arc, s, side="right") - 1, len(self.path) - 2))
-        seg = self.path[k + 1] - self.path[k]
-        length = float(np.linalg.norm(seg))
-        point = self.path[k] + seg * ((s - self._arc[k]) / length)
-        velocity = seg / length * (self.speed if self.speed * t < self._arc[-1] else 0.0)
-        return point, velocity
+        return self._schedule.position(t), self._schedule.velocity(t)
 
     def tracking_error(self, physics) -> float:
         point, _ = self.reference(physics.data.time)

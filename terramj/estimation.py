@@ -29,8 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from terramj.control.base import wheel_kinematics
 from terramj.rover import GRAVITY, ROVER, RoverParams
+from terramj.sensing import wheel_kinematics
 from terramj.soil import Soil
 from terramj.terramechanics import wheel_forces
 

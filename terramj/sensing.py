@@ -9,11 +9,18 @@ attitude.
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 
-from terramj.control.base import Measurement, wheel_kinematics
+from terramj.rover import ROVER, RoverParams
 
-__all__ = ["measure", "wheel_kinematics"]
+__all__ = ["Measurement", "measure", "wheel_kinematics", "wheel_centre_velocity"]
+
+#: Below this speed (m/s) the slip estimated from encoders and velocity is regularized
+#: (linear in the slip velocity), as a sensor-side estimate must be at rest.
+DEFAULT_SLIP_SPEED = 0.1
 
 _GRAVITY = np.array([0.0, 0.0, -9.81])
 
@@ -35,3 +42,62 @@ def measure(physics) -> Measurement:
         acceleration=physics.to_body_frame(accel_world[:2]),
         steer=data.qpos[["front_left_steer", "front_right_steer"]].copy(),
     )
+
+
+@dataclasses.dataclass
+class Measurement:
+    """What a real rover measures at one control step (SI units, z-up yaw convention)."""
+
+    t: float  # s
+    position: np.ndarray  # (2,) C.G. in the world, m (GPS)
+    heading: float  # psi, rad
+    velocity: np.ndarray  # (2,) (v_x, v_y) in the body frame, m/s
+    yaw_rate: float  # r, rad/s (gyro)
+    wheel_speed: np.ndarray  # (4,) spin rates rear_l, rear_r, front_l, front_r, rad/s
+    motor_torque: np.ndarray  # (2,) motor torques applied over the last step, N m
+    sinkage: np.ndarray  # (4,) wheel sinkage, m
+    acceleration: np.ndarray  # (2,) horizontal body-frame acceleration (IMU), m/s^2
+    steer: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))  # casters, rad
+
+    def tracking_point(self, offset: float) -> np.ndarray:
+        return self.position + offset * np.array([math.cos(self.heading), math.sin(self.heading)])
+
+
+def wheel_positions(rover: RoverParams) -> np.ndarray:
+    """(4, 2) wheel centres in the body frame: rear_l, rear_r, front_l, front_r."""
+    e = rover.half_track
+    return np.array(
+        [
+            [-rover.rear_axle, e],
+            [-rover.rear_axle, -e],
+            [rover.front_axle, e],
+            [rover.front_axle, -e],
+        ]
+    )
+
+
+def wheel_centre_velocity(m, rover: RoverParams) -> np.ndarray:
+    """(2, 4) body-frame velocity of each wheel centre: body velocity + r x position."""
+    pos = wheel_positions(rover)
+    return np.array(
+        [m.velocity[0] - m.yaw_rate * pos[:, 1], m.velocity[1] + m.yaw_rate * pos[:, 0]]
+    )
+
+
+def wheel_kinematics(m, rover: RoverParams = ROVER, v0: float = DEFAULT_SLIP_SPEED):
+    """Slip (E6, regularized as in the coupling) and slip angle (E5) of each wheel.
+
+    Wheel-centre velocity = body velocity + r x position, in each wheel's own frame (casters
+    turned by their steering angle); rim speed R omega from the wheel encoders.
+    """
+    v = wheel_centre_velocity(m, rover)
+    steer = np.concatenate([[0.0, 0.0], m.steer])
+    c, s = np.cos(steer), np.sin(steer)
+    v_long = c * v[0] + s * v[1]
+    v_lat = -s * v[0] + c * v[1]
+    rim = rover.wheel_radius * m.wheel_speed
+    direction = np.where(rim + v_long >= 0, 1.0, -1.0)
+    vl, rm = direction * v_long, direction * rim
+    slip = np.clip((rm - vl) / np.maximum(np.maximum(np.abs(rm), np.abs(vl)), v0), -1.0, 1 - 1e-9)
+    alpha = np.arctan2(v_lat, np.maximum(np.abs(v_long), v0))
+    return slip, alpha, steer, direction

@@ -1,5 +1,9 @@
-"""From the planner's polyline to a reference the rover can follow (docs/model.md, R1-R4).
+"""Timed paths, and from the planner's polyline to a reference the rover can follow
+(docs/model.md, R1-R4).
 
+* :class:`Reference`: a polyline on a time schedule, the one timed-path type: the
+  planner's result, the controllers' reference, the ``follow_path`` task and the figures
+  move a point along a path in time with it.
 * :func:`smooth_path`: each corner of the polyline becomes a circular arc (a fillet) tangent
   to both segments, of the radius the lateral-acceleration limit asks for at the nominal
   speed, shrunk where the segments are short or where the arc would come closer to an
@@ -21,10 +25,11 @@ import math
 
 import numpy as np
 
-from terramj.control.base import Reference, speed_profile
 from terramj.obstacles import surface_distance
 
 __all__ = [
+    "Reference",
+    "speed_profile",
     "smooth_path",
     "timed_reference",
     "retimed",
@@ -32,6 +37,105 @@ __all__ = [
     "path_speed_limit",
     "contour_error",
 ]
+
+
+def speed_profile(ds, limit, start_speed: float, accel: float, brake: float) -> np.ndarray:
+    """The forward-backward pass (docs/model.md R2): speeds (m/s) at samples ``ds`` (m) apart
+    that stay under ``limit`` (one per sample), start at ``start_speed`` (at most the first
+    limit) and change by at most ``accel`` forward and ``brake`` backward (m/s^2):
+    v_i^2 <= v_(i-1)^2 + 2 accel ds and v_i^2 <= v_(i+1)^2 + 2 brake ds."""
+    v = np.array(limit, dtype=np.float64)
+    v[0] = min(v[0], start_speed)
+    for i in range(1, len(v)):  # accelerate
+        v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2 * accel * ds[i - 1]))
+    for i in range(len(v) - 2, -1, -1):  # brake
+        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2 * brake * ds[i]))
+    return v
+
+
+class Reference:
+    """A polyline traversed on a time schedule: ``waypoints`` (N, 2) m at ``times`` (N,) s.
+
+    A schedule timed by a speed profile (:func:`terramj.trajectory.timed_reference`) also
+    carries ``speed``, the scheduled speed at each waypoint, and ``speed_limit``, the path's
+    own limit there (curvature and nominal speed, without the acceleration phases: what a
+    governor may catch up to); both m/s, None otherwise.
+    """
+
+    def __init__(self, waypoints, times, speed=None, speed_limit=None):
+        self.waypoints = np.asarray(waypoints, dtype=np.float64)
+        self.times = np.asarray(times, dtype=np.float64)
+        if self.waypoints.ndim != 2 or self.waypoints.shape[1] != 2 or len(self.waypoints) < 2:
+            raise ValueError("waypoints must be an (N >= 2) x 2 array")
+        if self.times.shape != (len(self.waypoints),) or np.any(np.diff(self.times) <= 0):
+            raise ValueError("times must be increasing, one per waypoint")
+        self.speed = None if speed is None else np.asarray(speed, dtype=np.float64)
+        self.speed_limit = (
+            None if speed_limit is None else np.asarray(speed_limit, dtype=np.float64)
+        )
+
+    @classmethod
+    def from_path(
+        cls,
+        waypoints,
+        speed: float,
+        accel: float = 0.5,
+        t0: float = 0.0,
+        start_speed: float = 0.0,
+        corner_gain: float = 2.0,
+        samples_per_m: float = 2.0,
+    ) -> Reference:
+        """Retime a polyline with an acceleration-limited speed profile.
+
+        Starts at ``start_speed``, accelerates and decelerates at ``accel`` (m/s^2) toward
+        ``speed``, and slows at each corner of turning angle dtheta (rad) to
+        speed / (1 + corner_gain dtheta); it ends at rest. The planner's schedule assumes
+        the nominal speed from t0 on; a rover at rest, or one at a sharp corner on loose sand,
+        cannot follow that, so the closed loop follows this schedule instead.
+        """
+        if not (speed > 0 and accel > 0 and start_speed >= 0):
+            raise ValueError("speed and accel must be > 0 and start_speed >= 0")
+        pts = np.asarray(waypoints, dtype=np.float64)
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        keep = np.concatenate([[True], seg > 1e-9])
+        pts = pts[keep]
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(seg)])
+        n = max(int(arc[-1] * samples_per_m), 2)
+        s = np.unique(np.concatenate([arc, np.linspace(0.0, arc[-1], n)]))
+        limit = np.full(s.shape, float(speed))
+        heading = np.arctan2(np.diff(pts[:, 1]), np.diff(pts[:, 0]))
+        for k in range(1, len(pts) - 1):
+            turn = abs(math.remainder(heading[k] - heading[k - 1], 2 * math.pi))
+            limit[np.searchsorted(s, arc[k])] = speed / (1.0 + corner_gain * turn)
+        limit[-1] = 0.0
+        v = np.maximum(
+            speed_profile(np.diff(s), limit, min(start_speed, speed), accel, accel), 0.05
+        )
+        dt = np.diff(s) / (0.5 * (v[1:] + v[:-1]))
+        times = t0 + np.concatenate([[0.0], np.cumsum(dt)])
+        xy = np.stack([np.interp(s, arc, pts[:, 0]), np.interp(s, arc, pts[:, 1])], axis=1)
+        return cls(xy, times)
+
+    @property
+    def end_time(self) -> float:
+        return float(self.times[-1])
+
+    def position(self, t):
+        t = np.asarray(t, dtype=np.float64)
+        return np.stack(
+            [
+                np.interp(t, self.times, self.waypoints[:, 0]),
+                np.interp(t, self.times, self.waypoints[:, 1]),
+            ],
+            axis=-1,
+        )
+
+    def velocity(self, t: float) -> np.ndarray:
+        if t < self.times[0] or t >= self.times[-1]:
+            return np.zeros(2)
+        k = int(np.searchsorted(self.times, t, side="right") - 1)
+        return (self.waypoints[k + 1] - self.waypoints[k]) / (self.times[k + 1] - self.times[k])
 
 
 def _segment_samples(a, b, spacing):

@@ -86,6 +86,35 @@ def test_moving_clearance_is_taken_where_an_accelerating_rover_arrives():
         PlanningProblem((0.0, 50.0), (100.0, 50.0), start_speed=0.5)
 
 
+def test_risk_field_is_the_integrand_of_the_kernels_j2():
+    """The figures' risk field (PlanningProblem.risk, numpy) integrated in time along a
+    straight path at 2 m/s equals the compiled kernel's J2, with a static obstacle, an
+    entrapment region and a moving obstacle; the goal field is |X - X_g|^2."""
+    v = 2.0
+    obstacles = (
+        Obstacle((30.0, 52.0), 1.5),
+        EntrapmentRegion((60.0, 48.0), 3.0),
+        Obstacle((45.0, 40.0), 1.0, velocity=(0.0, 0.5)),
+    )
+    problem = PlanningProblem(
+        (0.0, 50.0),
+        (100.0, 50.0),
+        obstacles,
+        speed=v,
+        ds=0.05,
+        moving_dt=0.01,
+        footprint=0.0,
+        margin=0.0,
+    )
+    j2 = problem.evaluate(np.array([[0.0, 50.0], [100.0, 50.0]]), goal_leg=False)[0, 2]
+    s = np.arange(0.0, 100.0, 0.01) + 0.005
+    pts = np.column_stack([s, np.full_like(s, 50.0)])
+    times = s / v
+    integrand = np.array([problem.risk(p, t) for p, t in zip(pts, times)])
+    assert j2 == pytest.approx(np.sum(integrand) * 0.01 / v, rel=2e-3)
+    assert problem.goal_cost([[3.0, 54.0]]) == pytest.approx([97.0**2 + 16.0])
+
+
 def test_visibility_optimum_around_one_circle_matches_closed_form():
     rho, a = 10.0, 40.0  # start and goal at distance a on either side of a circle
     length, path = shortest_path((10.0, 50.0), (90.0, 50.0), [(50.0, 50.0)], [rho])

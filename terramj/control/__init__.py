@@ -6,9 +6,11 @@ controller.reset(Reference(plan_result.waypoints, plan_result.times))
 action = controller(measurement)     # rear motor commands [left, right] in [-1, 1]
 """
 
-from terramj.control.base import Controller, Measurement, Reference
+from terramj.control.base import Controller
 from terramj.control.kanayama import Kanayama
 from terramj.control.sliding import EISMCRBF, GWNNController, Type2FuzzySMC
+from terramj.sensing import Measurement
+from terramj.trajectory import Reference
 
 __all__ = ["make", "CONTROLLERS", "Controller", "Measurement", "Reference"]
 

@@ -27,177 +27,12 @@ import math
 import numpy as np
 
 from terramj.rover import ROVER, RoverParams
+from terramj.sensing import Measurement, wheel_centre_velocity
+from terramj.trajectory import Reference
 
-#: Below this speed (m/s) the slip estimated from encoders and velocity is regularized
-#: (linear in the slip velocity), as a sensor-side estimate must be at rest.
-DEFAULT_SLIP_SPEED = 0.1
-
-__all__ = [
-    "Measurement",
-    "Reference",
-    "Controller",
-    "TractionLimit",
-    "speed_profile",
-    "wheel_kinematics",
-]
-
-
-@dataclasses.dataclass
-class Measurement:
-    """What a real rover measures at one control step (SI units, z-up yaw convention)."""
-
-    t: float  # s
-    position: np.ndarray  # (2,) C.G. in the world, m (GPS)
-    heading: float  # psi, rad
-    velocity: np.ndarray  # (2,) (v_x, v_y) in the body frame, m/s
-    yaw_rate: float  # r, rad/s (gyro)
-    wheel_speed: np.ndarray  # (4,) spin rates rear_l, rear_r, front_l, front_r, rad/s
-    motor_torque: np.ndarray  # (2,) motor torques applied over the last step, N m
-    sinkage: np.ndarray  # (4,) wheel sinkage, m
-    acceleration: np.ndarray  # (2,) horizontal body-frame acceleration (IMU), m/s^2
-    steer: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))  # casters, rad
-
-    def tracking_point(self, offset: float) -> np.ndarray:
-        return self.position + offset * np.array([math.cos(self.heading), math.sin(self.heading)])
-
-
-def _wheel_positions(rover: RoverParams) -> np.ndarray:
-    """(4, 2) wheel centres in the body frame: rear_l, rear_r, front_l, front_r."""
-    e = rover.half_track
-    return np.array(
-        [
-            [-rover.rear_axle, e],
-            [-rover.rear_axle, -e],
-            [rover.front_axle, e],
-            [rover.front_axle, -e],
-        ]
-    )
-
-
-def _wheel_centre_velocity(m, rover: RoverParams) -> np.ndarray:
-    """(2, 4) body-frame velocity of each wheel centre: body velocity + r x position."""
-    pos = _wheel_positions(rover)
-    return np.array(
-        [m.velocity[0] - m.yaw_rate * pos[:, 1], m.velocity[1] + m.yaw_rate * pos[:, 0]]
-    )
-
-
-def wheel_kinematics(m, rover: RoverParams = ROVER, v0: float = DEFAULT_SLIP_SPEED):
-    """Slip (E6, regularized as in the coupling) and slip angle (E5) of each wheel.
-
-    Wheel-centre velocity = body velocity + r x position, in each wheel's own frame (casters
-    turned by their steering angle); rim speed R omega from the wheel encoders.
-    """
-    v = _wheel_centre_velocity(m, rover)
-    steer = np.concatenate([[0.0, 0.0], m.steer])
-    c, s = np.cos(steer), np.sin(steer)
-    v_long = c * v[0] + s * v[1]
-    v_lat = -s * v[0] + c * v[1]
-    rim = rover.wheel_radius * m.wheel_speed
-    direction = np.where(rim + v_long >= 0, 1.0, -1.0)
-    vl, rm = direction * v_long, direction * rim
-    slip = np.clip((rm - vl) / np.maximum(np.maximum(np.abs(rm), np.abs(vl)), v0), -1.0, 1 - 1e-9)
-    alpha = np.arctan2(v_lat, np.maximum(np.abs(v_long), v0))
-    return slip, alpha, steer, direction
-
-
-def speed_profile(ds, limit, start_speed: float, accel: float, brake: float) -> np.ndarray:
-    """The forward-backward pass (docs/model.md R2): speeds (m/s) at samples ``ds`` (m) apart
-    that stay under ``limit`` (one per sample), start at ``start_speed`` (at most the first
-    limit) and change by at most ``accel`` forward and ``brake`` backward (m/s^2):
-    v_i^2 <= v_(i-1)^2 + 2 accel ds and v_i^2 <= v_(i+1)^2 + 2 brake ds."""
-    v = np.array(limit, dtype=np.float64)
-    v[0] = min(v[0], start_speed)
-    for i in range(1, len(v)):  # accelerate
-        v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2 * accel * ds[i - 1]))
-    for i in range(len(v) - 2, -1, -1):  # brake
-        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2 * brake * ds[i]))
-    return v
-
-
-class Reference:
-    """A polyline traversed on a time schedule: ``waypoints`` (N, 2) m at ``times`` (N,) s.
-
-    A schedule timed by a speed profile (:func:`terramj.trajectory.timed_reference`) also
-    carries ``speed``, the scheduled speed at each waypoint, and ``speed_limit``, the path's
-    own limit there (curvature and nominal speed, without the acceleration phases: what a
-    governor may catch up to); both m/s, None otherwise.
-    """
-
-    def __init__(self, waypoints, times, speed=None, speed_limit=None):
-        self.waypoints = np.asarray(waypoints, dtype=np.float64)
-        self.times = np.asarray(times, dtype=np.float64)
-        if self.waypoints.ndim != 2 or self.waypoints.shape[1] != 2 or len(self.waypoints) < 2:
-            raise ValueError("waypoints must be an (N >= 2) x 2 array")
-        if self.times.shape != (len(self.waypoints),) or np.any(np.diff(self.times) <= 0):
-            raise ValueError("times must be increasing, one per waypoint")
-        self.speed = None if speed is None else np.asarray(speed, dtype=np.float64)
-        self.speed_limit = (
-            None if speed_limit is None else np.asarray(speed_limit, dtype=np.float64)
-        )
-
-    @classmethod
-    def from_path(
-        cls,
-        waypoints,
-        speed: float,
-        accel: float = 0.5,
-        t0: float = 0.0,
-        start_speed: float = 0.0,
-        corner_gain: float = 2.0,
-        samples_per_m: float = 2.0,
-    ) -> Reference:
-        """Retime a polyline with an acceleration-limited speed profile.
-
-        Starts at ``start_speed``, accelerates and decelerates at ``accel`` (m/s^2) toward
-        ``speed``, and slows at each corner of turning angle dtheta (rad) to
-        speed / (1 + corner_gain dtheta); it ends at rest. The planner's schedule assumes
-        the nominal speed from t0 on; a rover at rest, or one at a sharp corner on loose sand,
-        cannot follow that, so the closed loop follows this schedule instead.
-        """
-        if not (speed > 0 and accel > 0 and start_speed >= 0):
-            raise ValueError("speed and accel must be > 0 and start_speed >= 0")
-        pts = np.asarray(waypoints, dtype=np.float64)
-        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        keep = np.concatenate([[True], seg > 1e-9])
-        pts = pts[keep]
-        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        arc = np.concatenate([[0.0], np.cumsum(seg)])
-        n = max(int(arc[-1] * samples_per_m), 2)
-        s = np.unique(np.concatenate([arc, np.linspace(0.0, arc[-1], n)]))
-        limit = np.full(s.shape, float(speed))
-        heading = np.arctan2(np.diff(pts[:, 1]), np.diff(pts[:, 0]))
-        for k in range(1, len(pts) - 1):
-            turn = abs(math.remainder(heading[k] - heading[k - 1], 2 * math.pi))
-            limit[np.searchsorted(s, arc[k])] = speed / (1.0 + corner_gain * turn)
-        limit[-1] = 0.0
-        v = np.maximum(
-            speed_profile(np.diff(s), limit, min(start_speed, speed), accel, accel), 0.05
-        )
-        dt = np.diff(s) / (0.5 * (v[1:] + v[:-1]))
-        times = t0 + np.concatenate([[0.0], np.cumsum(dt)])
-        xy = np.stack([np.interp(s, arc, pts[:, 0]), np.interp(s, arc, pts[:, 1])], axis=1)
-        return cls(xy, times)
-
-    @property
-    def end_time(self) -> float:
-        return float(self.times[-1])
-
-    def position(self, t):
-        t = np.asarray(t, dtype=np.float64)
-        return np.stack(
-            [
-                np.interp(t, self.times, self.waypoints[:, 0]),
-                np.interp(t, self.times, self.waypoints[:, 1]),
-            ],
-            axis=-1,
-        )
-
-    def velocity(self, t: float) -> np.ndarray:
-        if t < self.times[0] or t >= self.times[-1]:
-            return np.zeros(2)
-        k = int(np.searchsorted(self.times, t, side="right") - 1)
-        return (self.waypoints[k + 1] - self.waypoints[k]) / (self.times[k + 1] - self.times[k])
+# Measurement (terramj.sensing) and Reference (terramj.trajectory) are re-exported: the
+# controller protocol is written in them
+__all__ = ["Measurement", "Reference", "Controller", "TractionLimit"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -305,7 +140,7 @@ class Controller:
         """
         tc = self.traction
         rover = self.rover
-        v = _wheel_centre_velocity(m, rover)[0, :2]  # the driven wheels, forward
+        v = wheel_centre_velocity(m, rover)[0, :2]  # the driven wheels, forward
         direction = np.where(m.wheel_speed[:2] >= 0.0, 1.0, -1.0)
         speed = np.maximum(direction * v, tc.min_speed)
         omega_star = speed / (rover.wheel_radius * (1.0 - tc.peak_slip))

@@ -37,7 +37,8 @@ from terramj.control.approximators import (
     IntervalType2Fuzzy,
     MexicanHatWavelets,
 )
-from terramj.control.base import Controller, Measurement
+from terramj.control.base import Controller
+from terramj.sensing import Measurement
 
 __all__ = ["AdaptiveSlidingMode", "EISMCRBF", "Type2FuzzySMC", "GWNNController"]
 

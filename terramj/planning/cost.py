@@ -283,6 +283,26 @@ class PlanningProblem:
             horizon=self.horizon,
         )
 
+    def goal_cost(self, points) -> np.ndarray:
+        """J1's integrand at ``points`` (..., 2): |X - X_g|^2, m^2 (Fig. 4)."""
+        return np.sum((np.asarray(points, dtype=np.float64) - self.goal) ** 2, axis=-1)
+
+    def risk(self, points, t=None) -> np.ndarray:
+        """J2's integrand at ``points`` (..., 2): sum_i exp(-kappa d_i^2), d_i the distance
+        (m, 0 inside) to the surface of obstacle or region i, moving ones where they are at
+        absolute time t (s, default t0) (Fig. 5). The kernel's cut-off (kappa d^2 >= 40
+        counts 0) is kept."""
+        pts = np.asarray(points, dtype=np.float64)
+        t = self.t0 if t is None else float(t)
+        centres = [self.static_centers]
+        if self.moving:
+            centres.append(np.array([o.position(t, tuple(self.bounds)) for o in self.moving]))
+        centres = np.vstack(centres).reshape(-1, 2)
+        radii = np.concatenate([self.static_radii, self.moving_radii])
+        d = np.maximum(np.linalg.norm(pts[..., None, :] - centres, axis=-1) - radii, 0.0)
+        e = self.kappa * d * d
+        return np.where(e < 40.0, np.exp(-np.minimum(e, 40.0)), 0.0).sum(axis=-1)
+
     def evaluate(self, paths, goal_leg=True) -> np.ndarray:
         """(P, 5) columns cost, J1, J2, violation, min_clearance for paths (P, n, 2)."""
         paths = np.ascontiguousarray(paths, dtype=np.float64)

@@ -20,6 +20,7 @@ import numpy as np
 from terramj.obstacles import FIELD, surface_distance
 from terramj.planning import swarm
 from terramj.planning.cost import PlanningProblem
+from terramj.trajectory import Reference
 
 __all__ = ["plan", "replan", "PlanResult", "PlanningError", "METHODS"]
 
@@ -50,13 +51,13 @@ class PlanResult:
     method: str
     planner_time: float  # s, wall clock
 
+    def reference(self) -> Reference:
+        """The path on its schedule (linear in time between waypoints, at rest at the goal)."""
+        return Reference(self.waypoints, self.times)
+
     def position(self, t):
-        """Reference point on the path at absolute time(s) t (linear in time between
-        waypoints, at rest at the goal)."""
-        t = np.asarray(t, dtype=np.float64)
-        x = np.interp(t, self.times, self.waypoints[:, 0])
-        y = np.interp(t, self.times, self.waypoints[:, 1])
-        return np.stack([x, y], axis=-1)
+        """Point on the path at absolute time(s) t (s)."""
+        return self.reference().position(t)
 
 
 def _box(problem: PlanningProblem, n_points: int):

@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from terramj.outdir import write_atomic  # noqa: E402
+from terramj.planning.cost import PlanningProblem  # noqa: E402
 
 FIGURES = (
     "fig04_goal_cost",
@@ -34,21 +35,19 @@ FIGURES = (
 _WHEELS = ("rear left", "rear right", "front left", "front right")
 
 
-def _fields(world, kappa=0.5, w1=0.5, w2=0.5, grid=160):
+def _fields(world, grid=160):
+    """Fig. 4-6 from the planner's own cost (``PlanningProblem`` with its default kappa and
+    weights): J1's and J2's integrands over the field, and w1 J1 + w2 J2 each normalized."""
+    problem = PlanningProblem(
+        world.start, world.goal, tuple(world.obstacles) + tuple(world.entrapments), world.bounds
+    )
     x = np.linspace(0, world.bounds[0], grid)
     y = np.linspace(0, world.bounds[1], grid)
     X, Y = np.meshgrid(x, y)
     pts = np.stack([X, Y], axis=-1)
-    goal = np.asarray(world.goal)
-    j1 = np.sum((pts - goal) ** 2, axis=-1)
-    risk = np.zeros_like(j1)
-    pos, _ = world.obstacle_states(0.0)
-    centres = list(pos) + [e.center for e in world.entrapments]
-    radii = list(world.radii) + [e.radius for e in world.entrapments]
-    for c, r in zip(centres, radii):
-        d = np.maximum(np.linalg.norm(pts - np.asarray(c), axis=-1) - r, 0.0)
-        risk += np.exp(-kappa * d * d)
-    combined = w1 * j1 / j1.max() + w2 * risk / max(risk.max(), 1e-12)
+    j1 = problem.goal_cost(pts)
+    risk = problem.risk(pts, t=0.0)
+    combined = problem.w1 * j1 / j1.max() + problem.w2 * risk / max(risk.max(), 1e-12)
     return X, Y, j1, risk, combined
 
 
