@@ -6,6 +6,8 @@ env = tasks.load("rover", "drive", task_kwargs={"soil": "seed_sand", "random": 0
 
 from __future__ import annotations
 
+from dm_control.rl import control
+
 from terramj.tasks import rover
 
 _DOMAINS = {"rover": rover}
@@ -13,7 +15,12 @@ _DOMAINS = {"rover": rover}
 ALL_TASKS = tuple((domain, task) for domain in sorted(_DOMAINS) for task in _DOMAINS[domain].SUITE)
 
 
-def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None):
+def load(
+    domain_name: str,
+    task_name: str,
+    task_kwargs: dict | None = None,
+    environment_kwargs: dict | None = None,
+) -> control.Environment:
     """A ``control.Environment`` for ``domain_name``/``task_name``.
 
     task_kwargs go to the task factory (``soil``: preset name or Soil, ``random``: seed or

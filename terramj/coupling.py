@@ -186,8 +186,8 @@ def _couple(
         # kinematic values over the relaxation length L; implicit Euler, stable for any dt
         L = relaxation if relaxation > 0.0 else RELAXATION_OVER_K * soil_rows[row, _K_COLUMN]
         speed = math.sqrt(v_long * v_long + v_lat * v_lat)
-        ref = max(abs(rim), abs(v_long))
-        sx = (memory[k, 0] + dt * (rim - v_long) / L) / (1.0 + dt * ref / L)
+        slip_velocity, ref = tm.slip_terms(rim, v_long)
+        sx = (memory[k, 0] + dt * slip_velocity / L) / (1.0 + dt * ref / L)
         sy = (memory[k, 1] + dt * v_lat / L) / (1.0 + dt * speed / L)
         psi = (memory[k, 2] + dt * v_long / L) / (1.0 + dt * abs(v_long) / L)
         sx = min(max(sx, -1.0), 1.0)

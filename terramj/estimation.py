@@ -1,6 +1,7 @@
-"""Online estimation from what the rover measures: soil n and c, and the external disturbance.
+"""Online estimation from what the rover measures: soil n and c, and the external disturbance
+(docs/model.md X1-X3).
 
-Inputs are :class:`terramj.control.Measurement` fields only: motor torques, wheel spin rates,
+Inputs are :class:`terramj.sensing.Measurement` fields only: motor torques, wheel spin rates,
 body velocity, yaw rate, IMU acceleration, caster steering angles and wheel sinkage. The soil
 model's form is known (Bekker / Wong-Reece, ``terramechanics``), and so are its moduli kc and
 kphi, friction angle phi and shear modulus K. They come from a prior soil survey, such as a

@@ -16,7 +16,8 @@ until the goal (the C.G. within 1.5 m) or the give-up time. At every control ste
      schedule, it re-times the rest of the path from where the rover is (``retimes``);
   4. applies the disturbance through ``xfrc_applied`` and the controller's motor commands.
 
-Every control step is logged; :func:`metrics` computes the metrics of the public contract.
+Every control step is logged; :func:`metrics` computes the metrics of the public contract
+(docs/model.md Q1-Q6).
 """
 
 from __future__ import annotations
@@ -442,7 +443,7 @@ def metrics(
         "seed": result.config.seed,
         "reached_goal": bool(reached),
         "final_distance_m": final,
-        "rms_x_m": float(np.sqrt(np.mean(err[:, 0] ** 2))),  # E46
+        "rms_x_m": float(np.sqrt(np.mean(err[:, 0] ** 2))),  # Q1 (E46)
         "rms_y_m": float(np.sqrt(np.mean(err[:, 1] ** 2))),
         "max_error_m": float(np.max(np.linalg.norm(err, axis=1))),
         "min_clearance_m": float(np.min(log["clearance"])),

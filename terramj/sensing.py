@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from terramj.rover import ROVER, RoverParams
+from terramj.terramechanics import slip_terms
 
 __all__ = ["Measurement", "measure", "wheel_kinematics", "wheel_centre_velocity"]
 
@@ -85,7 +86,9 @@ def wheel_centre_velocity(m, rover: RoverParams) -> np.ndarray:
 
 
 def wheel_kinematics(m, rover: RoverParams = ROVER, v0: float = DEFAULT_SLIP_SPEED):
-    """Slip (E6, regularized as in the coupling) and slip angle (E5) of each wheel.
+    """Slip (E6, the coupling's law: ``terramechanics.slip_terms``, its reference speed
+    floored at ``v0`` m/s, as a sensor-side estimate without memory must be at rest) and slip
+    angle (E5) of each wheel.
 
     Wheel-centre velocity = body velocity + r x position, in each wheel's own frame (casters
     turned by their steering angle); rim speed R omega from the wheel encoders.
@@ -97,7 +100,7 @@ def wheel_kinematics(m, rover: RoverParams = ROVER, v0: float = DEFAULT_SLIP_SPE
     v_lat = -s * v[0] + c * v[1]
     rim = rover.wheel_radius * m.wheel_speed
     direction = np.where(rim + v_long >= 0, 1.0, -1.0)
-    vl, rm = direction * v_long, direction * rim
-    slip = np.clip((rm - vl) / np.maximum(np.maximum(np.abs(rm), np.abs(vl)), v0), -1.0, 1 - 1e-9)
+    terms = np.array([slip_terms(a, b) for a, b in zip(rim, v_long, strict=True)])
+    slip = np.clip(direction * terms[:, 0] / np.maximum(terms[:, 1], v0), -1.0, 1 - 1e-9)
     alpha = np.arctan2(v_lat, np.maximum(np.abs(v_long), v0))
     return slip, alpha, steer, direction

@@ -321,6 +321,18 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
+def slip_terms(rim, v_long):
+    """E6's slip (W5) as the ratio of two terms: the slip velocity R omega - V_x and the
+    reference speed max(|R omega|, |V_x|) (m/s; rim speed R omega and forward speed V_x of
+    the axle). For a wheel rolling forward, slip = (R omega - V_x) / max(|R omega|, |V_x|)
+    is S = 1 - V_x / (R omega) when driving and R omega / V_x - 1 when braking; rolling
+    backward, both terms are mirrored (times the travel direction -1). The one slip law:
+    the coupling's shear state relaxes toward their ratio (C3), the sensor-side estimate
+    takes it with the reference speed floored (``terramj.sensing.wheel_kinematics``)."""
+    return rim - v_long, max(abs(rim), abs(v_long))
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
 def kinematic_ratios(slip, tan_alpha):
     """(u, vx, vy) of ``_contact`` for a slip (E6, in [-1, 1)) and tan(slip angle) (E5).
 

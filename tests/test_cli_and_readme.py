@@ -156,3 +156,28 @@ def test_every_cited_document_is_in_the_repository():
     assert "docs/model.md" in cited
     missing = sorted(c for c in cited if not (ROOT / c).exists())
     assert not missing, missing
+
+
+def test_every_cited_equation_is_defined_in_the_model_document():
+    """A citation "docs/model.md W7" (or "R1-R4") names equations that docs/model.md defines
+    (as a bold **W7 ... entry), in the code, the MJCF and the README."""
+    model = (ROOT / "docs" / "model.md").read_text()
+    defined = set(re.findall(r"\*\*([A-Z]\d+b?)\b", model))
+    sources = [
+        p
+        for folder in ("terramj", "tasks", "assets")
+        for p in (ROOT / folder).rglob("*")
+        if p.suffix in (".py", ".xml")
+    ] + [ROOT / "README.md"]
+    cited = {}
+    for path in sources:
+        text = path.read_text(errors="replace")
+        for match in re.finditer(r"docs/model\.md([^)\n]{0,60})", text):
+            window = re.split(r"[;:.]\s", match.group(1))[0]
+            for a, b, hi in re.findall(r"\b([A-DF-Z])(\d+)(?:-[A-Z](\d+))?\b", window):
+                ids = [f"{a}{k}" for k in range(int(b), int(hi or b) + 1)]
+                for i in ids:
+                    cited.setdefault(i, path.relative_to(ROOT))
+    assert len(cited) >= 10
+    missing = {i: str(p) for i, p in cited.items() if i not in defined}
+    assert not missing, missing

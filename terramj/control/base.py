@@ -7,7 +7,7 @@ times, for the tracking point d_o ahead of the C.G.) and the rover parameters, t
 torque is converted to an action through the DC motor line (stall torque, back EMF) of
 :class:`terramj.rover.RoverParams` and clipped to [-1, 1].
 
-Structure (docs/model.md, control E32-E45):
+Structure (docs/model.md K2-K8; E32-E45):
   * outer kinematic loop on the tracking point P = G + d_o [cos psi, sin psi] (E18-E19): the
     point's velocity is fully actuated. With E15 without skid (v_y = d r), as E25's A has it,
     P' = M(psi) [v_x, r], M = [[cos psi, -(d + d_o) sin psi], [sin psi, (d + d_o) cos psi]].

@@ -1,4 +1,4 @@
-"""Two-stage swarm path planner (docs/model.md, planning E26-E31) and receding-horizon
+"""Two-stage swarm path planner (docs/model.md P1-P5; E26-E31) and receding-horizon
 re-planning.
 
 Stage 1 (global): a swarm minimizes E26 (``cost.PlanningProblem``) among the static
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -171,38 +172,38 @@ def _refine(problem, path, method, rng, n_particles, iterations, chaos, tol, pat
 
 
 def plan(
-    start,
-    goal,
-    obstacles,
-    bounds=FIELD,
-    method="capso",
-    seed=0,
+    start: Sequence[float],
+    goal: Sequence[float],
+    obstacles: Iterable,
+    bounds: Sequence[float] = FIELD,
+    method: str = "capso",
+    seed: int = 0,
     *,
-    waypoints=3,
-    n_particles=40,
-    iterations=300,
-    restarts=6,
-    refine_iterations=150,
-    refine_attempts=3,
-    speed=1.0,
-    horizon=None,
-    kappa=0.5,
-    w1=0.5,
-    w2=0.5,
-    w_length=1.0,
-    footprint=None,
-    margin=0.5,
-    chaos="sinusoidal",
-    alpha0=None,
-    gamma=0.985,
-    t0=0.0,
+    waypoints: int = 3,
+    n_particles: int = 40,
+    iterations: int = 300,
+    restarts: int = 6,
+    refine_iterations: int = 150,
+    refine_attempts: int = 3,
+    speed: float = 1.0,
+    horizon: float | None = None,
+    kappa: float = 0.5,
+    w1: float = 0.5,
+    w2: float = 0.5,
+    w_length: float = 1.0,
+    footprint: float | None = None,
+    margin: float = 0.5,
+    chaos: str = "sinusoidal",
+    alpha0: float | None = None,
+    gamma: float = 0.985,
+    t0: float = 0.0,
     init_path=None,
-    tol=1e-7,
-    patience=80,
-    snap=0.5,
-    raise_on_failure=True,
-    start_speed=None,
-    accel=None,
+    tol: float = 1e-7,
+    patience: int = 80,
+    snap: float = 0.5,
+    raise_on_failure: bool = True,
+    start_speed: float | None = None,
+    accel: float | None = None,
 ) -> PlanResult:
     """The shortest safe path from ``start`` to ``goal`` (m) among ``obstacles``.
 
@@ -336,7 +337,15 @@ def plan(
     return out
 
 
-def replan(previous: PlanResult, position, t0, obstacles, goal=None, bounds=FIELD, **options):
+def replan(
+    previous: PlanResult,
+    position: Sequence[float],
+    t0: float,
+    obstacles: Iterable,
+    goal: Sequence[float] | None = None,
+    bounds: Sequence[float] = FIELD,
+    **options,
+) -> PlanResult:
     """Receding-horizon re-planning from ``position`` at absolute time ``t0`` (s).
 
     Warm-started from the part of ``previous`` still ahead (the path from the nearest point

@@ -1,4 +1,4 @@
-"""One particle-swarm engine with several update rules (docs/model.md, planning E27-E31).
+"""One particle-swarm engine with several update rules (docs/model.md P4; E27-E31).
 
 Rules (``rule``):
   * ``"pso"``: E27-E28, v <- v + alpha chi1 (p_i - x) + beta chi2 (g - x), x <- x + v, with
