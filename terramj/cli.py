@@ -142,17 +142,58 @@ def _cmd_compare(args) -> int:
 
     def job(out):
         comparison = run_comparison(
-            seeds=tuple(range(args.seeds)),
-            soil=args.soil,
-            layout=args.layout,
-            disturbance=args.disturbance,
+            conditions=args.conditions,
+            controllers=args.controllers,
+            seeds=args.seeds,
+            workers=args.workers,
+            extra={"layout": args.layout},
         )
         write_comparison(out, comparison)
         print(markdown(comparison))
-        print(f"wrote {out / 'comparison.json'} and {out / 'comparison.md'}")
+        print(f"wrote {out / 'comparison.json'}, {out / 'comparison.md'} and the box plots")
         return 0
 
-    return _in_folder(args, "compare", ("comparison.json", "comparison.md"), job)
+    return _in_folder(args, "compare", ("comparison.json", "comparison.md", "box_*.png"), job)
+
+
+def _names(valid, what, resolve=None):
+    """argparse type: a comma-separated list of names from ``valid`` (``resolve`` expands
+    and checks them instead, raising ValueError)."""
+
+    def parse(text):
+        names = [n.strip() for n in text.split(",") if n.strip()]
+        if not names:
+            raise argparse.ArgumentTypeError(f"no {what} given")
+        if resolve is not None:
+            try:
+                return resolve(names)
+            except ValueError as exc:
+                raise argparse.ArgumentTypeError(str(exc)) from None
+        for n in names:
+            if n not in valid:
+                raise argparse.ArgumentTypeError(
+                    f"unknown {what} {n!r}; valid {what}s: {', '.join(valid)}"
+                )
+        return tuple(dict.fromkeys(names))
+
+    return parse
+
+
+def _seed_list(text: str) -> tuple[int, ...]:
+    """argparse type: seeds as "0-9", "0,3,5" or a mix ("0-4,7")."""
+    seeds = []
+    for part in (p.strip() for p in text.split(",")):
+        if not part:
+            continue
+        lo, sep, hi = part.partition("-")
+        first = _seed(lo)
+        last = _seed(hi) if sep else first
+        if last < first:
+            raise argparse.ArgumentTypeError(f"empty seed range: {part!r}")
+        seeds.extend(range(first, last + 1))
+    if not seeds:
+        raise argparse.ArgumentTypeError(f"no seeds in {text!r}")
+    return tuple(dict.fromkeys(seeds))
 
 
 def _data_and_wheel(args, command):
@@ -432,10 +473,34 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument(
         "--force", action="store_true", help="replace the results of an earlier comparison in --out"
     )
-    cmp_.add_argument("--seeds", type=_positive_int, default=5, help="seeds 0..N-1 (default 5)")
-    cmp_.add_argument("--soil", type=_choice(list(PRESETS), "soil"), default="seed_sand")
+    from terramj.conditions import CONDITIONS, GROUPS, resolve
+    from terramj.control import CONTROLLERS
+
+    cmp_.add_argument(
+        "--conditions",
+        type=_names(None, "condition", resolve),
+        default=tuple(CONDITIONS),
+        help="comma-separated conditions (default all): " + ", ".join([*CONDITIONS, *GROUPS]),
+    )
+    cmp_.add_argument(
+        "--controllers",
+        type=_names(list(CONTROLLERS), "controller"),
+        default=tuple(CONTROLLERS),
+        help="comma-separated controllers (default all): " + ", ".join(CONTROLLERS),
+    )
+    cmp_.add_argument(
+        "--seeds",
+        type=_seed_list,
+        default=tuple(range(10)),
+        help='seeds, e.g. "0-9" (the default) or "0,3,5"',
+    )
+    cmp_.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        help="worker processes (default: the machine's cores)",
+    )
     cmp_.add_argument("--layout", type=_choice(list(LAYOUTS), "layout"), default="reference")
-    disturbance_option(cmp_)
     cmp_.set_defaults(func=_cmd_compare)
     from terramj.singlewheel import CALIBRATION_CSV, RIG_WHEEL
 

@@ -1,26 +1,66 @@
-"""``terramj compare``: every controller on the same scenario, soil, disturbance and seeds.
+"""``terramj compare``: conditions x controllers x seeds, the same scenario for every
+controller, statistics and paired tests.
 
-Writes ``comparison.json`` ({"controllers": {name: {metric: {"mean", "std", "values"}}}}) and
-``comparison.md``: our Table 3 next to the reference's printed numbers, with the maximum
-error, time to goal, control effort and wall time.
+Every run is independent (a condition, a controller, a seed: :func:`run_one`), so the runs
+go to a pool of worker processes; the results do not depend on the number of workers (the
+runs are seeded and deterministic, and they are ordered by condition, controller and seed
+whatever order they finish in). A run that fails is recorded with its error, never dropped.
+
+``comparison.json``::
+
+    {"conditions": {COND: {"description": ...,
+                           "controllers": {NAME: {METRIC: {"mean", "std", "ci95", "values"},
+                                                  "reached": k, "runs": n}},
+                           "tests": {NAME: {METRIC: {"vs", "p_value",
+                                                     "median_difference", "pairs"}}}}},
+     "runs": [{"condition", "controller", "seed", "status", "error", METRIC...}, ...],
+     "seeds": [...], "controllers": [...]}
+
+``values`` are per seed, in the order of ``seeds`` (None where a run has no value: no time
+to goal when it did not arrive, nothing when it failed); mean, std and the 95 % confidence
+half-width (Student t) are over the values there are. ``tests``: paired two-sided Wilcoxon
+signed-rank tests (scipy) of ``eismc_rbf`` against every other controller over the seeds
+where both have a value; ``median_difference`` is eismc_rbf minus the other (negative: lower
+for eismc_rbf). ``comparison.md``: a table per condition, the best mean of each column in
+bold, the reference's Table 3 beside the ``reference`` condition; ``box_COND.png``: the
+contour rms per controller.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import json
+import math
+import os
 import pathlib
 import statistics
+import sys
+import time
 
+import numpy as np
+from scipy import stats as scipy_stats
+
+from terramj.conditions import CONDITIONS
 from terramj.control import CONTROLLERS
-from terramj.experiment import ExperimentConfig, run_experiment
+from terramj.experiment import run_experiment
 from terramj.outdir import write_atomic
+
+__all__ = [
+    "REFERENCE_TABLE3",
+    "METRICS",
+    "TESTED_METRICS",
+    "run_one",
+    "run_comparison",
+    "paired_test",
+    "markdown",
+    "write_comparison",
+]
 
 #: The reference's Table 3 as printed (docs/model.md): rms X (m), rms Y (m), time (s).
 REFERENCE_TABLE3 = {
     "eismc_rbf": (0.07, 0.09, 5.42),
     "type2_fuzzy": (0.13, 0.11, 5.16),
     "gwnn": (0.21, 0.18, 6.03),
-    "kanayama": (None, None, None),
 }
 METRICS = (
     "rms_x_m",
@@ -33,45 +73,143 @@ METRICS = (
     "time_to_goal_s",
     "governor_delay_s",
     "control_effort",
+    "slip_mean",
     "min_clearance_m",
     "collisions",
-    "retimes",
+    "yields",
+    "replans",
     "wall_time_s",
 )
+#: Metrics tested pairwise (Wilcoxon) against eismc_rbf.
+TESTED_METRICS = ("contour_rms_m", "rms_x_m", "rms_y_m", "time_to_goal_s", "control_effort")
+BASELINE = "eismc_rbf"
+#: Fields that measure the machine, not the run: they differ between identical runs.
+TIMING_FIELDS = ("wall_time_s", "planner_time_s")
 
 
-def _stats(values):
-    values = [v for v in values if v is not None]
-    if not values:
-        return {"mean": None, "std": None, "values": []}
+def run_one(condition: str, controller: str, seed: int, extra: dict | None = None) -> dict:
+    """One run: its metrics, with ``status`` "ok" (it ran to its end, at the goal or not) or
+    "error" (the exception's text in ``error``)."""
+    head = {"condition": condition, "controller": controller, "seed": int(seed)}
+    try:
+        config = CONDITIONS[condition].config(controller, seed, **(extra or {}))
+        metrics = run_experiment(config).metrics
+    except Exception as exc:  # a failed run is a result: recorded, never dropped
+        return {**head, "status": "error", "error": f"{type(exc).__name__}: {exc}"}
+    return {**head, "status": "ok", "error": None, **metrics}
+
+
+def _run_task(task):
+    return run_one(*task)
+
+
+def _stats(values) -> dict:
+    there = [float(v) for v in values if v is not None]
+    out = {"mean": None, "std": None, "ci95": None, "values": list(values)}
+    if there:
+        out["mean"] = statistics.fmean(there)
+        out["std"] = statistics.stdev(there) if len(there) > 1 else 0.0
+        if len(there) > 1:
+            t = float(scipy_stats.t.ppf(0.975, len(there) - 1))
+            out["ci95"] = t * out["std"] / math.sqrt(len(there))
+    return out
+
+
+def paired_test(a, b) -> dict:
+    """Two-sided Wilcoxon signed-rank test of paired samples ``a`` and ``b`` (None where a
+    value is missing; those pairs are left out). p_value None with fewer than one non-zero
+    difference (no test possible)."""
+    pairs = [(x, y) for x, y in zip(a, b, strict=True) if x is not None and y is not None]
+    diff = np.array([x - y for x, y in pairs], dtype=np.float64)
+    out = {"p_value": None, "median_difference": None, "pairs": len(pairs)}
+    if len(pairs):
+        out["median_difference"] = float(np.median(diff))
+    if np.count_nonzero(diff):
+        out["p_value"] = float(scipy_stats.wilcoxon(diff).pvalue)
+    return out
+
+
+def _progress_line(done, total, started):
+    elapsed = time.perf_counter() - started
+    eta = elapsed / done * (total - done) if done else float("nan")
+    width = 30
+    bar = "#" * int(width * done / total) + "-" * (width - int(width * done / total))
+    return f"\r[{bar}] {done}/{total} runs, {elapsed:.0f} s, ETA {eta:.0f} s"
+
+
+def run_comparison(
+    conditions=tuple(CONDITIONS),
+    controllers=tuple(CONTROLLERS),
+    seeds=tuple(range(10)),
+    workers: int | None = None,
+    progress=None,
+    extra: dict | None = None,
+) -> dict:
+    """Every (condition, controller, seed) run, on ``workers`` processes (default: the
+    machine's cores; 1: in this process), and the statistics. ``extra``: ExperimentConfig
+    fields for every run (layout, duration, ...). ``progress(done, total, started)`` after
+    each run; default a progress bar on stderr."""
+    tasks = [(c, n, int(s), extra) for c in conditions for n in controllers for s in seeds]
+    workers = max(1, min(int(workers or os.cpu_count() or 1), len(tasks) or 1))
+    if progress is None:
+
+        def progress(done, total, started):
+            sys.stderr.write(_progress_line(done, total, started))
+            if done == total:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
+
+    started = time.perf_counter()
+    results = {}
+    if workers == 1:
+        for task in tasks:
+            results[task[:3]] = _run_task(task)
+            progress(len(results), len(tasks), started)
+    else:
+        with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(_run_task, task): task[:3] for task in tasks}
+            for future in concurrent.futures.as_completed(futures):
+                results[futures[future]] = future.result()
+                progress(len(results), len(tasks), started)
+    runs = [results[task[:3]] for task in tasks]  # condition, controller, seed order
+    return summarize(runs, conditions, controllers, seeds)
+
+
+def summarize(runs, conditions, controllers, seeds) -> dict:
+    """The statistics and tests of ``runs`` (see the module's docstring)."""
+    index = {(r["condition"], r["controller"], r["seed"]): r for r in runs}
+    out = {}
+    for c in conditions:
+        table = {}
+        for name in controllers:
+            rs = [index[(c, name, int(s))] for s in seeds]
+            entry = {key: _stats([r.get(key) for r in rs]) for key in METRICS}
+            entry["reached"] = sum(bool(r.get("reached_goal")) for r in rs)
+            entry["collision_free"] = sum(
+                bool(r.get("reached_goal")) and r.get("collisions") == 0 for r in rs
+            )
+            entry["errors"] = sum(r["status"] != "ok" for r in rs)
+            entry["runs"] = len(rs)
+            table[name] = entry
+        tests = {}
+        if BASELINE in controllers:
+            for name in controllers:
+                if name == BASELINE:
+                    continue
+                tests[name] = {
+                    key: {
+                        "vs": BASELINE,
+                        **paired_test(table[BASELINE][key]["values"], table[name][key]["values"]),
+                    }
+                    for key in TESTED_METRICS
+                }
+        out[c] = {"description": CONDITIONS[c].description, "controllers": table, "tests": tests}
     return {
-        "mean": statistics.fmean(values),
-        "std": statistics.stdev(values) if len(values) > 1 else 0.0,
-        "values": values,
+        "conditions": out,
+        "runs": runs,
+        "seeds": [int(s) for s in seeds],
+        "controllers": list(controllers),
     }
-
-
-def run_comparison(seeds=(0, 1, 2, 3, 4), controllers=tuple(CONTROLLERS), progress=print, **config):
-    runs = {}
-    for name in controllers:
-        runs[name] = []
-        for seed in seeds:
-            result = run_experiment(ExperimentConfig(controller=name, seed=seed, **config))
-            runs[name].append(result.metrics)
-            if progress:
-                m = result.metrics
-                progress(
-                    f"{name:<12} seed {seed}: rms x {m['rms_x_m']:.3f} m, rms y "
-                    f"{m['rms_y_m']:.3f} m, goal {m['reached_goal']}, "
-                    f"collisions {m['collisions']}"
-                )
-    summary = {
-        name: {key: _stats([r[key] for r in rs]) for key in METRICS} for name, rs in runs.items()
-    }
-    for name, rs in runs.items():
-        summary[name]["goal_rate"] = sum(r["reached_goal"] for r in rs) / len(rs)
-        summary[name]["n_final"] = _stats([r["estimates"]["n"]["final"] for r in rs])
-    return {"seeds": list(seeds), "config": config, "controllers": summary, "runs": runs}
 
 
 def _fmt(stat, spec=".3f"):
@@ -80,35 +218,92 @@ def _fmt(stat, spec=".3f"):
     return f"{stat['mean']:{spec}} ± {stat['std']:{spec}}"
 
 
+_COLUMNS = (  # (metric, header, format)
+    ("rms_x_m", "rms X (m)", ".3f"),
+    ("rms_y_m", "rms Y (m)", ".3f"),
+    ("contour_rms_m", "contour rms (m)", ".3f"),
+    ("contour_max_m", "contour max (m)", ".2f"),
+    ("time_to_goal_s", "time to goal (s)", ".1f"),
+    ("control_effort", "effort (N^2 m^2)", ".4f"),
+)
+
+
 def markdown(comparison) -> str:
-    lines = [
-        "| controller | rms X (m) | rms Y (m) | reference rms X / Y (m) | max error (m) | "
-        "time to goal (s) | reference time (s) | goal rate | collisions | control effort "
-        "(N^2 m^2) | wall time (s) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for name, s in comparison["controllers"].items():
-        rx, ry, rt = REFERENCE_TABLE3.get(name, (None, None, None))
-        ref = f"{rx} / {ry}" if rx is not None else "-"
-        lines.append(
-            f"| {name} | {_fmt(s['rms_x_m'])} | {_fmt(s['rms_y_m'])} | {ref} | "
-            f"{_fmt(s['max_error_m'], '.2f')} | {_fmt(s['time_to_goal_s'], '.1f')} | "
-            f"{rt if rt is not None else '-'} | {s['goal_rate']:.0%} | "
-            f"{_fmt(s['collisions'], '.1f')} | {_fmt(s['control_effort'], '.4f')} | "
-            f"{_fmt(s['wall_time_s'], '.1f')} |"
-        )
-    seeds = ", ".join(str(s) for s in comparison["seeds"])
-    lines.append("")
+    lines = []
+    seeds = comparison["seeds"]
+    for c, block in comparison["conditions"].items():
+        table = block["controllers"]
+        lines.append(f"### {c}: {block['description']}")
+        lines.append("")
+        reference = c == "reference"
+        head = "| controller | at goal, no collision |"
+        head += "".join(f" {h} |" for _, h, _ in _COLUMNS)
+        head += " p contour vs eismc_rbf |"
+        if reference:
+            head += " reference rms X / Y (m) | reference time (s) |"
+        lines.append(head)
+        lines.append("|" + "---|" * (head.count("|") - 1))
+        best = {}
+        for key, _, _ in _COLUMNS:
+            means = [s[key]["mean"] for s in table.values() if s[key]["mean"] is not None]
+            best[key] = min(means) if means else None
+        for name, s in table.items():
+            cells = []
+            for key, _, spec in _COLUMNS:
+                text = _fmt(s[key], spec)
+                if s[key]["mean"] is not None and s[key]["mean"] == best[key]:
+                    text = f"**{text}**"
+                cells.append(text)
+            test = block["tests"].get(name, {}).get("contour_rms_m")
+            p = "-" if not test or test["p_value"] is None else f"{test['p_value']:.3g}"
+            row = f"| {name} | {s['collision_free']} of {s['runs']} |" + "".join(
+                f" {x} |" for x in cells
+            )
+            row += f" {p} |"
+            if reference:
+                rx, ry, rt = REFERENCE_TABLE3.get(name, (None, None, None))
+                row += f" {rx} / {ry} | {rt} |" if rx is not None else " - | - |"
+            lines.append(row)
+        lines.append("")
     lines.append(
-        f"Means ± standard deviations over seeds {seeds}; same scenario, soil, "
-        "disturbance and seeds for every controller."
+        f"Means ± standard deviations over seeds {', '.join(map(str, seeds))} (the values "
+        "there are); best mean in bold; p: paired two-sided Wilcoxon signed-rank test of "
+        "eismc_rbf against the row's controller. Same scenario, soil, disturbance and seeds "
+        "for every controller in a condition."
     )
     return "\n".join(lines)
+
+
+def _box_plot(path, condition, block):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(block["controllers"])
+    data = [
+        [v for v in block["controllers"][n]["contour_rms_m"]["values"] if v is not None]
+        for n in names
+    ]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.boxplot([d if d else [np.nan] for d in data], tick_labels=names)
+    ax.set_ylabel("contour rms (m)")
+    ax.set_title(f"{condition}: {block['description']}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def outputs(conditions) -> tuple[str, ...]:
+    """The files ``write_comparison`` writes for these conditions."""
+    return ("comparison.json", "comparison.md", *(f"box_{c}.png" for c in conditions))
 
 
 def write_comparison(out_dir, comparison):
     out = pathlib.Path(out_dir)
     json_text = json.dumps(comparison, indent=2, allow_nan=False)
     md_text = markdown(comparison) + "\n"
-    write_atomic(out / "comparison.json", lambda p: p.write_text(json_text))
+    for c, block in comparison["conditions"].items():
+        write_atomic(out / f"box_{c}.png", lambda p, c=c, b=block: _box_plot(p, c, b))
     write_atomic(out / "comparison.md", lambda p: p.write_text(md_text))
+    write_atomic(out / "comparison.json", lambda p: p.write_text(json_text))

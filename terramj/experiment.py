@@ -39,6 +39,7 @@ from terramj.planning.cost import ROVER_FOOTPRINT
 from terramj.rover import CONTROL_PERIOD, NOMINAL_SPEED, ROVER
 from terramj.seeds import check_seed
 from terramj.sensing import measure
+from terramj.soil import SoilMap
 from terramj.soil import get as get_soil
 from terramj.tasks.rover import GOAL_RADIUS, resting_pose
 
@@ -48,7 +49,10 @@ __all__ = ["ExperimentConfig", "ExperimentResult", "run_experiment", "metrics"]
 @dataclasses.dataclass(frozen=True)
 class ExperimentConfig:
     controller: str = "eismc_rbf"
-    soil: str = "seed_sand"
+    soil: str = "seed_sand"  # the true soil
+    assumed_soil: str | None = None  # what the controller, estimators and reference assume
+    #                                  (the survey soil); None: the true soil
+    soil_patches: tuple = ()  # unmapped patches of the true soil: (x, y, radius, soil)
     seed: int = 0
     layout: str = "reference"
     speed: float = NOMINAL_SPEED  # m/s, nominal travel speed of the plan (see README)
@@ -76,6 +80,9 @@ class ExperimentConfig:
                 f"{', '.join(CONTROLLERS)}"
             )
         get_soil(self.soil)
+        if self.assumed_soil is not None:
+            get_soil(self.assumed_soil)
+        SoilMap(self.soil, patches=self.soil_patches)  # ValueError naming a bad patch
         if self.layout not in LAYOUTS:
             raise ValueError(f"unknown layout {self.layout!r}; valid layouts: {', '.join(LAYOUTS)}")
         if not (self.speed > 0 and self.accel > 0):
@@ -189,13 +196,14 @@ def run_experiment(
     config = dataclasses.replace(config or ExperimentConfig(), **overrides)
     wall0 = time.perf_counter()
     soil = get_soil(config.soil)
+    assumed = get_soil(config.assumed_soil or config.soil)
     env = tasks.load(
         "rover",
         "navigate_dynamic",
         task_kwargs=dict(
             random=config.seed,
             layout=config.layout,
-            soil=soil,
+            soil=SoilMap(soil, patches=config.soil_patches),
             n_moving=config.n_moving,
             time_limit=1e4,
         ),
@@ -206,7 +214,7 @@ def run_experiment(
     obstacles = list(world.obstacles) + list(world.entrapments)
     static = [o for o in world.obstacles if o.is_static]
     disturbance = disturbance_lib.get(config.disturbance)
-    limits_of = envelope(soil, speed=config.speed)
+    limits_of = envelope(assumed, speed=config.speed)
     limits = (
         config.accel_margin * max(limits_of.accel_mps2, 0.05),
         config.brake_margin * limits_of.brake_mps2,
@@ -232,16 +240,16 @@ def run_experiment(
     # and the speed cap base is timed under (R4)
     path, s0, cap = base, 0.0, config.speed
     yield_caps = [c * config.speed for c in YIELD_SPEEDS]
-    controller = make(config.controller, soil=soil)
+    controller = make(config.controller, soil=assumed)
     if not math.isclose(controller.dt, env.control_timestep(), rel_tol=1e-9):
         raise ValueError(
             f"controller {config.controller!r} runs at {controller.rate_hz:g} Hz; the "
             f"environment's control step is {env.control_timestep():g} s"
         )
     controller.reset(reference)
-    soil_estimator = SoilEstimator(soil, dt=controller.dt)
+    soil_estimator = SoilEstimator(assumed, dt=controller.dt)
     disturbance_estimator = DisturbanceEstimator(soil_estimator, dt=controller.dt)
-    traction_n = soil.n
+    traction_n = assumed.n
     nominal_time = base.end_time
 
     def give_up_time():  # one rule: 20 s past the schedule in force, at the latest
@@ -263,7 +271,7 @@ def run_experiment(
             next_check += config.replan_period
             if abs(soil_estimator.n - traction_n) > 0.02 * traction_n:  # K1 from the estimate
                 traction_n = soil_estimator.n
-                controller.set_soil(soil.replace(n=traction_n))
+                controller.set_soil(assumed.replace(n=traction_n))
             watch = config.replan and bool(world.moving_obstacles)
             gap = _gap(reference, world, m.t, config.lookahead) if watch else math.inf
             conflict = gap < clearance
@@ -440,6 +448,7 @@ def metrics(
     return {
         "controller": result.config.controller,
         "soil": result.config.soil,
+        "assumed_soil": result.config.assumed_soil or result.config.soil,
         "seed": result.config.seed,
         "reached_goal": bool(reached),
         "final_distance_m": final,

@@ -260,10 +260,13 @@ class World:
         return d.min(axis=-1)
 
     def soil_map(self, base="seed_sand"):
-        """The :class:`terramj.soil.SoilMap` of this world: ``base`` plus the regions."""
+        """The :class:`terramj.soil.SoilMap` of this world: the entrapment regions over
+        ``base`` (a soil, or a SoilMap whose patches then lie under the regions)."""
         from terramj.soil import SoilMap
 
-        return SoilMap(base, patches=tuple((*e.center, e.radius, e.soil) for e in self.entrapments))
+        base = SoilMap.of(base)
+        regions = tuple((*e.center, e.radius, e.soil) for e in self.entrapments)
+        return SoilMap(base.base, patches=regions + base.patches)
 
 
 def surface_distance(obstacles, points, times, bounds=FIELD) -> np.ndarray:

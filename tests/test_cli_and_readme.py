@@ -75,7 +75,7 @@ def test_readme_python_examples_run():
 # Shortening flags for the README's long commands (same code paths, less work).
 _FAST = {
     "plan-bench": ["--fields", "1", "--ompl-seconds", "0.2"],
-    "compare": ["--seeds", "1"],
+    "compare": ["--conditions", "nominal", "--controllers", "eismc_rbf,kanayama", "--seeds", "1"],
     "run": ["--duration", "4"],
     "calibrate": ["--generations", "0", "--max-evaluations", "5"],
 }

@@ -1,0 +1,110 @@
+"""The benchmark: conditions, paired tests, worker-count independence, failed runs kept."""
+
+import dataclasses
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from terramj.compare import paired_test, run_comparison, run_one, summarize
+from terramj.conditions import CONDITIONS, PATCHES, PUSH_LIMIT_SHARE, resolve
+from terramj.disturbance import DISTURBANCES
+from terramj.mobility import envelope
+
+
+def _changed(condition):
+    nominal = dataclasses.asdict(CONDITIONS["nominal"].config("eismc_rbf", 3))
+    other = dataclasses.asdict(CONDITIONS[condition].config("eismc_rbf", 3))
+    return {k: v for k, v in other.items() if v != nominal[k]}
+
+
+def test_conditions_differ_where_they_should_and_nowhere_else():
+    assert _changed("nominal") == {}
+    assert _changed("no_disturbance") == {"disturbance": "none"}
+    assert _changed("reference") == {"disturbance": "reference"}
+    assert _changed("soil_mismatch_firm") == {"soil": "sandy_loam", "assumed_soil": "seed_sand"}
+    assert _changed("soil_mismatch_loose") == {"assumed_soil": "sandy_loam"}  # true: seed_sand
+    assert _changed("soil_mismatch_patchy") == {"soil": "sandy_loam", "soil_patches": PATCHES}
+    assert _changed("fast") == {"soil": "sandy_loam", "speed": 3.0}
+    push = _changed("push_limit")
+    assert set(push) == {"disturbance"}
+    limit = envelope("seed_sand", speed=2.0).max_push_N
+    assert push["disturbance"]["amplitude"] == pytest.approx(PUSH_LIMIT_SHARE * limit, abs=0.05)
+    assert {k: v for k, v in push["disturbance"].items() if k != "amplitude"} == {
+        k: v for k, v in dataclasses.asdict(DISTURBANCES["default"]).items() if k != "amplitude"
+    }
+    assert resolve(["soil_mismatch", "nominal", "soil_mismatch_firm"]) == (
+        "soil_mismatch_firm",
+        "soil_mismatch_loose",
+        "soil_mismatch_patchy",
+        "nominal",
+    )
+    with pytest.raises(ValueError, match="valid conditions: nominal"):
+        resolve(["mud"])
+
+
+def _exact_two_sided_p(diff):
+    """The signed-rank test by enumeration of every sign pattern (no ties, no zeros)."""
+    ranks = np.argsort(np.argsort(np.abs(diff))) + 1
+    observed = ranks[diff > 0].sum()
+    total = ranks.sum()
+    stats = [
+        sum(r for r, s in zip(ranks, signs) if s)
+        for signs in itertools.product([0, 1], repeat=len(diff))
+    ]
+    stats = np.array(stats)
+    tail = min(np.mean(stats >= observed), np.mean(stats <= observed))
+    assert total == len(diff) * (len(diff) + 1) // 2
+    return min(1.0, 2 * tail)
+
+
+def test_wilcoxon_matches_the_exact_signed_rank_distribution():
+    a = [0.031, 0.029, 0.040, 0.033, 0.036, 0.030, None]
+    b = [0.050, 0.037, 0.061, 0.047, 0.042, 0.028, 0.045]  # the 7th pair is missing
+    out = paired_test(a, b)
+    diff = np.array([x - y for x, y in zip(a[:6], b[:6])])
+    assert out["pairs"] == 6
+    assert out["p_value"] == pytest.approx(_exact_two_sided_p(diff), rel=1e-9)
+    assert out["median_difference"] == pytest.approx(np.median(diff))
+    every = paired_test([1.0] * 6, [2.0, 3.0, 4.0, 5.0, 6.0, 7.0])
+    assert every["p_value"] == pytest.approx(2 / 2**6)  # all six one way: 2 / 64
+    assert paired_test([1.0, 2.0], [1.0, 2.0])["p_value"] is None  # no difference to test
+
+
+def test_one_and_two_workers_give_the_same_comparison():
+    kwargs = dict(
+        conditions=("nominal", "no_disturbance"),
+        controllers=("eismc_rbf", "kanayama"),
+        seeds=(0, 1),
+        extra={"duration": 2.0},
+        progress=lambda *a: None,
+    )
+    one = run_comparison(workers=1, **kwargs)
+    two = run_comparison(workers=2, **kwargs)
+
+    def strip(comparison):
+        c = json.loads(json.dumps(comparison))
+        for run in c["runs"]:
+            run.pop("wall_time_s"), run.pop("planner_time_s")
+        for block in c["conditions"].values():
+            for entry in block["controllers"].values():
+                entry.pop("wall_time_s")
+        return c
+
+    assert strip(one) == strip(two)
+    assert [(r["condition"], r["controller"], r["seed"]) for r in one["runs"]] == [
+        (c, n, s) for c in kwargs["conditions"] for n in kwargs["controllers"] for s in (0, 1)
+    ]
+    # the two conditions really differ (the push), the same seed gives the same world
+    nominal, calm = one["runs"][0], one["runs"][4]
+    assert nominal["disturbance_peak_N"] == 25.0 and calm["disturbance_peak_N"] == 0.0
+
+
+def test_a_failed_run_is_recorded_not_dropped():
+    bad = run_one("nominal", "eismc_rbf", 0, extra={"layout": "maze"})
+    assert bad["status"] == "error" and "layout" in bad["error"]
+    summary = summarize([bad], ("nominal",), ("eismc_rbf",), (0,))
+    entry = summary["conditions"]["nominal"]["controllers"]["eismc_rbf"]
+    assert entry["errors"] == 1 and entry["runs"] == 1 and entry["reached"] == 0
+    assert entry["contour_rms_m"]["values"] == [None] and entry["contour_rms_m"]["mean"] is None
