@@ -23,6 +23,7 @@ Every control step is logged; :func:`metrics` computes the metrics of the public
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 
@@ -140,6 +141,13 @@ def _remaining(reference: Reference, t: float, point) -> np.ndarray:
     return np.vstack([point, ahead[min(j + 1, len(ahead) - 1) :]])
 
 
+@functools.lru_cache(maxsize=32)
+def _envelope(soil, speed):
+    """The traction envelope (M1-M4) of a soil at a speed, computed once per process (about
+    1.5 s: a sweep of runs on one soil reuses it)."""
+    return envelope(soil, speed=speed)
+
+
 #: R4: the speed caps (shares of the nominal speed) tried, in turn, before a re-plan
 YIELD_SPEEDS = (1.0, 0.75, 0.5, 0.3)
 
@@ -214,7 +222,7 @@ def run_experiment(
     obstacles = list(world.obstacles) + list(world.entrapments)
     static = [o for o in world.obstacles if o.is_static]
     disturbance = disturbance_lib.get(config.disturbance)
-    limits_of = envelope(assumed, speed=config.speed)
+    limits_of = _envelope(assumed, config.speed)
     limits = (
         config.accel_margin * max(limits_of.accel_mps2, 0.05),
         config.brake_margin * limits_of.brake_mps2,

@@ -129,3 +129,50 @@ def test_allocation_respects_motor_limits_and_keeps_steering():
     emf = ROVER.motor_back_emf * ROVER.gear_ratio * 20.0
     assert np.all(torque <= ROVER.motor_stall_torque - emf + 1e-12)
     assert torque[1] - torque[0] == pytest.approx(0.4)  # the differential survives
+
+
+def _at(position, heading, speed=1.0, t=0.0):
+    return Measurement(
+        t=t,
+        position=np.asarray(position, dtype=np.float64),
+        heading=heading,
+        velocity=np.array([speed, 0.0]),
+        yaw_rate=0.0,
+        wheel_speed=np.zeros(4),
+        motor_torque=np.zeros(2),
+        sinkage=np.zeros(4),
+        acceleration=np.zeros(2),
+    )
+
+
+def test_pure_pursuit_curvature_on_a_circle_is_one_over_the_radius():
+    """Rear axle on a circle of radius R, heading along it: every goal point on the circle
+    gives kappa = 2 sin(alpha) / d = 1 / R (the chord's closed form)."""
+    radius, v = 12.0, 1.5
+    a = np.linspace(0.0, 2.0, 400)
+    path = np.stack([radius * np.sin(a), radius * (1 - np.cos(a))], axis=1)  # left turn
+    controller = make("pure_pursuit")
+    # the schedule puts the reference point on the tracking point at t = 0
+    d, d_o = ROVER.rear_axle, ROVER.tracking_offset
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    controller.reset(Reference(path, (arc - (d + d_o)) / v))
+    desired = controller.desired_speed_and_yaw_rate(_at((d, 0.0), 0.0))
+    assert desired[0] == pytest.approx(v, rel=0.02)
+    assert desired[1] / desired[0] == pytest.approx(1.0 / radius, rel=1e-6)
+
+
+def test_stanley_steers_a_lateral_offset_back_by_its_closed_form():
+    """Straight path along +x, heading along it, front axle e to the left: delta =
+    atan(-k e / (v_s + v)) and r = v tan(delta) / L = -v k e / ((v_s + v) L)."""
+    v, e = 2.0, 0.3
+    controller = make("stanley")
+    path = np.array([[-50.0, 0.0], [50.0, 0.0]])
+    d_o = ROVER.tracking_offset
+    controller.reset(Reference(path, [-(50.0 + d_o) / v, (50.0 - d_o) / v]))
+    desired = controller.desired_speed_and_yaw_rate(_at((0.0, e), 0.0, speed=v))
+    wheelbase = ROVER.front_axle + ROVER.rear_axle
+    expected = (
+        -desired[0] * controller.k_cross * e / ((controller.soft_speed + desired[0]) * wheelbase)
+    )
+    assert desired[0] == pytest.approx(v)
+    assert desired[1] == pytest.approx(expected, rel=1e-9)

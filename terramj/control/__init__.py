@@ -7,6 +7,7 @@ action = controller(measurement)     # rear motor commands [left, right] in [-1,
 """
 
 from terramj.control.base import Controller
+from terramj.control.geometric import PurePursuit, Stanley
 from terramj.control.kanayama import Kanayama
 from terramj.control.sliding import EISMCRBF, GWNNController, Type2FuzzySMC
 from terramj.sensing import Measurement
@@ -19,11 +20,13 @@ CONTROLLERS = {
     "type2_fuzzy": Type2FuzzySMC,
     "gwnn": GWNNController,
     "kanayama": Kanayama,
+    "pure_pursuit": PurePursuit,
+    "stanley": Stanley,
 }
 
 
 def make(name: str, **params) -> Controller:
-    """A controller by name ("eismc_rbf", "type2_fuzzy", "gwnn", "kanayama")."""
+    """A controller by name (a key of :data:`CONTROLLERS`)."""
     if name not in CONTROLLERS:
         raise ValueError(
             f"unknown controller {name!r}; valid controllers: {', '.join(CONTROLLERS)}"

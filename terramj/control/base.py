@@ -32,7 +32,7 @@ from terramj.trajectory import Reference
 
 # Measurement (terramj.sensing) and Reference (terramj.trajectory) are re-exported: the
 # controller protocol is written in them
-__all__ = ["Measurement", "Reference", "Controller", "TractionLimit"]
+__all__ = ["Measurement", "Reference", "Controller", "KinematicPI", "TractionLimit"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -217,3 +217,29 @@ class Controller:
     def diagnostics(self) -> dict:
         """Internal signals for logs (sliding variables, weight norms, ...)."""
         return {}
+
+
+class KinematicPI(Controller):
+    """A kinematic outer law (subclasses: ``desired_speed_and_yaw_rate``) over PI loops on
+    (v_x, r) through E25's b with the desired rates fed forward, no adaptation (K7):
+    u = b^-1 (y_d' - a(y) + k_p e + k_i int e), integration held while the command saturates
+    (anti-windup)."""
+
+    def __init__(self, kp=(4.0, 6.0), ki=(4.0, 6.0), **outer):
+        super().__init__(**outer)
+        self.kp = np.asarray(kp, dtype=np.float64)
+        self.ki = np.asarray(ki, dtype=np.float64)
+
+    def reset_inner(self):
+        self.integral = np.zeros(2)
+
+    def inner(self, m, desired, desired_rate):
+        e = desired - np.array([m.velocity[0], m.yaw_rate])
+        if not self.saturated:  # conditional integration (anti-windup)
+            self.integral += e * self.dt
+        a = np.array(self.rover.drift(m.velocity[0], m.yaw_rate))
+        nu = desired_rate - a + self.kp * e + self.ki * self.integral
+        return self.split(nu[0] / self.rover.b_speed, nu[1] / self.rover.b_yaw)
+
+    def diagnostics(self):
+        return {"i_v": float(self.integral[0]), "i_r": float(self.integral[1])}

@@ -13,22 +13,20 @@ import math
 
 import numpy as np
 
-from terramj.control.base import Controller
+from terramj.control.base import KinematicPI
 
 __all__ = ["Kanayama"]
 
 
-class Kanayama(Controller):
+class Kanayama(KinematicPI):
     """Kanayama et al. (1990) pose-tracking law with PI speed and yaw-rate loops (module doc)."""
 
-    def __init__(self, kx=1.0, ky=0.3, ktheta=2.0, kp=(4.0, 6.0), ki=(4.0, 6.0), **outer):
-        super().__init__(**outer)
+    def __init__(self, kx=1.0, ky=0.3, ktheta=2.0, **kwargs):
+        super().__init__(**kwargs)
         self.kx, self.ky, self.ktheta = float(kx), float(ky), float(ktheta)
-        self.kp = np.asarray(kp, dtype=np.float64)
-        self.ki = np.asarray(ki, dtype=np.float64)
 
     def reset_inner(self):
-        self.integral = np.zeros(2)
+        super().reset_inner()
         self._heading_ref = None
 
     def desired_speed_and_yaw_rate(self, m):
@@ -57,14 +55,3 @@ class Kanayama(Controller):
                 np.clip(w, -self.max_yaw_rate, self.max_yaw_rate),
             ]
         )
-
-    def inner(self, m, desired, desired_rate):
-        e = desired - np.array([m.velocity[0], m.yaw_rate])
-        if not self.saturated:  # conditional integration (anti-windup)
-            self.integral += e * self.dt
-        a = np.array(self.rover.drift(m.velocity[0], m.yaw_rate))
-        nu = desired_rate - a + self.kp * e + self.ki * self.integral
-        return self.split(nu[0] / self.rover.b_speed, nu[1] / self.rover.b_yaw)
-
-    def diagnostics(self):
-        return {"i_v": float(self.integral[0]), "i_r": float(self.integral[1])}
