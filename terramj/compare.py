@@ -33,6 +33,7 @@ import json
 import math
 import os
 import pathlib
+import signal
 import statistics
 import sys
 import time
@@ -103,6 +104,13 @@ def _run_task(task):
     return run_one(*task)
 
 
+def _worker_signals():
+    """In a worker: Ctrl-C is the parent's to handle (it stops the workers), SIGTERM ends the
+    worker at once (the default action, not the command line's interruption handler)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _stats(values) -> dict:
     there = [float(v) for v in values if v is not None]
     out = {"mean": None, "std": None, "ci95": None, "values": list(values)}
@@ -166,11 +174,23 @@ def run_comparison(
             results[task[:3]] = _run_task(task)
             progress(len(results), len(tasks), started)
     else:
-        with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
+        pool = concurrent.futures.ProcessPoolExecutor(
+            max_workers=workers, initializer=_worker_signals
+        )
+        try:
             futures = {pool.submit(_run_task, task): task[:3] for task in tasks}
             for future in concurrent.futures.as_completed(futures):
                 results[futures[future]] = future.result()
                 progress(len(results), len(tasks), started)
+        except BaseException:  # interrupted (Ctrl-C, SIGTERM): no worker outlives the call
+            workers_left = list(getattr(pool, "_processes", {}).values())
+            pool.shutdown(wait=False, cancel_futures=True)
+            for process in workers_left:
+                process.terminate()
+            for process in workers_left:
+                process.join(timeout=5.0)
+            raise
+        pool.shutdown()
     runs = [results[task[:3]] for task in tasks]  # condition, controller, seed order
     return summarize(runs, conditions, controllers, seeds)
 

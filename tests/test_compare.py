@@ -108,3 +108,51 @@ def test_a_failed_run_is_recorded_not_dropped():
     entry = summary["conditions"]["nominal"]["controllers"]["eismc_rbf"]
     assert entry["errors"] == 1 and entry["runs"] == 1 and entry["reached"] == 0
     assert entry["contour_rms_m"]["values"] == [None] and entry["contour_rms_m"]["mean"] is None
+
+
+@pytest.mark.slow
+def test_an_interrupted_compare_leaves_no_worker_behind(tmp_path):
+    """SIGTERM to `terramj compare --workers 2`: exit status 143, no comparison written, and
+    no worker process still running its runs."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "cmp"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "terramj",
+            "compare",
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--conditions",
+            "nominal",
+            "--seeds",
+            "0-3",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(8.0)  # the workers are busy with their first runs
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err[-1000:]
+    assert not (out / "comparison.json").exists()
+    time.sleep(1.0)
+    mine = str(out).encode()
+    left = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as f:
+                if mine in f.read():
+                    left.append(pid)
+        except OSError:
+            continue
+    assert not left, left
