@@ -140,6 +140,19 @@ def _cmd_run(args) -> int:
 def _cmd_compare(args) -> int:
     from terramj.compare import markdown, run_comparison, write_comparison
 
+    if args.address and args.backend == "processes":
+        print("terramj compare: --address (a Ray cluster) needs --backend ray", file=sys.stderr)
+        return 2
+    if args.backend == "ray" or args.address:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            print(
+                "terramj compare: the ray backend needs Ray: pip install 'terramj[ray]'",
+                file=sys.stderr,
+            )
+            return 2
+
     def job(out):
         comparison = run_comparison(
             conditions=args.conditions,
@@ -147,6 +160,8 @@ def _cmd_compare(args) -> int:
             seeds=args.seeds,
             workers=args.workers,
             extra={"layout": args.layout},
+            backend=args.backend,
+            address=args.address,
         )
         write_comparison(out, comparison)
         print(markdown(comparison))
@@ -499,6 +514,18 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=None,
         help="worker processes (default: the machine's cores)",
+    )
+    cmp_.add_argument(
+        "--backend",
+        type=_choice(["ray", "processes"], "backend"),
+        default=None,
+        help="where the runs go: ray (a local instance, or --address) or processes (a local "
+        "pool); default ray where it is installed",
+    )
+    cmp_.add_argument(
+        "--address",
+        default=None,
+        help="a Ray cluster's address (ray backend), e.g. ray://host:10001",
     )
     cmp_.add_argument("--layout", type=_choice(list(LAYOUTS), "layout"), default="reference")
     cmp_.set_defaults(func=_cmd_compare)

@@ -2,9 +2,11 @@
 controller, statistics and paired tests.
 
 Every run is independent (a condition, a controller, a seed: :func:`run_one`), so the runs
-go to a pool of worker processes; the results do not depend on the number of workers (the
-runs are seeded and deterministic, and they are ordered by condition, controller and seed
-whatever order they finish in). A run that fails is recorded with its error, never dropped.
+are tasks: on a local Ray instance over the machine's cores (Ray installed: the ``ray``
+extra), on an existing Ray cluster (``address``), or on a local process pool. The results
+do not depend on the backend or the number of workers (the runs are seeded and
+deterministic, and they are ordered by condition, controller and seed whatever order they
+finish in). A run that fails is recorded with its error, never dropped.
 
 ``comparison.json``::
 
@@ -145,6 +147,80 @@ def _progress_line(done, total, started):
     return f"\r[{bar}] {done}/{total} runs, {elapsed:.0f} s, ETA {eta:.0f} s"
 
 
+def _backend(backend, address):
+    """ "ray" or "processes": the one asked for, else Ray where it is installed."""
+    if backend not in (None, "ray", "processes"):
+        raise ValueError(f"unknown backend {backend!r}; valid backends: ray, processes")
+    if backend is None:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            backend = "processes"
+        else:
+            backend = "ray"
+    if address is not None and backend != "ray":
+        raise ValueError("address (a Ray cluster) needs the ray backend")
+    return backend
+
+
+def _on_processes(tasks, workers, report):
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, initializer=_worker_signals)
+    try:
+        futures = {pool.submit(_run_task, task): task[:3] for task in tasks}
+        for future in concurrent.futures.as_completed(futures):
+            report(futures[future], future.result())
+    except BaseException:  # interrupted (Ctrl-C, SIGTERM): no worker outlives the call
+        workers_left = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in workers_left:
+            process.terminate()
+        for process in workers_left:
+            process.join(timeout=5.0)
+        raise
+    pool.shutdown()
+
+
+def _remembered(handler, received):
+    """``handler`` for SIGTERM, noting in ``received`` that the signal came."""
+
+    def on_signal(signum, frame):
+        received.append(signum)
+        return handler(signum, frame)
+
+    return on_signal
+
+
+def _on_ray(tasks, workers, address, report):
+    import ray
+
+    own = not ray.is_initialized()
+    handler, terminated = None, []
+    if own:  # a local instance over ``workers`` cores, or the cluster at ``address``
+        options = {"address": address} if address else {"num_cpus": workers}
+        handler = signal.getsignal(signal.SIGTERM)
+        ray.init(include_dashboard=False, log_to_driver=False, **options)
+        if callable(handler):  # Ray's core aborts on SIGTERM: the caller's handler instead
+            signal.signal(signal.SIGTERM, _remembered(handler, terminated))
+    remote = ray.remote(num_cpus=1)(_run_task)
+    refs = {remote.remote(task): task[:3] for task in tasks}
+    pending = list(refs)
+    try:
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                report(refs[ref], ray.get(ref))
+    except BaseException as exc:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        if terminated and type(exc) is KeyboardInterrupt:  # Ray re-raised our SIGTERM as a
+            terminated.clear()  # plain interrupt: the caller's handler says what it means
+            handler(signal.SIGTERM, None)
+        raise
+    finally:
+        if own:
+            ray.shutdown()
+
+
 def run_comparison(
     conditions=tuple(CONDITIONS),
     controllers=tuple(CONTROLLERS),
@@ -152,13 +228,18 @@ def run_comparison(
     workers: int | None = None,
     progress=None,
     extra: dict | None = None,
+    backend: str | None = None,
+    address: str | None = None,
 ) -> dict:
-    """Every (condition, controller, seed) run, on ``workers`` processes (default: the
-    machine's cores; 1: in this process), and the statistics. ``extra``: ExperimentConfig
-    fields for every run (layout, duration, ...). ``progress(done, total, started)`` after
-    each run; default a progress bar on stderr."""
+    """Every (condition, controller, seed) run and the statistics. ``workers``: processes
+    (default: the machine's cores; 1: every run in this process); ``backend``: "ray" (a local
+    Ray instance over ``workers`` cores, or the Ray cluster at ``address``) or "processes" (a
+    local process pool); default Ray where it is installed. ``extra``: ExperimentConfig fields
+    for every run (layout, duration, ...). ``progress(done, total, started)`` after each run;
+    default a progress bar on stderr."""
     tasks = [(c, n, int(s), extra) for c in conditions for n in controllers for s in seeds]
     workers = max(1, min(int(workers or os.cpu_count() or 1), len(tasks) or 1))
+    backend = _backend(backend, address)
     if progress is None:
 
         def progress(done, total, started):
@@ -169,28 +250,18 @@ def run_comparison(
 
     started = time.perf_counter()
     results = {}
-    if workers == 1:
-        for task in tasks:
-            results[task[:3]] = _run_task(task)
-            progress(len(results), len(tasks), started)
+
+    def report(key, result):
+        results[key] = result
+        progress(len(results), len(tasks), started)
+
+    if backend == "ray" and (workers > 1 or address):
+        _on_ray(tasks, workers, address, report)
+    elif workers > 1:
+        _on_processes(tasks, workers, report)
     else:
-        pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=workers, initializer=_worker_signals
-        )
-        try:
-            futures = {pool.submit(_run_task, task): task[:3] for task in tasks}
-            for future in concurrent.futures.as_completed(futures):
-                results[futures[future]] = future.result()
-                progress(len(results), len(tasks), started)
-        except BaseException:  # interrupted (Ctrl-C, SIGTERM): no worker outlives the call
-            workers_left = list(getattr(pool, "_processes", {}).values())
-            pool.shutdown(wait=False, cancel_futures=True)
-            for process in workers_left:
-                process.terminate()
-            for process in workers_left:
-                process.join(timeout=5.0)
-            raise
-        pool.shutdown()
+        for task in tasks:
+            report(task[:3], _run_task(task))
     runs = [results[task[:3]] for task in tasks]  # condition, controller, seed order
     return summarize(runs, conditions, controllers, seeds)
 

@@ -81,7 +81,7 @@ def test_one_and_two_workers_give_the_same_comparison():
         progress=lambda *a: None,
     )
     one = run_comparison(workers=1, **kwargs)
-    two = run_comparison(workers=2, **kwargs)
+    two = run_comparison(workers=2, backend="processes", **kwargs)
 
     def strip(comparison):
         c = json.loads(json.dumps(comparison))
@@ -101,6 +101,29 @@ def test_one_and_two_workers_give_the_same_comparison():
     assert nominal["disturbance_peak_N"] == 25.0 and calm["disturbance_peak_N"] == 0.0
 
 
+@pytest.mark.slow
+def test_the_ray_backend_gives_the_same_comparison():
+    """A local Ray instance (2 CPUs), for real: the same runs as in this process."""
+    pytest.importorskip("ray")
+    kwargs = dict(
+        conditions=("nominal",),
+        controllers=("eismc_rbf",),
+        seeds=(0, 1),
+        extra={"duration": 2.0},
+        progress=lambda *a: None,
+    )
+    local = run_comparison(workers=1, **kwargs)
+    on_ray = run_comparison(workers=2, backend="ray", **kwargs)
+    strip = lambda c: [  # noqa: E731
+        {k: v for k, v in r.items() if k not in ("wall_time_s", "planner_time_s")}
+        for r in c["runs"]
+    ]
+    assert strip(local) == strip(on_ray) and len(strip(on_ray)) == 2
+    assert all(r["status"] == "ok" for r in on_ray["runs"])
+    with pytest.raises(ValueError, match="ray backend"):
+        run_comparison(backend="processes", address="ray://nowhere:10001", **kwargs)
+
+
 def test_a_failed_run_is_recorded_not_dropped():
     bad = run_one("nominal", "eismc_rbf", 0, extra={"layout": "maze"})
     assert bad["status"] == "error" and "layout" in bad["error"]
@@ -111,9 +134,12 @@ def test_a_failed_run_is_recorded_not_dropped():
 
 
 @pytest.mark.slow
-def test_an_interrupted_compare_leaves_no_worker_behind(tmp_path):
+@pytest.mark.parametrize("backend", ["processes", "ray"])
+def test_an_interrupted_compare_leaves_no_worker_behind(tmp_path, backend):
     """SIGTERM to `terramj compare --workers 2`: exit status 143, no comparison written, and
     no worker process still running its runs."""
+    if backend == "ray":
+        pytest.importorskip("ray")
     import os
     import signal
     import subprocess
@@ -131,6 +157,8 @@ def test_an_interrupted_compare_leaves_no_worker_behind(tmp_path):
             str(out),
             "--workers",
             "2",
+            "--backend",
+            backend,
             "--conditions",
             "nominal",
             "--seeds",
@@ -140,7 +168,7 @@ def test_an_interrupted_compare_leaves_no_worker_behind(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(8.0)  # the workers are busy with their first runs
+    time.sleep(12.0)  # the workers are busy with their first runs
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143, err[-1000:]
