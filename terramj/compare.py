@@ -38,6 +38,7 @@ import pathlib
 import signal
 import statistics
 import sys
+import textwrap
 import time
 
 import numpy as np
@@ -379,7 +380,10 @@ def _box_plot(path, condition, block):
     fig, ax = plt.subplots(figsize=(6, 3.5))
     ax.boxplot([d if d else [np.nan] for d in data], tick_labels=names)
     ax.set_ylabel("contour rms (m)")
-    ax.set_title(f"{condition}: {block['description']}", fontsize=9)
+    ax.set_title(
+        condition + "\n" + textwrap.shorten(block["description"], 90, placeholder="..."),
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
