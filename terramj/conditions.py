@@ -26,7 +26,6 @@ from __future__ import annotations
 import dataclasses
 
 from terramj import disturbance as disturbance_lib
-from terramj.experiment import ExperimentConfig
 
 __all__ = ["Condition", "CONDITIONS", "GROUPS", "resolve"]
 
@@ -48,8 +47,10 @@ class Condition:
     overrides: tuple = ()  # (field, value) pairs of ExperimentConfig
     push_share: float | None = None
 
-    def config(self, controller: str, seed: int, **extra) -> ExperimentConfig:
-        """The complete scenario for one controller and seed."""
+    def config(self, controller: str, seed: int, **extra):
+        """The complete scenario (an ExperimentConfig) for one controller and seed."""
+        from terramj.experiment import ExperimentConfig  # the closed loop: imported on use
+
         fields = dict(self.overrides)
         fields.update(extra)
         if self.push_share is not None:

@@ -167,6 +167,7 @@ def test_an_interrupted_compare_leaves_no_worker_behind(tmp_path, backend):
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        cwd=tmp_path,  # the installed package, not the checkout's sources
     )
     time.sleep(12.0)  # the workers are busy with their first runs
     proc.send_signal(signal.SIGTERM)
