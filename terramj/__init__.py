@@ -9,6 +9,22 @@ import sys
 
 __version__ = "0.1.0"
 
+
+def _find_top_level_packages() -> None:
+    """The suite and the models live in the checkout's top-level ``tasks/`` and ``assets/``,
+    installed as ``terramj.tasks`` and ``terramj.assets``. Imported from a source checkout
+    without that mapping (``python -m terramj`` in its root, or a Ray worker started there),
+    they are found beside this package."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    root = os.path.dirname(here)
+    if not os.path.isdir(os.path.join(here, "tasks")) and all(
+        os.path.isfile(os.path.join(root, name, "__init__.py")) for name in ("tasks", "assets")
+    ):
+        __path__.append(root)  # noqa: F821  (the package's own search path)
+
+
+_find_top_level_packages()
+
 #: Why offscreen rendering is unavailable (None if it is): dm_control chooses its OpenGL
 #: backend when it is first imported and fails there, for every command, on a MUJOCO_GL
 #: it cannot use. terramj tries the backend once, here; if it fails, it records why and
