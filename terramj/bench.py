@@ -103,5 +103,27 @@ def bench_physics(steps: int = 2000) -> dict:
     }
 
 
+def bench_closed_loop(duration: float = 20.0) -> dict:
+    """The closed loop without video (``run_experiment``, default scenario, seed 0) on one
+    core: simulated over wall time for ``duration`` s, and the runs per core-minute that
+    rate gives a whole default run (its nominal schedule). The envelope (cached) and the
+    planner's time are left out."""
+    from terramj.experiment import run_experiment
+
+    run_experiment(seed=0, duration=0.1)  # compilation, the envelope's cache
+    t0 = time.perf_counter()
+    result = run_experiment(seed=0, duration=duration)
+    wall = time.perf_counter() - t0 - result.metrics["planner_time_s"]
+    factor = float(result.log["t"][-1]) / wall
+    return {
+        "closed_loop_real_time_factor": factor,
+        "closed_loop_runs_per_core_minute": 60.0 * factor / result.metrics["nominal_time_s"],
+    }
+
+
 def run_bench() -> dict:
-    return {"wheel_forces": bench_wheel_forces(), "physics": bench_physics()}
+    return {
+        "wheel_forces": bench_wheel_forces(),
+        "physics": bench_physics(),
+        "closed_loop": bench_closed_loop(),
+    }
