@@ -11,7 +11,7 @@ from terramj.rover import ROVER
 from terramj.soil import SoilMap
 from terramj.tasks.common import RoverTask, environment, seeded
 from terramj.tasks.scene import make_physics
-from terramj.trajectory import Reference
+from terramj.trajectory import Reference, arc_length
 
 __all__ = ["FollowPath", "follow_path", "default_reference_path"]
 
@@ -46,8 +46,7 @@ class FollowPath(RoverTask):
         seg = np.diff(self.path, axis=0)
         if np.any(np.linalg.norm(seg, axis=1) == 0.0):
             raise ValueError("path must not repeat a waypoint (zero-length segment)")
-        self._arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(seg, axis=1))])
-        self._schedule = Reference(self.path, self._arc / self.speed)
+        self._schedule = Reference(self.path, arc_length(self.path) / self.speed)
         heading = math.atan2(seg[0, 1], seg[0, 0])
         # the rover starts with its tracking point on the path's first point
         start = self.path[0] - ROVER.tracking_offset * np.array(
@@ -57,7 +56,7 @@ class FollowPath(RoverTask):
 
     @property
     def duration(self) -> float:
-        return float(self._arc[-1] / self.speed)
+        return self._schedule.end_time
 
     def reference(self, t: float):
         """(point, velocity) of the reference at time t (s)."""

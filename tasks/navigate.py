@@ -75,33 +75,17 @@ class Navigate(RoverTask):
         return None
 
 
-def _navigate(
-    moving,
-    time_limit,
-    random,
-    soil,
-    layout,
-    n_static,
-    n_moving,
-    n_entrapment,
-    speed,
-    entrapment_soil,
-    max_obstacles,
-    world,
-    environment_kwargs,
-    placement_horizon=None,
-):
+def _navigate(time_limit, random, soil, max_obstacles, world, environment_kwargs, **layout):
+    """The navigate environment: ``world``, or one made by ``obstacles.make_world`` from
+    ``layout`` (its layout, n_static, n_moving, n_entrapment, speed, entrapment_soil and
+    placement_horizon) seeded from ``random``."""
     random = seeded(random)
     if world is None:
+        horizon = layout.pop("placement_horizon", None)
         world = obstacles_lib.make_world(
             seed=random.randint(2**31),
-            layout=layout,
-            n_static=n_static,
-            n_moving=n_moving if moving else 0,
-            n_entrapment=n_entrapment,
-            speed=speed,
-            entrapment_soil=entrapment_soil,
-            horizon=PLACEMENT_HORIZON if placement_horizon is None else placement_horizon,
+            horizon=PLACEMENT_HORIZON if horizon is None else horizon,
+            **layout,
         )
     elif not isinstance(world, obstacles_lib.World):
         raise ValueError(f"world must be a terramj.obstacles.World, got {type(world).__name__}")
@@ -126,19 +110,18 @@ def navigate_static(
     ``world``: a ready :class:`terramj.obstacles.World` instead of a seeded layout.
     """
     return _navigate(
-        False,
         time_limit,
         random,
         soil,
-        layout,
-        n_static,
-        0,
-        n_entrapment,
-        (0.0, 0.0),
-        entrapment_soil,
         max_obstacles,
         world,
         environment_kwargs,
+        layout=layout,
+        n_static=n_static,
+        n_moving=0,
+        n_entrapment=n_entrapment,
+        speed=(0.0, 0.0),
+        entrapment_soil=entrapment_soil,
     )
 
 
@@ -164,18 +147,17 @@ def navigate_dynamic(
     the same seed and layout give the same world whatever the time limit.
     """
     return _navigate(
-        True,
         time_limit,
         random,
         soil,
-        layout,
-        n_static,
-        n_moving,
-        n_entrapment,
-        speed,
-        entrapment_soil,
         max_obstacles,
         world,
         environment_kwargs,
-        placement_horizon,
+        layout=layout,
+        n_static=n_static,
+        n_moving=n_moving,
+        n_entrapment=n_entrapment,
+        speed=speed,
+        entrapment_soil=entrapment_soil,
+        placement_horizon=placement_horizon,
     )

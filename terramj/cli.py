@@ -184,12 +184,7 @@ def _names(valid, what, resolve=None):
                 return resolve(names)
             except ValueError as exc:
                 raise argparse.ArgumentTypeError(str(exc)) from None
-        for n in names:
-            if n not in valid:
-                raise argparse.ArgumentTypeError(
-                    f"unknown {what} {n!r}; valid {what}s: {', '.join(valid)}"
-                )
-        return tuple(dict.fromkeys(names))
+        return tuple(dict.fromkeys(_choice(valid, what)(n) for n in names))
 
     return parse
 

@@ -389,11 +389,6 @@ def _box_plot(path, condition, block):
     plt.close(fig)
 
 
-def outputs(conditions) -> tuple[str, ...]:
-    """The files ``write_comparison`` writes for these conditions."""
-    return ("comparison.json", "comparison.md", *(f"box_{c}.png" for c in conditions))
-
-
 def write_comparison(out_dir, comparison):
     out = pathlib.Path(out_dir)
     json_text = json.dumps(comparison, indent=2, allow_nan=False)

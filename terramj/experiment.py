@@ -23,7 +23,6 @@ Every control step is logged; :func:`metrics` computes the metrics of the public
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import time
 
@@ -141,35 +140,17 @@ def _remaining(reference: Reference, t: float, point) -> np.ndarray:
     return np.vstack([point, ahead[min(j + 1, len(ahead) - 1) :]])
 
 
-@functools.lru_cache(maxsize=32)
-def _envelope(soil, speed):
-    """The traction envelope (M1-M4) of a soil at a speed, computed once per process (about
-    1.5 s: a sweep of runs on one soil reuses it)."""
-    return envelope(soil, speed=speed)
-
-
 #: R4: the speed caps (shares of the nominal speed) tried, in turn, before a re-plan
 YIELD_SPEEDS = (1.0, 0.75, 0.5, 0.3)
-
-
-def _arc(reference) -> np.ndarray:
-    """Arc length (m) at each waypoint of ``reference``."""
-    seg = np.linalg.norm(np.diff(reference.waypoints, axis=0), axis=1)
-    return np.concatenate([[0.0], np.cumsum(seg)])
 
 
 def _options(path, s, caps, limits, world, t, start_speed, lookahead):
     """R4's schedules: the rest of the timed ``path`` from arc length ``s`` (m), re-timed
     from ``start_speed`` at t under each of ``caps`` (m/s), as (gap, schedule, cap, path, s)
     with gap their closest approach (m) to a moving obstacle's surface."""
-    arc = _arc(path)
-    k = int(np.clip(np.searchsorted(arc, s, side="right") - 1, 0, len(arc) - 2))
-    point = np.stack(
-        [np.interp(s, arc, path.waypoints[:, 0]), np.interp(s, arc, path.waypoints[:, 1])]
-    )
     out = []
     for cap in caps:
-        schedule = trajectory.retimed(path, k, point, cap, limits[0], limits[1], t, start_speed)
+        schedule = trajectory.retimed(path, s, cap, limits[0], limits[1], t, start_speed)
         if schedule is not None:
             out.append((_gap(schedule, world, t, lookahead), schedule, cap, path, s))
     return out
@@ -222,7 +203,7 @@ def run_experiment(
     obstacles = list(world.obstacles) + list(world.entrapments)
     static = [o for o in world.obstacles if o.is_static]
     disturbance = disturbance_lib.get(config.disturbance)
-    limits_of = _envelope(assumed, config.speed)
+    limits_of = envelope(assumed, speed=config.speed)
     limits = (
         config.accel_margin * max(limits_of.accel_mps2, 0.05),
         config.brake_margin * limits_of.brake_mps2,
@@ -288,7 +269,9 @@ def run_experiment(
             if config.governor and watch and (conflict or cap < config.speed):
                 # R4: the same path, slower, until the obstacle has passed; back to the full
                 # speed once that is clear
-                s_now = s0 + float(np.interp(reference.tau, base.times, _arc(base)))
+                s_now = s0 + float(
+                    np.interp(reference.tau, base.times, trajectory.arc_length(base.waypoints))
+                )
                 caps = [c for c in yield_caps if (c < config.speed if conflict else c > cap)]
                 options = _options(
                     path, s_now, caps, limits, world, m.t, start_speed, config.lookahead

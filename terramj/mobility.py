@@ -9,6 +9,7 @@ negative at every slip means it cannot even propel itself.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -534,7 +535,21 @@ def envelope(
     angle between the velocity and the heading: the rover crabs) of at most
     ``max_sideslip_deg``; beyond it a path follower has to turn into the push. The lateral
     push is resisted either way; its magnitude is the same toward the right by symmetry.
-    """
+
+    Computed once per process for each set of arguments (about 1.5 s; the Envelope is
+    frozen): a sweep of runs, and the conditions of the benchmark, share it."""
+    if push_point is not None:
+        try:
+            push_point = tuple(push_point)  # hashable (the cache's key); checked by _prepare
+        except TypeError:
+            raise ValueError(
+                f"push_point must be (forward, left, up) in m, got {push_point!r}"
+            ) from None
+    return _envelope(soil, speed, rover, push_direction_deg, push_point, max_sideslip_deg)
+
+
+@functools.lru_cache(maxsize=64)
+def _envelope(soil, speed, rover, push_direction_deg, push_point, max_sideslip_deg):
     r, point = _prepare(soil, speed, rover, push_point, max_sideslip_deg)
     soil = r.soil
     direction = math.radians(push_direction_deg)

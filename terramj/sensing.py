@@ -100,7 +100,7 @@ def wheel_kinematics(m, rover: RoverParams = ROVER, v0: float = DEFAULT_SLIP_SPE
     v_lat = -s * v[0] + c * v[1]
     rim = rover.wheel_radius * m.wheel_speed
     direction = np.where(rim + v_long >= 0, 1.0, -1.0)
-    terms = np.array([slip_terms(a, b) for a, b in zip(rim, v_long, strict=True)])
-    slip = np.clip(direction * terms[:, 0] / np.maximum(terms[:, 1], v0), -1.0, 1 - 1e-9)
+    slip_velocity, reference_speed = slip_terms(rim, v_long)
+    slip = np.clip(direction * slip_velocity / np.maximum(reference_speed, v0), -1.0, 1 - 1e-9)
     alpha = np.arctan2(v_lat, np.maximum(np.abs(v_long), v0))
     return slip, alpha, steer, direction

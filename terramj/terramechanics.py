@@ -328,8 +328,9 @@ def slip_terms(rim, v_long):
     is S = 1 - V_x / (R omega) when driving and R omega / V_x - 1 when braking; rolling
     backward, both terms are mirrored (times the travel direction -1). The one slip law:
     the coupling's shear state relaxes toward their ratio (C3), the sensor-side estimate
-    takes it with the reference speed floored (``terramj.sensing.wheel_kinematics``)."""
-    return rim - v_long, max(abs(rim), abs(v_long))
+    takes it with the reference speed floored (``terramj.sensing.wheel_kinematics``).
+    Scalars (inside the coupling kernel) or arrays (all wheels at once)."""
+    return rim - v_long, np.maximum(np.abs(rim), np.abs(v_long))
 
 
 @numba.njit(cache=True, nogil=True, inline="always")

@@ -29,6 +29,7 @@ from terramj.obstacles import surface_distance
 
 __all__ = [
     "Reference",
+    "arc_length",
     "speed_profile",
     "smooth_path",
     "timed_reference",
@@ -37,6 +38,12 @@ __all__ = [
     "path_speed_limit",
     "contour_error",
 ]
+
+
+def arc_length(points) -> np.ndarray:
+    """Arc length (m) at each point of a polyline (N, 2), from 0 at the first."""
+    seg = np.linalg.norm(np.diff(np.asarray(points, dtype=np.float64), axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(seg)])
 
 
 def speed_profile(ds, limit, start_speed: float, accel: float, brake: float) -> np.ndarray:
@@ -99,8 +106,7 @@ class Reference:
         seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         keep = np.concatenate([[True], seg > 1e-9])
         pts = pts[keep]
-        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        arc = np.concatenate([[0.0], np.cumsum(seg)])
+        arc = arc_length(pts)
         n = max(int(arc[-1] * samples_per_m), 2)
         s = np.unique(np.concatenate([arc, np.linspace(0.0, arc[-1], n)]))
         limit = np.full(s.shape, float(speed))
@@ -270,24 +276,26 @@ def _timed(pts, limit, accel, brake, t0, start_speed, min_speed=0.05) -> Referen
 
 def retimed(
     reference: Reference,
-    index: int,
-    point,
+    arc: float,
     cap: float,
     accel: float,
     brake: float,
     t0: float,
     start_speed: float = 0.0,
 ) -> Reference | None:
-    """The rest of a timed ``reference`` from ``point`` (on its segment ``index``) re-timed
-    by R2 from ``start_speed`` at t0 under ``cap`` (m/s) as well as the path's own limit: R4's
-    slowed schedule for letting a moving obstacle pass. Its ``speed_limit`` includes the cap
-    (the governor does not catch up past it). None where ``point`` is the path's end."""
+    """The rest of a timed ``reference`` from arc length ``arc`` (m) on, re-timed by R2 from
+    ``start_speed`` at t0 under ``cap`` (m/s) as well as the path's own limit: R4's slowed
+    schedule for letting a moving obstacle pass. Its ``speed_limit`` includes the cap (the
+    governor does not catch up past it). None at the path's end."""
     if reference.speed_limit is None:
         raise ValueError("the reference carries no speed limit (not from timed_reference)")
     if not (math.isfinite(cap) and cap > 0):
         raise ValueError(f"cap must be finite and > 0 m/s, got {cap!r}")
-    index = int(np.clip(index, 0, len(reference.waypoints) - 2))
-    pts = np.vstack([np.asarray(point, dtype=np.float64), reference.waypoints[index + 1 :]])
+    wp = reference.waypoints
+    s = arc_length(wp)
+    index = int(np.clip(np.searchsorted(s, arc, side="right") - 1, 0, len(wp) - 2))
+    point = np.array([np.interp(arc, s, wp[:, 0]), np.interp(arc, s, wp[:, 1])])
+    pts = np.vstack([point, wp[index + 1 :]])
     limit = np.minimum(reference.speed_limit[index:], cap)
     keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
     if keep.sum() < 2:  # at the end: nothing left to re-time

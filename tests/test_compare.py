@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from terramj.compare import paired_test, run_comparison, run_one, summarize
+from terramj.compare import TIMING_FIELDS, paired_test, run_comparison, run_one, summarize
 from terramj.conditions import CONDITIONS, PATCHES, PUSH_LIMIT_SHARE, resolve
 from terramj.disturbance import DISTURBANCES
 from terramj.mobility import envelope
@@ -48,14 +48,12 @@ def _exact_two_sided_p(diff):
     """The signed-rank test by enumeration of every sign pattern (no ties, no zeros)."""
     ranks = np.argsort(np.argsort(np.abs(diff))) + 1
     observed = ranks[diff > 0].sum()
-    total = ranks.sum()
     stats = [
         sum(r for r, s in zip(ranks, signs) if s)
         for signs in itertools.product([0, 1], repeat=len(diff))
     ]
     stats = np.array(stats)
     tail = min(np.mean(stats >= observed), np.mean(stats <= observed))
-    assert total == len(diff) * (len(diff) + 1) // 2
     return min(1.0, 2 * tail)
 
 
@@ -86,7 +84,8 @@ def test_one_and_two_workers_give_the_same_comparison():
     def strip(comparison):
         c = json.loads(json.dumps(comparison))
         for run in c["runs"]:
-            run.pop("wall_time_s"), run.pop("planner_time_s")
+            for field in TIMING_FIELDS:
+                run.pop(field)
         for block in c["conditions"].values():
             for entry in block["controllers"].values():
                 entry.pop("wall_time_s")
@@ -115,8 +114,7 @@ def test_the_ray_backend_gives_the_same_comparison():
     local = run_comparison(workers=1, **kwargs)
     on_ray = run_comparison(workers=2, backend="ray", **kwargs)
     strip = lambda c: [  # noqa: E731
-        {k: v for k, v in r.items() if k not in ("wall_time_s", "planner_time_s")}
-        for r in c["runs"]
+        {k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in c["runs"]
     ]
     assert strip(local) == strip(on_ray) and len(strip(on_ray)) == 2
     assert all(r["status"] == "ok" for r in on_ray["runs"])

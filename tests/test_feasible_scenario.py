@@ -171,15 +171,14 @@ def test_retimed_reference_keeps_the_path_under_the_cap():
     pts, kappa = smooth_path(np.array([[0.0, 0.0], [40.0, 0.0]]), 8.0)
     ref = timed_reference(pts, kappa, 2.0, 0.5, 0.8, 0.5)
     point = np.array([10.05, 0.0])
-    index = int(np.searchsorted(ref.waypoints[:, 0], point[0]) - 1)
-    slow = retimed(ref, index, point, 1.0, 0.5, 0.8, t0=5.0, start_speed=1.0)
+    slow = retimed(ref, point[0], 1.0, 0.5, 0.8, t0=5.0, start_speed=1.0)
     assert np.allclose(slow.waypoints[0], point) and np.allclose(slow.waypoints[-1], [40, 0])
     assert slow.speed.max() <= 1.0 + 1e-12 and slow.speed_limit.max() <= 1.0 + 1e-12
     length = 40.0 - point[0]
     assert slow.end_time - 5.0 == pytest.approx(length / 1.0 + 1.0 / (2 * 0.8), rel=0.01)
-    assert retimed(ref, len(pts) - 2, pts[-1], 1.0, 0.5, 0.8, t0=0.0) is None
+    assert retimed(ref, 40.0, 1.0, 0.5, 0.8, t0=0.0) is None
     with pytest.raises(ValueError, match="cap"):
-        retimed(ref, index, point, 0.0, 0.5, 0.8, t0=0.0)
+        retimed(ref, point[0], 0.0, 0.5, 0.8, t0=0.0)
 
 
 def test_smooth_path_keeps_the_clearance_of_the_polyline():

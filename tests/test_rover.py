@@ -107,8 +107,10 @@ def test_motor_line_and_scene_names_are_the_mjcf(scene):
         action = ROVER.motor_action(0.2, omega)
         motor = act.gainprm[0] * action + act.biasprm[2] * omega * ROVER.gear_ratio
         assert motor == pytest.approx(0.2)
-    assert model.body(constants.CHASSIS).id == model.body("chassis").id
-    assert model.site(constants.TRACKING_SITE).id >= 0
+    chassis = model.body(constants.CHASSIS).id
+    assert model.body_rootid[chassis] == chassis  # the rover's root body
+    site = model.site(constants.TRACKING_SITE)
+    assert model.body_rootid[site.bodyid[0]] == chassis  # on the rover
     for body, joint in zip(constants.WHEELS, constants.SPIN_JOINTS, strict=True):
         assert model.jnt_bodyid[model.joint(joint).id] == model.body(body).id
 

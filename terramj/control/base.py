@@ -233,6 +233,15 @@ class KinematicPI(Controller):
     def reset_inner(self):
         self.integral = np.zeros(2)
 
+    def limited(self, v: float, r: float) -> np.ndarray:
+        """(v_x, r) of an outer law within the speed and yaw-rate limits."""
+        return np.array(
+            [
+                np.clip(v, -self.max_speed, self.max_speed),
+                np.clip(r, -self.max_yaw_rate, self.max_yaw_rate),
+            ]
+        )
+
     def inner(self, m, desired, desired_rate):
         e = desired - np.array([m.velocity[0], m.yaw_rate])
         if not self.saturated:  # conditional integration (anti-windup)

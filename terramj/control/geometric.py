@@ -55,14 +55,6 @@ class _PathFollower(KinematicPI):
         near = lo + int(np.argmin(np.linalg.norm(pts[lo:hi] - point, axis=1)))
         return pts, near
 
-    def _clip(self, v, r):
-        return np.array(
-            [
-                np.clip(v, -self.max_speed, self.max_speed),
-                np.clip(r, -self.max_yaw_rate, self.max_yaw_rate),
-            ]
-        )
-
 
 class PurePursuit(_PathFollower):
     """Pure pursuit from the rear axle (module doc): L_d = max(L_min, k_L v)."""
@@ -84,9 +76,9 @@ class PurePursuit(_PathFollower):
         d = goal - rear
         distance = float(np.linalg.norm(d))
         if distance < 1e-6:
-            return self._clip(v, 0.0)
+            return self.limited(v, 0.0)
         alpha = math.atan2(h[0] * d[1] - h[1] * d[0], float(h @ d))
-        return self._clip(v, v * 2.0 * math.sin(alpha) / distance)
+        return self.limited(v, v * 2.0 * math.sin(alpha) / distance)
 
 
 class Stanley(_PathFollower):
@@ -111,7 +103,7 @@ class Stanley(_PathFollower):
         seg = pts[k + 1] - pts[k]
         length = float(np.linalg.norm(seg))
         if length < 1e-9:
-            return self._clip(v, 0.0)
+            return self.limited(v, 0.0)
         tangent = seg / length
         rel = front - pts[k]
         offset = tangent[0] * rel[1] - tangent[1] * rel[0]  # left of the path: positive
@@ -121,4 +113,4 @@ class Stanley(_PathFollower):
         )
         delta = float(np.clip(delta, -self.max_steer, self.max_steer))
         wheelbase = self.rover.front_axle + self.rover.rear_axle
-        return self._clip(v, v * math.tan(delta) / wheelbase)
+        return self.limited(v, v * math.tan(delta) / wheelbase)

@@ -49,9 +49,4 @@ class Kanayama(KinematicPI):
         th = math.remainder(heading - m.heading, 2 * math.pi)
         v = speed * math.cos(th) + self.kx * xe
         w = omega_ref + speed * (self.ky * ye + self.ktheta * math.sin(th))
-        return np.array(
-            [
-                np.clip(v, -self.max_speed, self.max_speed),
-                np.clip(w, -self.max_yaw_rate, self.max_yaw_rate),
-            ]
-        )
+        return self.limited(v, w)

@@ -21,7 +21,7 @@ import numpy as np
 from terramj.obstacles import FIELD, surface_distance
 from terramj.planning import swarm
 from terramj.planning.cost import PlanningProblem
-from terramj.trajectory import Reference
+from terramj.trajectory import Reference, arc_length
 
 __all__ = ["plan", "replan", "PlanResult", "PlanningError", "METHODS"]
 
@@ -82,8 +82,7 @@ def _initial_swarm(problem, n_points, n_particles, rng, init_path=None, spread=0
 
 def _resample(path, n):
     """n points evenly spaced in arc length along a polyline."""
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
+    s = arc_length(path)
     t = np.linspace(0.0, s[-1], n)
     return np.stack([np.interp(t, s, path[:, 0]), np.interp(t, s, path[:, 1])], axis=1)
 
@@ -311,8 +310,8 @@ def plan(
         if tries:  # the first safe one, else the one that comes least close
             path = min(tries, key=lambda c: (c[0][3] != 0.0, c[0][3]))[1]
     cols = problem.evaluate(path, goal_leg=False)[0]
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    times = problem.arrival_time(np.concatenate([[0.0], np.cumsum(seg)]))
+    arc = arc_length(path)
+    times = problem.arrival_time(arc)
     feasible = bool(cols[3] == 0.0)
     out = PlanResult(
         path,
@@ -321,7 +320,7 @@ def plan(
         iterations_run,
         evaluations,
         np.vstack(history),
-        float(seg.sum()),
+        float(arc[-1]),
         float(cols[4]),
         feasible,
         method,
