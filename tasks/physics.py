@@ -49,6 +49,7 @@ class Physics(mujoco.Physics):
         self._rover_geom = model.body_rootid[model.geom_bodyid] == rover_root
         self._obstacle_of_geom = np.full(model.ngeom, -1, dtype=np.int64)
         self._touching = np.zeros(0, dtype=bool)
+        self._any_touching = False
         self._chassis = rover_root
         # moving obstacles: none until a world is attached (attach_world)
         self._looping, self._mocap = [], {}
@@ -68,6 +69,7 @@ class Physics(mujoco.Physics):
             if name.startswith("obstacle_"):
                 self._obstacle_of_geom[g] = int(name.split("_")[1])
         self._touching = np.zeros(n, dtype=bool)
+        self._any_touching = False
         moving = [i for i, o in enumerate(world.obstacles) if not o.is_static]
         self._looping = [i for i in moving if world.obstacles[i].waypoints is not None]
         self._mocap = {
@@ -105,6 +107,7 @@ class Physics(mujoco.Physics):
     def after_reset(self):
         self.collisions = 0
         self._touching[:] = False
+        self._any_touching = False
         self._move_obstacles()
         super().after_reset()
         self.coupling.reset()  # undisturbed soil
@@ -113,17 +116,17 @@ class Physics(mujoco.Physics):
     def _move_obstacles(self) -> None:
         if self.world is None or not self._mocap:
             return
-        t = self.data.time
-        mocap_pos = self.data.mocap_pos
+        data = self.data.ptr  # MjData itself: its attributes without dm_control's wrappers
+        t = data.time
+        mocap_pos = data.mocap_pos
         if self._lin_mocap.size:
-            obstacles_lib.linear_states(*self._lin, t, self._lin_pos, self._lin_vel)
-            mocap_pos[self._lin_mocap, :2] = self._lin_pos
+            obstacles_lib.linear_positions_into(*self._lin, t, mocap_pos, self._lin_mocap)
         for i in self._looping:
             mocap_pos[self._mocap[i], :2] = self.world.obstacles[i].position(t, self.world.bounds)
 
     def _count_contacts(self) -> None:
         data = self.data.ptr
-        if not data.ncon and not self._touching.any():
+        if not data.ncon and not self._any_touching:
             return  # the common case: nothing touches, nothing to allocate
         touching = np.zeros_like(self._touching)
         if data.ncon and touching.size:
@@ -135,6 +138,7 @@ class Physics(mujoco.Physics):
                         touching[k] = True
         self.collisions += int(np.count_nonzero(touching & ~self._touching))
         self._touching = touching
+        self._any_touching = bool(touching.any())
 
     def step(self, nstep: int = 1) -> None:
         """``nstep`` physics steps; at each: obstacles moved, soil forces recomputed."""
@@ -193,7 +197,7 @@ class Physics(mujoco.Physics):
 
     def touching(self) -> bool:
         """True if the rover is in contact with an obstacle now."""
-        return bool(self._touching.any())
+        return self._any_touching
 
 
 def resting_pose(soil, x: float, y: float, yaw: float) -> np.ndarray:

@@ -298,22 +298,21 @@ class SoilCoupling:
         Advances the shear-displacement states by ``dt`` (s; default the model's timestep);
         ``dt=0`` evaluates the forces of the present state without advancing it.
         """
+        _couple(*self._arguments(data, self.model.opt.timestep if dt is None else dt))
+        self.steps += 1
+
+    def _arguments(self, data: mujoco.MjData, dt: float) -> tuple:
+        """``_couple``'s arguments for ``data`` and a step of ``dt`` s."""
         if self._views is None or self._views[0] is not data:
             # MjData's arrays are fixed views of its buffers: build them once per data
             self._views = (
                 data,
                 (data.xpos, data.xmat, data.xipos, data.cvel, data.subtree_com, data.xfrc_applied),
             )
-        xpos, xmat, xipos, cvel, subtree_com, xfrc = self._views[1]
-        _couple(
+        return (
             self.bodies,
             self.roots,
-            xpos,
-            xmat,
-            xipos,
-            cvel,
-            subtree_com,
-            xfrc,
+            *self._views[1],
             self.state,
             self.memory,
             self._terrain,
@@ -321,13 +320,12 @@ class SoilCoupling:
             self._circles,
             self.wheel.radius,
             self.wheel.width,
-            self.model.opt.timestep if dt is None else dt,
+            dt,
             self.relaxation_length or 0.0,
             self.vertical_damping,
             self.x,
             self.w,
         )
-        self.steps += 1
 
     def step(self, data: mujoco.MjData, nstep: int = 1, before=None, after=None) -> None:
         """``nstep`` physics steps with the soil forces recomputed at each one.
@@ -338,11 +336,13 @@ class SoilCoupling:
         after the new state's kinematics (moving obstacles, contact counting).
         """
         m = self.model
+        args = self._arguments(data, m.opt.timestep)  # the same arrays at every step
         for _ in range(nstep):
             if before is not None:
                 before()
-            self.apply(data)
+            _couple(*args)
             mujoco.mj_step2(m, data)
             mujoco.mj_step1(m, data)
             if after is not None:
                 after()
+        self.steps += nstep

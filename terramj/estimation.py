@@ -32,8 +32,8 @@ import numpy as np
 
 from terramj.rover import GRAVITY, ROVER, RoverParams
 from terramj.sensing import wheel_kinematics
-from terramj.soil import Soil
-from terramj.terramechanics import wheel_forces
+from terramj.soil import PARAM_FIELDS, Soil
+from terramj.terramechanics import DEFAULT_POINTS, forces_into, gauss_legendre
 
 __all__ = ["SoilEstimator", "DisturbanceEstimator", "wheel_loads", "CG_HEIGHT"]
 
@@ -70,6 +70,41 @@ def wheel_loads(m, rover: RoverParams = ROVER) -> np.ndarray:
     return np.clip(loads, 0.05 * weight / 4, None)
 
 
+_N, _C = PARAM_FIELDS.index("n"), PARAM_FIELDS.index("c")
+
+
+class _WheelModel:
+    """``wheel_forces`` of the prior soil at several (n, c) in one kernel call: the estimators'
+    per-step evaluations (the same kernel and quadrature, without the per-call validation:
+    sinkage, slip and slip angle come clipped to the model's range)."""
+
+    def __init__(self, prior: Soil, rover: RoverParams, variants: int, wheels: int = 4):
+        self.rows = np.repeat(prior.params(), variants * wheels, axis=0)
+        self.out = np.empty((variants * wheels, 4))
+        self.x, self.w = gauss_legendre(DEFAULT_POINTS)
+        self.variants, self.wheels = variants, wheels
+        self.radius, self.width = rover.wheel.radius, rover.wheel.width
+
+    def forces(self, thetas, sinkage, slip, slip_angle) -> np.ndarray:
+        """(variants, wheels, 4) of (fx, fy, fz, torque) for each theta = (n, c) row."""
+        k = self.variants
+        thetas = np.asarray(thetas, dtype=np.float64).reshape(k, 2)
+        self.rows[:, _N] = np.repeat(thetas[:, 0], self.wheels)
+        self.rows[:, _C] = np.repeat(np.maximum(thetas[:, 1], 0.0), self.wheels)
+        forces_into(
+            self.out,
+            np.tile(sinkage, k),
+            np.tile(slip, k),
+            np.tile(np.broadcast_to(slip_angle, (self.wheels,)), k),
+            self.rows,
+            self.radius,
+            self.width,
+            self.x,
+            self.w,
+        )
+        return self.out.reshape(k, self.wheels, 4)
+
+
 class SoilEstimator:
     """Online (n, c) estimate; ``prior``: the survey soil (kc, kphi, phi, K, a0, a1 are used)."""
 
@@ -95,6 +130,7 @@ class SoilEstimator:
         self.min_speed = min_speed
         self._last_speed = None
         self._accel = np.zeros(2)
+        self._model = _WheelModel(prior, rover, variants=3)  # theta and its two steps
 
     @property
     def n(self) -> float:
@@ -103,11 +139,6 @@ class SoilEstimator:
     @property
     def c(self) -> float:
         return float(self.theta[1])
-
-    def _predict(self, theta, h, slip):
-        soil = self.prior.replace(n=float(theta[0]), c=float(max(theta[1], 0.0)))
-        f = wheel_forces(soil, self.rover.wheel, h, slip)
-        return f.fz, f.torque
 
     def update(self, m) -> None:
         rover = self.rover
@@ -125,19 +156,15 @@ class SoilEstimator:
         torque_meas = direction[:2] * (
             rover.gear_ratio * m.motor_torque - rover.wheel_inertia * self._accel
         )
-
-        def residual(theta):
-            fz, tq = self._predict(theta, h, slip)
-            r = [(fz - loads) / loads]
-            if use_torque:
-                r.append((tq[:2] - torque_meas) / self.torque_scale)
-            return np.concatenate(r)
-
-        r0 = residual(self.theta)
+        # the residuals at theta and at its two finite-difference steps, in one evaluation
         steps = np.array([1e-4, 1.0])
-        J = np.column_stack(
-            [(residual(self.theta + np.eye(2)[k] * steps[k]) - r0) / steps[k] for k in range(2)]
-        )
+        thetas = self.theta + np.vstack([np.zeros(2), np.diag(steps)])
+        f = self._model.forces(thetas, h, slip, 0.0)
+        r = (f[:, :, 2] - loads) / loads
+        if use_torque:
+            r = np.hstack([r, (f[:, :2, 3] - torque_meas) / self.torque_scale])
+        r0 = r[0]
+        J = ((r[1:] - r0) / steps[:, None]).T
         Rm = np.diag([self.R_load] * 4 + ([self.R_torque] * 2 if use_torque else []))
         P = self.P + self.Q
         S = J @ P @ J.T + Rm
@@ -163,14 +190,15 @@ class DisturbanceEstimator:
         self.soil, self.rover, self.dt = soil_estimator, rover, dt
         self.alpha = dt / (time_constant + dt)
         self.force = np.zeros(2)
+        self._model = _WheelModel(soil_estimator.prior, rover, variants=1)
 
     def update(self, m) -> np.ndarray:
         rover = self.rover
         h = np.clip(m.sinkage, 0.0, 0.95 * rover.wheel_radius)
         slip, alpha, steer, direction = wheel_kinematics(m, rover)
-        soil = self.soil.prior.replace(n=self.soil.n, c=max(self.soil.c, 0.0))
-        f = wheel_forces(soil, rover.wheel, h, slip, np.clip(alpha, -1.5, 1.5))
-        fx, fy = direction * f.fx, f.fy
+        theta = (self.soil.n, self.soil.c)
+        f = self._model.forces(theta, h, slip, np.clip(alpha, -1.5, 1.5))[0]
+        fx, fy = direction * f[:, 0], f[:, 1]
         c, s = np.cos(steer), np.sin(steer)
         total = np.array([np.sum(c * fx - s * fy), np.sum(s * fx + c * fy)])
         raw = rover.mass * np.asarray(m.acceleration) - total

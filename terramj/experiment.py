@@ -252,6 +252,10 @@ def run_experiment(
     replans = retimes = yields = 0
     next_check = config.replan_period
     steps = int(round(config.duration / env.control_timestep())) if config.duration else 10**9
+    # the loop reads its Measurement, not the task's observation and reward: it steps the
+    # task and the physics as env.step does, without computing those (its own goal and
+    # give-up rules end the run; the time limit is never reached)
+    task, n_sub = env.task, int(round(env.control_timestep() / physics.timestep()))
     here = m.tracking_point(d_o)
     for k in range(steps):  # m, here: the state after the last step (measured once)
         soil_estimator.update(m)
@@ -344,7 +348,9 @@ def run_experiment(
                     retimes += 1
         action = controller(m)
         physics.apply_disturbance(disturbance, m.t, m.heading)
-        timestep = env.step(action)
+        task.before_step(action, physics)
+        physics.step(n_sub)
+        task.after_step(physics)
         m = measure(physics)
         here = m.tracking_point(d_o)
         surface = float(world.clearance(m.position, m.t))
@@ -391,7 +397,7 @@ def run_experiment(
                 progress(m.t, config.duration)
             else:
                 progress(1.0 - max(to_goal - GOAL_RADIUS, 0.0) / start_distance, 1.0)
-        if to_goal <= GOAL_RADIUS or timestep.last():
+        if to_goal <= GOAL_RADIUS:
             break
         if config.duration is None and m.t > give_up_time():
             break

@@ -87,6 +87,15 @@ def linear_states(center, velocity, lo, hi, t, pos, vel):
             vel[i, a] = sign * velocity[i, a]
 
 
+@numba.njit(cache=True, nogil=True)
+def linear_positions_into(center, velocity, lo, hi, t, out, rows):
+    """:func:`linear_states`' positions at time t written into ``out[rows[i], :2]`` (a
+    simulator's mocap positions), every physics step without a temporary."""
+    for i in range(center.shape[0]):
+        for a in range(2):
+            out[rows[i], a] = _reflect(center[i, a] + velocity[i, a] * t, lo[i, a], hi[i, a])[0]
+
+
 @dataclasses.dataclass(frozen=True)
 class Obstacle:
     """An obstacle: ``center`` (m, at t = 0), footprint ``radius`` (m), ``velocity`` (m/s).

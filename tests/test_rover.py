@@ -221,13 +221,13 @@ def test_soil_forces_are_recomputed_every_physics_step():
     n_sub = int(round(env.control_timestep() / physics.timestep()))
     assert n_sub == 20
     seen = []
-    original = physics.coupling.apply
+    original = physics._count_contacts  # runs after every physics step
 
-    def spy(data):
-        original(data)
-        seen.append(data.xfrc_applied[physics.model.body("rear_left_wheel").id].copy())
+    def spy():
+        original()
+        seen.append(physics.data.xfrc_applied[physics.model.body("rear_left_wheel").id].copy())
 
-    physics.coupling.apply = spy
+    physics._count_contacts = spy
     before = physics.coupling.steps
     env.step([0.8, 0.8])
     assert physics.coupling.steps - before == n_sub
