@@ -83,12 +83,13 @@ METRICS = (
     "yields",
     "replans",
     "wall_time_s",
+    "controller_ms_median",
 )
 #: Metrics tested pairwise (Wilcoxon) against eismc_rbf.
 TESTED_METRICS = ("contour_rms_m", "rms_x_m", "rms_y_m", "time_to_goal_s", "control_effort")
 BASELINE = "eismc_rbf"
 #: Fields that measure the machine, not the run: they differ between identical runs.
-TIMING_FIELDS = ("wall_time_s", "planner_time_s")
+TIMING_FIELDS = ("wall_time_s", "planner_time_s", "controller_ms_median", "controller_ms_max")
 
 
 def run_one(condition: str, controller: str, seed: int, extra: dict | None = None) -> dict:

@@ -249,6 +249,7 @@ def run_experiment(
     start_distance = max(float(np.linalg.norm(np.asarray(world.start) - world.goal)), 1e-9)
     clearance = ROVER_FOOTPRINT + 0.5
     log = Recorder()
+    controller_time = []  # s of wall time per control step (the MPC's solve among them)
     replans = retimes = yields = 0
     next_check = config.replan_period
     steps = int(round(config.duration / env.control_timestep())) if config.duration else 10**9
@@ -346,7 +347,9 @@ def run_experiment(
                     controller.reference = reference
                     references.append(reference)
                     retimes += 1
+        tic = time.perf_counter()
         action = controller(m)
+        controller_time.append(time.perf_counter() - tic)
         physics.apply_disturbance(disturbance, m.t, m.heading)
         task.before_step(action, physics)
         physics.step(n_sub)
@@ -412,6 +415,7 @@ def run_experiment(
         replans=replans,
         retimes=retimes,
         yields=yields,
+        controller_time=controller_time,
     )
     return result
 
@@ -427,12 +431,24 @@ def _band_fraction(log, disturbance, settle=1.0):
     return float(np.mean(err <= 0.1 * disturbance.amplitude))
 
 
+def _ms(statistic, seconds) -> float | None:
+    return 1e3 * float(statistic(seconds)) if len(seconds) else None
+
+
 def _rms(values) -> float:
     return float(np.sqrt(np.mean(np.square(values))))
 
 
 def metrics(
-    result: ExperimentResult, soil, planner_time, wall_time, collisions, replans, retimes, yields=0
+    result: ExperimentResult,
+    soil,
+    planner_time,
+    wall_time,
+    collisions,
+    replans,
+    retimes,
+    yields=0,
+    controller_time=(),
 ) -> dict:
     log, world = result.log, result.world
     t = log["t"]
@@ -477,6 +493,11 @@ def metrics(
         "planner_time_s": float(planner_time),
         "sim_time_s": float(t[-1]),
         "wall_time_s": float(wall_time),
+        # the controller's wall time per 20 ms control step (ms): median and worst
+        "controller_ms_median": 1e3 * float(np.median(controller_time))
+        if controller_time
+        else None,
+        "controller_ms_max": 1e3 * float(np.max(controller_time)) if controller_time else None,
         "estimates": {
             "n": {"true": soil.n, "final": float(log["n_hat"][-1])},
             "c": {"true": soil.c, "final": float(log["c_hat"][-1])},

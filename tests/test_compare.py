@@ -88,7 +88,8 @@ def test_one_and_two_workers_give_the_same_comparison():
                 run.pop(field)
         for block in c["conditions"].values():
             for entry in block["controllers"].values():
-                entry.pop("wall_time_s")
+                for field in TIMING_FIELDS:
+                    entry.pop(field, None)
         return c
 
     assert strip(one) == strip(two)

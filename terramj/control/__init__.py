@@ -9,6 +9,7 @@ action = controller(measurement)     # rear motor commands [left, right] in [-1,
 from terramj.control.base import Controller
 from terramj.control.geometric import PurePursuit, Stanley
 from terramj.control.kanayama import Kanayama
+from terramj.control.mpc import MPCFollower
 from terramj.control.sliding import EISMCRBF, GWNNController, Type2FuzzySMC
 from terramj.sensing import Measurement
 from terramj.trajectory import Reference
@@ -22,6 +23,7 @@ CONTROLLERS = {
     "kanayama": Kanayama,
     "pure_pursuit": PurePursuit,
     "stanley": Stanley,
+    "mpc": MPCFollower,
 }
 
 

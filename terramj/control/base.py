@@ -138,6 +138,13 @@ class Controller:
         holding torque and slows to s*; one below it may take more and spin up. Braking
         torque is not limited.
         """
+        cap, direction = self.traction_cap(m)
+        driving = torque * direction > 0
+        return np.where(driving, direction * np.minimum(np.abs(torque), cap), torque)
+
+    def traction_cap(self, m: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """K1's cap on each driven wheel's driving torque (N m at the motor) and the wheel's
+        travel direction (+1 forward, -1 backward), from the measurement."""
         tc = self.traction
         rover = self.rover
         v = wheel_centre_velocity(m, rover)[0, :2]  # the driven wheels, forward
@@ -145,9 +152,7 @@ class Controller:
         speed = np.maximum(direction * v, tc.min_speed)
         omega_star = speed / (rover.wheel_radius * (1.0 - tc.peak_slip))
         cap = tc.hold_torque + tc.gain * (omega_star - direction * m.wheel_speed[:2])
-        cap = np.maximum(cap, 0.0) / rover.gear_ratio  # at the motor
-        driving = torque * direction > 0
-        return np.where(driving, direction * np.minimum(np.abs(torque), cap), torque)
+        return np.maximum(cap, 0.0) / rover.gear_ratio, direction
 
     def allocate(self, torque: np.ndarray, m: Measurement) -> np.ndarray:
         """Fit (T_l, T_r) into the motors' limits at their speeds, yaw first.
