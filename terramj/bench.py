@@ -115,9 +115,16 @@ def bench_closed_loop(duration: float = 20.0) -> dict:
     result = run_experiment(seed=0, duration=duration)
     wall = time.perf_counter() - t0 - result.metrics["planner_time_s"]
     factor = float(result.log["t"][-1]) / wall
+    # the MPC follower's QP (K10) on the same run: its solve time per 20 ms control step
+    mpc = run_experiment(seed=0, duration=duration, controller="mpc")
+    solve = mpc.log["ctl_solve_ms"]
     return {
         "closed_loop_real_time_factor": factor,
         "closed_loop_runs_per_core_minute": 60.0 * factor / result.metrics["nominal_time_s"],
+        "mpc_solve_ms_median": float(np.median(solve)),
+        "mpc_solve_ms_p99": float(np.percentile(solve, 99)),
+        "mpc_solve_ms_max": float(np.max(solve)),
+        "control_period_ms": 1e3 * float(np.median(np.diff(mpc.log["t"]))),
     }
 
 

@@ -140,18 +140,8 @@ def _cmd_run(args) -> int:
 def _cmd_compare(args) -> int:
     from terramj.compare import markdown, run_comparison, write_comparison
 
-    if args.address and args.backend == "processes":
-        print("terramj compare: --address (a Ray cluster) needs --backend ray", file=sys.stderr)
+    if not _ray_available(args, "compare"):
         return 2
-    if args.backend == "ray" or args.address:
-        try:
-            import ray  # noqa: F401
-        except ImportError:
-            print(
-                "terramj compare: the ray backend needs Ray: pip install 'terramj[ray]'",
-                file=sys.stderr,
-            )
-            return 2
 
     def job(out):
         comparison = run_comparison(
@@ -162,6 +152,7 @@ def _cmd_compare(args) -> int:
             extra={"layout": args.layout},
             backend=args.backend,
             address=args.address,
+            gains=args.gains,
         )
         write_comparison(out, comparison)
         print(markdown(comparison))
@@ -169,6 +160,71 @@ def _cmd_compare(args) -> int:
         return 0
 
     return _in_folder(args, "compare", ("comparison.json", "comparison.md", "box_*.png"), job)
+
+
+def _ray_available(args, command) -> bool:
+    """False (after a message) where --backend ray or --address asks for a Ray that is not
+    installed, or --address comes with --backend processes."""
+    if args.address and args.backend == "processes":
+        print(f"terramj {command}: --address (a Ray cluster) needs --backend ray", file=sys.stderr)
+        return False
+    if args.backend == "ray" or args.address:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            print(
+                f"terramj {command}: the ray backend needs Ray: pip install 'terramj[ray]'",
+                file=sys.stderr,
+            )
+            return False
+    return True
+
+
+def _cmd_tune(args) -> int:
+    out = _output_file(args.out, "tune")
+    if out is None:
+        return 2
+    if out.exists() and not args.force:
+        print(
+            f"terramj tune: {out} exists; pass --force to replace it, or choose another --out",
+            file=sys.stderr,
+        )
+        return 2
+    if not _ray_available(args, "tune"):
+        return 2
+    from terramj.compare import _progress_bar
+    from terramj.outdir import write_atomic
+    from terramj.tuning import check_budget, tune
+
+    try:
+        check_budget(args.budget)
+    except ValueError as exc:
+        print(f"terramj tune: argument --budget: {exc}", file=sys.stderr)
+        return 2
+
+    command = f"terramj tune {args.controller} --budget {args.budget} --out {args.out}"
+    try:
+        result = tune(
+            args.controller,
+            args.budget,
+            workers=args.workers,
+            backend=args.backend,
+            address=args.address,
+            progress=_progress_bar,
+            command=command,
+        )
+    except KeyboardInterrupt as exc:
+        print(f"terramj tune: interrupted; {out} not written", file=sys.stderr)
+        return _interrupted_status(exc)
+    write_atomic(out, lambda p: p.write_text(json.dumps(result, indent=1, allow_nan=False)))
+    print(
+        f"{args.controller}: training objective {result['default_objective']:.4f} (default "
+        f"gains) -> {result['objective']:.4f} (tuned) in {result['evaluations']} evaluations"
+    )
+    for name, value in result["gains"].items():
+        print(f"  {name} = {value}")
+    print(f"wrote {out}")
+    return 0
 
 
 def _names(valid, what, resolve=None):
@@ -523,7 +579,45 @@ def build_parser() -> argparse.ArgumentParser:
         help="a Ray cluster's address (ray backend), e.g. ray://host:10001",
     )
     cmp_.add_argument("--layout", type=_choice(list(LAYOUTS), "layout"), default="reference")
+    cmp_.add_argument(
+        "--gains",
+        type=_choice(["tuned", "default"], "gains"),
+        default="tuned",
+        help="tuned (each controller's shipped terramj tune result; the default) or default "
+        "(the constructors' gains)",
+    )
     cmp_.set_defaults(func=_cmd_compare)
+    from terramj.tuning import SPACES
+
+    tun = sub.add_parser(
+        "tune",
+        help="tune a controller's gains on the training seeds (differential evolution, a "
+        "fixed budget of objective evaluations); writes the gains as JSON",
+    )
+    tun.add_argument(
+        "controller",
+        type=_choice(list(SPACES), "controller"),
+        help="one of " + ", ".join(SPACES),
+    )
+    tun.add_argument(
+        "--budget",
+        type=_positive_int,
+        default=16,
+        help="objective evaluations (a multiple of 8, >= 16; default 16: the shipped tunings)",
+    )
+    tun.add_argument("--out", required=True, help="JSON file to write")
+    tun.add_argument("--force", action="store_true", help="replace --out if it exists")
+    tun.add_argument(
+        "--workers", type=_positive_int, default=None, help="worker processes (default: cores)"
+    )
+    tun.add_argument(
+        "--backend",
+        type=_choice(["ray", "processes"], "backend"),
+        default=None,
+        help="ray (a local instance, or --address) or processes; default ray where installed",
+    )
+    tun.add_argument("--address", default=None, help="a Ray cluster's address (ray backend)")
+    tun.set_defaults(func=_cmd_tune)
     from terramj.singlewheel import CALIBRATION_CSV, RIG_WHEEL
 
     def data_options(p):

@@ -31,6 +31,7 @@ contour rms per controller.
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import json
 import math
 import os
@@ -168,7 +169,7 @@ def _backend(backend, address):
 def _on_processes(tasks, workers, report):
     pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, initializer=_worker_signals)
     try:
-        futures = {pool.submit(_run_task, task): task[:3] for task in tasks}
+        futures = {pool.submit(_run_task, task): i for i, task in enumerate(tasks)}
         for future in concurrent.futures.as_completed(futures):
             report(futures[future], future.result())
     except BaseException:  # interrupted (Ctrl-C, SIGTERM): no worker outlives the call
@@ -192,64 +193,65 @@ def _remembered(handler, received):
     return on_signal
 
 
-def _on_ray(tasks, workers, address, report):
+@contextlib.contextmanager
+def ray_session(workers: int, address: str | None = None):
+    """A Ray instance for the calls inside: a local one over ``workers`` cores, or the
+    cluster at ``address``; one already initialized is used as it is (and left running).
+    Yields the SIGTERMs received meanwhile and the caller's handler of them."""
     import ray
 
     own = not ray.is_initialized()
-    handler, terminated = None, []
-    if own:  # a local instance over ``workers`` cores, or the cluster at ``address``
+    handler, terminated = signal.getsignal(signal.SIGTERM), []
+    if own:
         options = {"address": address} if address else {"num_cpus": workers}
-        handler = signal.getsignal(signal.SIGTERM)
         ray.init(include_dashboard=False, log_to_driver=False, **options)
         if callable(handler):  # Ray's core aborts on SIGTERM: the caller's handler instead
             signal.signal(signal.SIGTERM, _remembered(handler, terminated))
-    remote = ray.remote(num_cpus=1)(_run_task)
-    refs = {remote.remote(task): task[:3] for task in tasks}
-    pending = list(refs)
     try:
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            for ref in done:
-                report(refs[ref], ray.get(ref))
-    except BaseException as exc:
-        for ref in pending:
-            ray.cancel(ref, force=True)
-        if terminated and type(exc) is KeyboardInterrupt:  # Ray re-raised our SIGTERM as a
-            terminated.clear()  # plain interrupt: the caller's handler says what it means
-            handler(signal.SIGTERM, None)
-        raise
+        yield terminated, handler
     finally:
         if own:
             ray.shutdown()
+            if callable(handler):
+                signal.signal(signal.SIGTERM, handler)
 
 
-def run_comparison(
-    conditions=tuple(CONDITIONS),
-    controllers=tuple(CONTROLLERS),
-    seeds=tuple(range(10)),
-    workers: int | None = None,
-    progress=None,
-    extra: dict | None = None,
-    backend: str | None = None,
-    address: str | None = None,
-) -> dict:
-    """Every (condition, controller, seed) run and the statistics. ``workers``: processes
-    (default: the machine's cores; 1: every run in this process); ``backend``: "ray" (a local
-    Ray instance over ``workers`` cores, or the Ray cluster at ``address``) or "processes" (a
-    local process pool); default Ray where it is installed. ``extra``: ExperimentConfig fields
-    for every run (layout, duration, ...). ``progress(done, total, started)`` after each run;
-    default a progress bar on stderr."""
-    tasks = [(c, n, int(s), extra) for c in conditions for n in controllers for s in seeds]
+def _on_ray(tasks, workers, address, report):
+    import ray
+
+    with ray_session(workers, address) as (terminated, handler):
+        remote = ray.remote(num_cpus=1)(_run_task)
+        refs = {remote.remote(task): i for i, task in enumerate(tasks)}
+        pending = list(refs)
+        try:
+            while pending:
+                done, pending = ray.wait(pending, num_returns=1)
+                for ref in done:
+                    report(refs[ref], ray.get(ref))
+        except BaseException as exc:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            if terminated and type(exc) is KeyboardInterrupt:  # Ray re-raised our SIGTERM
+                terminated.clear()  # as a plain interrupt: the caller's handler says what
+                handler(signal.SIGTERM, None)  # it means
+            raise
+
+
+def _progress_bar(done, total, started):
+    sys.stderr.write(_progress_line(done, total, started))
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def run_tasks(tasks, workers=None, backend=None, address=None, progress=None) -> list[dict]:
+    """:func:`run_one` of every task (condition, controller, seed, extra), in the tasks'
+    order whatever order they finish in: on Ray, a process pool or in this process (see
+    :func:`run_comparison`). ``progress(done, total, started)`` after each run."""
+    tasks = list(tasks)  # each reported by its index: two tasks may differ only in extra
     workers = max(1, min(int(workers or os.cpu_count() or 1), len(tasks) or 1))
     backend = _backend(backend, address)
-    if progress is None:
-
-        def progress(done, total, started):
-            sys.stderr.write(_progress_line(done, total, started))
-            if done == total:
-                sys.stderr.write("\n")
-            sys.stderr.flush()
-
+    progress = progress or _progress_bar
     started = time.perf_counter()
     results = {}
 
@@ -262,10 +264,50 @@ def run_comparison(
     elif workers > 1:
         _on_processes(tasks, workers, report)
     else:
-        for task in tasks:
-            report(task[:3], _run_task(task))
-    runs = [results[task[:3]] for task in tasks]  # condition, controller, seed order
+        for i, task in enumerate(tasks):
+            report(i, _run_task(task))
+    return [results[i] for i in range(len(tasks))]
+
+
+def run_comparison(
+    conditions=tuple(CONDITIONS),
+    controllers=tuple(CONTROLLERS),
+    seeds=tuple(range(10)),
+    workers: int | None = None,
+    progress=None,
+    extra: dict | None = None,
+    backend: str | None = None,
+    address: str | None = None,
+    gains: str = "tuned",
+) -> dict:
+    """Every (condition, controller, seed) run and the statistics. ``workers``: processes
+    (default: the machine's cores; 1: every run in this process); ``backend``: "ray" (a local
+    Ray instance over ``workers`` cores, or the Ray cluster at ``address``) or "processes" (a
+    local process pool); default Ray where it is installed. ``extra``: ExperimentConfig fields
+    for every run (layout, duration, ...). ``gains``: "tuned" (each controller's shipped
+    ``terramj tune`` result, where there is one) or "default". ``progress(done, total,
+    started)`` after each run; default a progress bar on stderr."""
+    tasks = [
+        (c, n, int(s), {**(extra or {}), **_gains(n, gains)})
+        for c in conditions
+        for n in controllers
+        for s in seeds
+    ]
+    runs = run_tasks(tasks, workers, backend, address, progress)
     return summarize(runs, conditions, controllers, seeds)
+
+
+def _gains(controller: str, gains: str) -> dict:
+    """ExperimentConfig fields for a controller's gains: "tuned" (the shipped tuning, where
+    there is one) or "default" (the constructor's)."""
+    if gains not in ("tuned", "default"):
+        raise ValueError(f"unknown gains {gains!r}; valid gains: tuned, default")
+    if gains == "default":
+        return {}
+    from terramj.tuning import tuned_gains
+
+    params = tuned_gains(controller)
+    return {"controller_params": params} if params else {}
 
 
 def summarize(runs, conditions, controllers, seeds) -> dict:

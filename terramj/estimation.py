@@ -81,21 +81,25 @@ class _WheelModel:
     def __init__(self, prior: Soil, rover: RoverParams, variants: int, wheels: int = 4):
         self.rows = np.repeat(prior.params(), variants * wheels, axis=0)
         self.out = np.empty((variants * wheels, 4))
+        self.inputs = np.empty((3, variants, wheels))  # sinkage, slip, slip angle per variant
         self.x, self.w = gauss_legendre(DEFAULT_POINTS)
         self.variants, self.wheels = variants, wheels
         self.radius, self.width = rover.wheel.radius, rover.wheel.width
 
     def forces(self, thetas, sinkage, slip, slip_angle) -> np.ndarray:
         """(variants, wheels, 4) of (fx, fy, fz, torque) for each theta = (n, c) row."""
-        k = self.variants
+        k, w = self.variants, self.wheels
         thetas = np.asarray(thetas, dtype=np.float64).reshape(k, 2)
-        self.rows[:, _N] = np.repeat(thetas[:, 0], self.wheels)
-        self.rows[:, _C] = np.repeat(np.maximum(thetas[:, 1], 0.0), self.wheels)
+        rows = self.rows.reshape(k, w, -1)
+        rows[:, :, _N] = thetas[:, :1]
+        rows[:, :, _C] = np.maximum(thetas[:, 1:], 0.0)
+        inputs = self.inputs
+        inputs[0], inputs[1], inputs[2] = sinkage, slip, slip_angle
         forces_into(
             self.out,
-            np.tile(sinkage, k),
-            np.tile(slip, k),
-            np.tile(np.broadcast_to(slip_angle, (self.wheels,)), k),
+            inputs[0].reshape(-1),
+            inputs[1].reshape(-1),
+            inputs[2].reshape(-1),
             self.rows,
             self.radius,
             self.width,
@@ -170,10 +174,10 @@ class SoilEstimator:
         S = J @ P @ J.T + Rm
         K = P @ J.T @ np.linalg.solve(S, np.eye(len(r0)))
         delta = -K @ r0
-        delta[0] = float(np.clip(delta[0], -0.1, 0.1))
+        delta[0] = min(max(float(delta[0]), -0.1), 0.1)
         self.theta = self.theta + delta
-        self.theta[0] = float(np.clip(self.theta[0], 0.2, 3.0))
-        self.theta[1] = float(np.clip(self.theta[1], 0.0, 2e4))
+        self.theta[0] = min(max(float(self.theta[0]), 0.2), 3.0)
+        self.theta[1] = min(max(float(self.theta[1]), 0.0), 2e4)
         self.P = (np.eye(2) - K @ J) @ P
 
 

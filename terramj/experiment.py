@@ -70,6 +70,8 @@ class ExperimentConfig:
     accel_margin: float = 0.7  # share of the envelope's acceleration the schedule uses
     brake_margin: float = 0.3  # ... of its braking
     lateral_margin: float = 0.5  # ... of its lateral acceleration (the push shares it)
+    controller_params: dict = dataclasses.field(default_factory=dict)  # the controller's
+    #                                gains (its constructor's keywords): tuned ones, or {}
 
     def __post_init__(self):
         from terramj.control import CONTROLLERS
@@ -101,6 +103,12 @@ class ExperimentConfig:
         for name in ("accel_margin", "brake_margin", "lateral_margin"):
             if not 0.0 < getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in (0, 1], got {getattr(self, name)!r}")
+        if not isinstance(self.controller_params, dict):
+            raise ValueError("controller_params must be a dict of the controller's gains")
+        try:
+            make(self.controller, **self.controller_params)
+        except TypeError as exc:  # an unknown keyword
+            raise ValueError(f"controller_params for {self.controller!r}: {exc}") from None
 
 
 @dataclasses.dataclass
@@ -229,7 +237,7 @@ def run_experiment(
     # and the speed cap base is timed under (R4)
     path, s0, cap = base, 0.0, config.speed
     yield_caps = [c * config.speed for c in YIELD_SPEEDS]
-    controller = make(config.controller, soil=assumed)
+    controller = make(config.controller, soil=assumed, **config.controller_params)
     if not math.isclose(controller.dt, env.control_timestep(), rel_tol=1e-9):
         raise ValueError(
             f"controller {config.controller!r} runs at {controller.rate_hz:g} Hz; the "

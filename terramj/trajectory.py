@@ -340,7 +340,7 @@ class GovernedReference:
 
     def _index(self, tau):
         times = self.reference.times
-        return int(np.clip(np.searchsorted(times, tau, side="right") - 1, 0, len(times) - 2))
+        return min(max(int(np.searchsorted(times, tau, side="right")) - 1, 0), len(times) - 2)
 
     def lag(self, point) -> float:
         """Along-track distance (m) of ``point`` behind the reference point now."""
@@ -355,7 +355,7 @@ class GovernedReference:
         if dt < 0:
             raise ValueError("the governor's time only moves forward")
         lag = self.lag(point)
-        rate = 1.0 - float(np.clip((lag - self.lag_start) / self.lag_span, 0.0, 1.0))
+        rate = 1.0 - min(max((lag - self.lag_start) / self.lag_span, 0.0), 1.0)
         if rate >= 1.0 and self.delay > 0.0:
             k = self._index(self.tau)
             ref = self.reference

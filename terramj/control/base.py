@@ -168,10 +168,10 @@ class Controller:
         # T_l = (u1 - u2)/2 in [lo_l, hi_l], T_r = (u1 + u2)/2 in [lo_r, hi_r]
         u2_lo = max(lo[1] - hi[0], -rover.motor_stall_torque)
         u2_hi = min(hi[1] - lo[0], rover.motor_stall_torque)
-        u2 = float(np.clip(u2, u2_lo, u2_hi))
+        u2 = float(min(max(u2, u2_lo), u2_hi))
         u1_lo = max(2 * lo[0] + u2, 2 * lo[1] - u2)
         u1_hi = min(2 * hi[0] + u2, 2 * hi[1] - u2)
-        u1 = float(np.clip(u1, u1_lo, max(u1_lo, u1_hi)))
+        u1 = float(min(max(u1, u1_lo), max(u1_lo, u1_hi)))
         return self.split(u1, u2)
 
     # --- outer loop --------------------------------------------------------------------
@@ -195,7 +195,7 @@ class Controller:
         r = (-s * p_dot[0] + c * p_dot[1]) / (self.rover.rear_axle + self.rover.tracking_offset)
         vmax = min(self.max_speed, float(np.linalg.norm(v_ref)) + self.catch_up_speed)
         return np.array(
-            [np.clip(vx, -vmax, vmax), np.clip(r, -self.max_yaw_rate, self.max_yaw_rate)]
+            [min(max(vx, -vmax), vmax), min(max(r, -self.max_yaw_rate), self.max_yaw_rate)]
         )
 
     def _desired_derivative(self, desired: np.ndarray) -> np.ndarray:
@@ -242,8 +242,8 @@ class KinematicPI(Controller):
         """(v_x, r) of an outer law within the speed and yaw-rate limits."""
         return np.array(
             [
-                np.clip(v, -self.max_speed, self.max_speed),
-                np.clip(r, -self.max_yaw_rate, self.max_yaw_rate),
+                min(max(v, -self.max_speed), self.max_speed),
+                min(max(r, -self.max_yaw_rate), self.max_yaw_rate),
             ]
         )
 

@@ -1,0 +1,127 @@
+"""``terramj tune``: the same optimizer, budget and objective for every controller, on seeds
+the benchmark never evaluates; the shipped gains load and beat the defaults."""
+
+import json
+import math
+
+import pytest
+
+from terramj import tuning
+from terramj.cli import main
+from terramj.compare import _gains
+from terramj.control import CONTROLLERS, make
+from terramj.experiment import ExperimentConfig
+
+SHIPPED = sorted(p.stem for p in tuning.TUNED_DIR.glob("*.json"))
+
+
+def test_every_controller_has_a_search_space_of_its_own_keywords():
+    assert set(tuning.SPACES) == set(CONTROLLERS)
+    for name, space in tuning.SPACES.items():
+        point = tuning.default_point(name)
+        assert all(0.0 <= u <= 1.0 for u in point)
+        gains = tuning.gains_at(name, point)
+        make(name, **gains)  # every gain is a constructor keyword
+        # the first member of the population is the constructor's defaults
+        for g in space:
+            default = make(name)
+            value = getattr(default, g.name, None)
+            if value is not None and not hasattr(value, "__len__"):
+                assert gains[g.name] == pytest.approx(value, rel=1e-12)
+
+
+@pytest.mark.parametrize("log", [False, True])
+def test_a_gain_maps_the_unit_interval_onto_its_range_and_back(log):
+    g = tuning.Gain("x", 0.1, 10.0, log=log)
+    assert g.value(0.0) == pytest.approx(0.1) and g.value(1.0) == pytest.approx(10.0)
+    mid = g.value(0.5)
+    assert mid == pytest.approx(1.0 if log else 5.05)  # geometric or arithmetic midpoint
+    for u in (0.0, 0.3, 0.77, 1.0):
+        assert g.unit(g.value(u)) == pytest.approx(u)
+    assert tuning.Gain("y", 1.0, 2.0, pair=True).value(0.5) == (1.5, 1.5)
+
+
+def test_the_objective_of_a_run_is_its_documented_sum():
+    run = {"status": "ok", "collisions": 0, "contour_rms_m": 0.03}
+    run.update(governor_delay_s=2.0, control_effort=0.09)
+    assert tuning.run_objective(run) == pytest.approx(0.6 + 0.4 + 0.09)
+    assert tuning.run_objective({**run, "collisions": 1}) == tuning.FAILED_RUN
+    assert tuning.run_objective({"status": "error"}) == tuning.FAILED_RUN
+
+
+def test_training_seeds_never_overlap_the_benchmark_seeds():
+    assert set(tuning.TRAINING_SEEDS).isdisjoint(range(10))
+    assert len(tuning.TRAINING_SEEDS) == 20
+
+
+def test_the_budget_must_be_whole_generations():
+    for bad in (8, 20, 0, 16.0):
+        with pytest.raises(ValueError, match="budget"):
+            tuning.check_budget(bad)
+    tuning.check_budget(16)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_tunings_are_complete_and_loaded_by_compare(name):
+    doc = json.loads((tuning.TUNED_DIR / f"{name}.json").read_text())
+    assert doc["controller"] == name and name in CONTROLLERS
+    assert doc["budget"] == doc["evaluations"] == len(doc["history"]) == 16  # equal budgets
+    assert doc["training"]["seeds"] == list(tuning.TRAINING_SEEDS)
+    assert doc["command"] == f"terramj tune {name} --budget 16 --out terramj/data/tuned/{name}.json"
+    # the result is the best of its own history, and the first member the defaults
+    best = min(h["objective"] for h in doc["history"])
+    assert doc["objective"] == best <= doc["default_objective"]
+    assert doc["history"][0]["objective"] == doc["default_objective"]
+    # within the search space
+    for g in tuning.SPACES[name]:
+        v = doc["gains"][g.name]
+        v = v[0] if isinstance(v, list) else v
+        assert g.low * (1 - 1e-9) <= v <= g.high * (1 + 1e-9)
+    params = _gains(name, "tuned")["controller_params"]
+    config = ExperimentConfig(controller=name, controller_params=params)
+    assert config.controller_params == tuning.tuned_gains(name)
+    assert _gains(name, "default") == {}
+
+
+def test_controller_params_are_checked_by_name():
+    with pytest.raises(ValueError, match="controller_params"):
+        ExperimentConfig(controller="kanayama", controller_params={"kz": 1.0})
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["tune", "pid", "--out", "x.json"], "pure_pursuit"),
+        (["tune", "kanayama", "--budget", "12", "--out", "x.json"], "multiple of 8"),
+        (["tune", "kanayama", "--out", "/no/such/folder/x.json"], "cannot write"),
+    ],
+)
+def test_bad_tune_arguments_exit_2(args, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    try:
+        status = main(args)
+    except SystemExit as exc:
+        status = exc.code
+    assert status == 2
+    assert message in capsys.readouterr().err
+
+
+def test_tune_refuses_to_replace_a_file_without_force(tmp_path, capsys):
+    out = tmp_path / "k.json"
+    out.write_text("{}")
+    assert main(["tune", "kanayama", "--out", str(out)]) == 2
+    assert "--force" in capsys.readouterr().err and out.read_text() == "{}"
+
+
+@pytest.mark.slow
+def test_tuned_gains_beat_the_defaults_on_the_training_objective():
+    """The shipped pure-pursuit tuning, re-evaluated on the 20 training runs: its objective
+    is the one recorded (the runs are deterministic) and below the defaults'."""
+    name = "pure_pursuit"
+    doc = json.loads((tuning.TUNED_DIR / f"{name}.json").read_text())
+    tuned, default = tuning.objective(
+        name, [tuning.tuned_gains(name), {}], workers=2, backend="processes", progress=lambda *a: 0
+    )
+    assert math.isclose(tuned, doc["objective"], rel_tol=1e-9)
+    assert math.isclose(default, doc["default_objective"], rel_tol=1e-6)
+    assert tuned < 0.9 * default
