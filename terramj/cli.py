@@ -202,11 +202,19 @@ def _cmd_tune(args) -> int:
         print(f"terramj tune: argument --budget: {exc}", file=sys.stderr)
         return 2
 
+    from terramj.tuning import TRAINING_DURATION, TRAINING_SEEDS
+
     command = f"terramj tune {args.controller} --budget {args.budget} --out {args.out}"
+    if tuple(args.seeds) != TRAINING_SEEDS:
+        command += " --seeds " + ",".join(map(str, args.seeds))
+    if args.duration != TRAINING_DURATION:
+        command += f" --duration {args.duration:g}"
     try:
         result = tune(
             args.controller,
             args.budget,
+            seeds=args.seeds,
+            duration=args.duration,
             workers=args.workers,
             backend=args.backend,
             address=args.address,
@@ -604,6 +612,21 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=16,
         help="objective evaluations (a multiple of 8, >= 16; default 16: the shipped tunings)",
+    )
+    from terramj.tuning import TRAINING_DURATION, TRAINING_SEEDS
+
+    tun.add_argument(
+        "--seeds",
+        type=_seed_list,
+        default=TRAINING_SEEDS,
+        help="training seeds of the nominal condition (default 100-119, the shipped "
+        "tunings'; compare evaluates 0-9)",
+    )
+    tun.add_argument(
+        "--duration",
+        type=_positive_float,
+        default=TRAINING_DURATION,
+        help=f"simulated seconds of each training run (default {TRAINING_DURATION:g})",
     )
     tun.add_argument("--out", required=True, help="JSON file to write")
     tun.add_argument("--force", action="store_true", help="replace --out if it exists")

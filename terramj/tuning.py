@@ -154,22 +154,28 @@ def run_objective(run: dict) -> float:
     return run["contour_rms_m"] / 0.05 + run["governor_delay_s"] / 5.0 + run["control_effort"] / 1.0
 
 
-def _tasks(controller, gains_list):
-    extra = {"duration": TRAINING_DURATION}
+def _tasks(controller, gains_list, seeds, duration):
+    extra = {"duration": duration}
     return [
-        ("nominal", controller, seed, {**extra, "controller_params": gains})
+        ("nominal", controller, int(seed), {**extra, "controller_params": gains})
         for gains in gains_list
-        for seed in TRAINING_SEEDS
+        for seed in seeds
     ]
 
 
-def objective(controller: str, gains_list, **runner) -> list[float]:
+def objective(
+    controller: str,
+    gains_list,
+    seeds=TRAINING_SEEDS,
+    duration: float = TRAINING_DURATION,
+    **runner,
+) -> list[float]:
     """The training objective (mean of T1 over the training seeds) of each gains dict, the
     runs spread over ``runner``'s workers (``compare.run_tasks`` keywords)."""
     from terramj.compare import run_tasks
 
-    runs = run_tasks(_tasks(controller, gains_list), **runner)
-    n = len(TRAINING_SEEDS)
+    runs = run_tasks(_tasks(controller, gains_list, seeds, duration), **runner)
+    n = len(seeds)
     return [
         float(np.mean([run_objective(r) for r in runs[i * n : (i + 1) * n]]))
         for i in range(len(gains_list))
@@ -179,15 +185,22 @@ def objective(controller: str, gains_list, **runner) -> list[float]:
 def tune(
     controller: str,
     budget: int,
+    seeds=TRAINING_SEEDS,
+    duration: float = TRAINING_DURATION,
     workers=None,
     backend=None,
     address=None,
     progress=None,
     command: str = "",
 ) -> dict:
-    """T2 with ``budget`` objective evaluations (a multiple of POPULATION, >= 2 of them)."""
+    """T2 with ``budget`` objective evaluations (a multiple of POPULATION, >= 2 of them) on
+    the nominal condition's ``seeds``, each run for ``duration`` s (default: T1's training
+    set, which the shipped tunings use)."""
     space = _space(controller)
     check_budget(budget)
+    seeds = tuple(int(s) for s in seeds)
+    if not seeds:
+        raise ValueError("seeds must name at least one training seed")
     from terramj.compare import _backend, ray_session
 
     backend = _backend(backend, address)
@@ -201,11 +214,18 @@ def tune(
 
         def report(done, total, t0):
             if progress is not None:
-                runs = len(TRAINING_SEEDS)
+                runs = len(seeds)
                 progress(len(history) * runs + done, budget * runs, started)
 
         values = objective(
-            controller, gains, workers=workers, backend=backend, address=address, progress=report
+            controller,
+            gains,
+            seeds,
+            duration,
+            workers=workers,
+            backend=backend,
+            address=address,
+            progress=report,
         )
         for p, g, v in zip(points, gains, values, strict=True):
             history.append({"point": p.tolist(), "gains": g, "objective": v})
@@ -250,8 +270,8 @@ def tune(
         f"population {POPULATION}, seed 0, no polish)",
         "training": {
             "condition": "nominal",
-            "seeds": list(TRAINING_SEEDS),
-            "duration_s": TRAINING_DURATION,
+            "seeds": list(seeds),
+            "duration_s": float(duration),
             "objective": "mean over seeds of contour_rms/0.05 m + governor_delay/5 s + "
             f"control_effort/(1 N^2 m^2); {FAILED_RUN} for a failed run",
         },

@@ -78,6 +78,7 @@ _FAST = {
     "compare": ["--conditions", "nominal", "--controllers", "eismc_rbf,kanayama", "--seeds", "1"],
     "run": ["--duration", "4"],
     "calibrate": ["--generations", "0", "--max-evaluations", "5"],
+    "tune": ["--seeds", "100", "--duration", "1", "--backend", "processes"],
 }
 
 
