@@ -40,14 +40,17 @@ class RoverTask(base.Task):
         physics.set_soil(self.soil_map)
         mj.mj_resetDataKeyframe(physics.model.ptr, physics.data.ptr, 0)
         yaw = self.start_heading + self.random.uniform(-0.2, 0.2)
-        physics.data.qpos[:7] = resting_pose(self.soil_map.soil_at(*self.start), *self.start, yaw)
+        physics.data.qpos[:7] = resting_pose(
+            self.soil_map.soil_at(*self.start), *self.start, yaw, terrain=physics.terrain
+        )
         if physics.world is not None:
             for i, o in enumerate(physics.world.obstacles):
                 if not o.is_static:  # moving obstacle bodies start on their targets
                     adr = physics.model.jnt_qposadr[
                         physics.model.name2id(f"obstacle_{i}_free", "joint")
                     ]
-                    physics.data.qpos[adr : adr + 7] = (*o.center, 0.0, 1.0, 0.0, 0.0, 0.0)
+                    z = physics.ground_height(*o.center)
+                    physics.data.qpos[adr : adr + 7] = (*o.center, z, 1.0, 0.0, 0.0, 0.0)
         super().initialize_episode(physics)
 
     def rover_observation(self, physics) -> collections.OrderedDict:

@@ -1,4 +1,5 @@
-"""``drive``: drive toward +x on a flat field; reward = forward speed toward +x."""
+"""``drive``: drive toward +x (a flat field, or a heightfield); reward = forward speed
+toward +x."""
 
 from __future__ import annotations
 
@@ -35,8 +36,18 @@ class Drive(RoverTask):
         )
 
 
-def drive(time_limit=_DRIVE_TIME_LIMIT, random=None, soil="seed_sand", environment_kwargs=None):
-    """Drive on flat soil toward +x (``soil``: preset name, Soil or SoilMap)."""
+def drive(
+    time_limit=_DRIVE_TIME_LIMIT,
+    random=None,
+    soil="seed_sand",
+    environment_kwargs=None,
+    terrain=None,
+):
+    """Drive toward +x (``soil``: preset name, Soil or SoilMap; ``terrain``: a
+    ``terramj.terrain.Heightfield``, default the flat field)."""
     return environment(
-        make_physics(), Drive(soil=soil, random=seeded(random)), time_limit, environment_kwargs
+        make_physics(terrain=terrain),
+        Drive(soil=soil, random=seeded(random)),
+        time_limit,
+        environment_kwargs,
     )

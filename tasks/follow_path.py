@@ -97,10 +97,13 @@ def follow_path(
     path=None,
     speed=1.0,
     environment_kwargs=None,
+    terrain=None,
 ):
-    """Follow ``path`` (N x 2 waypoints; default: a seeded smooth path) at ``speed`` m/s."""
+    """Follow ``path`` (N x 2 waypoints; default: a seeded smooth path) at ``speed`` m/s
+    (``terrain``: a ``terramj.terrain.Heightfield``, default the flat field)."""
     random = seeded(random)
     if path is None:
         path = default_reference_path(random)
     task = FollowPath(path, speed=speed, soil=soil, random=random)
-    return environment(make_physics(path=task.path), task, time_limit, environment_kwargs)
+    physics = make_physics(path=task.path, terrain=terrain)
+    return environment(physics, task, time_limit, environment_kwargs)

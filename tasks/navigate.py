@@ -13,7 +13,7 @@ from terramj.tasks.common import RoverTask, environment, seeded
 from terramj.tasks.constants import GOAL_RADIUS, PLACEMENT_HORIZON
 from terramj.tasks.scene import make_physics
 
-__all__ = ["Navigate", "navigate_static", "navigate_dynamic"]
+__all__ = ["Navigate", "navigate_static", "navigate_dynamic", "navigate_terrain"]
 
 _NAVIGATE_TIME_LIMIT = 90.0
 
@@ -75,7 +75,9 @@ class Navigate(RoverTask):
         return None
 
 
-def _navigate(time_limit, random, soil, max_obstacles, world, environment_kwargs, **layout):
+def _navigate(
+    time_limit, random, soil, max_obstacles, world, environment_kwargs, terrain=None, **layout
+):
     """The navigate environment: ``world``, or one made by ``obstacles.make_world`` from
     ``layout`` (its layout, n_static, n_moving, n_entrapment, speed, entrapment_soil and
     placement_horizon) seeded from ``random``."""
@@ -90,7 +92,7 @@ def _navigate(time_limit, random, soil, max_obstacles, world, environment_kwargs
     elif not isinstance(world, obstacles_lib.World):
         raise ValueError(f"world must be a terramj.obstacles.World, got {type(world).__name__}")
     task = Navigate(world, soil=soil, max_obstacles=max_obstacles, random=random)
-    return environment(make_physics(world), task, time_limit, environment_kwargs)
+    return environment(make_physics(world, terrain=terrain), task, time_limit, environment_kwargs)
 
 
 def navigate_static(
@@ -104,10 +106,12 @@ def navigate_static(
     max_obstacles=None,
     world=None,
     environment_kwargs=None,
+    terrain=None,
 ):
     """Start (5, 5) to goal (100, 100) among static obstacles and entrapment regions.
 
-    ``world``: a ready :class:`terramj.obstacles.World` instead of a seeded layout.
+    ``world``: a ready :class:`terramj.obstacles.World` instead of a seeded layout;
+    ``terrain``: a ``terramj.terrain.Heightfield`` (default the flat field).
     """
     return _navigate(
         time_limit,
@@ -116,6 +120,7 @@ def navigate_static(
         max_obstacles,
         world,
         environment_kwargs,
+        terrain,
         layout=layout,
         n_static=n_static,
         n_moving=0,
@@ -139,6 +144,7 @@ def navigate_dynamic(
     world=None,
     environment_kwargs=None,
     placement_horizon=None,
+    terrain=None,
 ):
     """``navigate_static`` plus moving obstacles (speeds in ``speed`` = (min, max) m/s).
 
@@ -153,6 +159,7 @@ def navigate_dynamic(
         max_obstacles,
         world,
         environment_kwargs,
+        terrain,
         layout=layout,
         n_static=n_static,
         n_moving=n_moving,
@@ -160,4 +167,45 @@ def navigate_dynamic(
         speed=speed,
         entrapment_soil=entrapment_soil,
         placement_horizon=placement_horizon,
+    )
+
+
+def navigate_terrain(
+    time_limit=_NAVIGATE_TIME_LIMIT,
+    random=None,
+    soil="seed_sand",
+    kind="hills",
+    relief=1.0,
+    resolution=0.1,
+    layout="random",
+    n_static=8,
+    n_entrapment=3,
+    entrapment_soil="snow",
+    max_obstacles=None,
+    world=None,
+    environment_kwargs=None,
+):
+    """``navigate_static`` on seeded procedural terrain (``terrain.Heightfield.procedural``:
+    ``kind`` "hills" or "craters", up to ``relief`` m, nodes every ``resolution`` m; flat
+    around the start and the goal), its static obstacles standing on the ground."""
+    from terramj.terrain import Heightfield
+
+    random = seeded(random)
+    terrain = Heightfield.procedural(
+        int(random.randint(2**31)), kind=kind, relief=relief, resolution=resolution
+    )
+    return _navigate(
+        time_limit,
+        random,
+        soil,
+        max_obstacles,
+        world,
+        environment_kwargs,
+        terrain,
+        layout=layout,
+        n_static=n_static,
+        n_moving=0,
+        n_entrapment=n_entrapment,
+        speed=(0.0, 0.0),
+        entrapment_soil=entrapment_soil,
     )

@@ -22,6 +22,7 @@ from terramj.tasks.constants import (
     TRACKING_SITE,
     WHEELS,
 )
+from terramj.terrain import ground_at
 from terramj.terramechanics import static_sinkage
 
 __all__ = ["Physics", "WheelState", "resting_pose"]
@@ -40,10 +41,13 @@ class Physics(mujoco.Physics):
 
     wheel = ROVER.wheel
     world = None
+    #: The ground: the flat plane (``coupling.Terrain``) or a ``terrain.Heightfield``
+    #: (``set_terrain``); ``terrain.height(x, y)`` is what the wheels meet.
+    terrain = coupling_lib.Terrain()
 
     def _reload_from_data(self, data):
         model = data.model.ptr
-        self.coupling = coupling_lib.SoilCoupling(model, WHEELS, self.wheel)
+        self.coupling = coupling_lib.SoilCoupling(model, WHEELS, self.wheel, terrain=self.terrain)
         self.collisions = 0
         rover_root = mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, CHASSIS)
         self._rover_geom = model.body_rootid[model.geom_bodyid] == rover_root
@@ -56,6 +60,7 @@ class Physics(mujoco.Physics):
         self._lin = tuple(np.zeros((0, 2)) for _ in range(4))
         self._lin_pos, self._lin_vel = np.zeros((0, 2)), np.zeros((0, 2))
         self._lin_mocap = np.zeros(0, dtype=np.int64)
+        self._drape = self._draped()
         super()._reload_from_data(data)
 
     def attach_world(self, world) -> None:
@@ -85,6 +90,22 @@ class Physics(mujoco.Physics):
         self._lin_pos = np.empty_like(self._lin[0])
         self._lin_vel = np.empty_like(self._lin[0])
         self._lin_mocap = np.array([self._mocap[index[k]] for k in rows], dtype=np.int64)
+
+    def set_terrain(self, terrain) -> None:
+        """The ground under the soil: a ``terrain.Heightfield`` (the scene's hfield must be
+        built from it: ``scene.make_physics(terrain=...)``) or None for the flat plane."""
+        terrain = coupling_lib.Terrain() if terrain is None else terrain
+        self.coupling.set_terrain(terrain)
+        self.terrain = terrain
+        self._drape = self._draped()
+
+    def _draped(self):
+        """The grid the moving obstacles ride (None on the flat plane)."""
+        return None if isinstance(self.terrain, coupling_lib.Terrain) else self.coupling._grid
+
+    def ground_height(self, x: float, y: float) -> float:
+        """Height (m) of the ground at (x, y): the plane, or the heightfield's G1."""
+        return float(self.terrain.height(x, y))
 
     def set_soil(self, soil_map) -> None:
         """Soil under the rover: a preset name, a Soil, or a :class:`terramj.soil.SoilMap`."""
@@ -123,6 +144,9 @@ class Physics(mujoco.Physics):
             obstacles_lib.linear_positions_into(*self._lin, t, mocap_pos, self._lin_mocap)
         for i in self._looping:
             mocap_pos[self._mocap[i], :2] = self.world.obstacles[i].position(t, self.world.bounds)
+        if self._drape is not None:  # on a heightfield the obstacles ride its surface
+            for row in self._mocap.values():
+                mocap_pos[row, 2] = ground_at(*self._drape, mocap_pos[row, 0], mocap_pos[row, 1])[0]
 
     def _count_contacts(self) -> None:
         data = self.data.ptr
@@ -200,11 +224,12 @@ class Physics(mujoco.Physics):
         return self._any_touching
 
 
-def resting_pose(soil, x: float, y: float, yaw: float) -> np.ndarray:
+def resting_pose(soil, x: float, y: float, yaw: float, terrain=None) -> np.ndarray:
     """Free-joint qpos [x, y, z, quat] with every wheel at its static sinkage on ``soil``.
 
     The rear wheels carry more load and sink deeper than the front ones: the chassis rests
-    pitched nose-up by atan((h_rear - h_front)/wheelbase).
+    pitched nose-up by atan((h_rear - h_front)/wheelbase). On a ``terrain`` (a Heightfield or
+    a plane) the pose is lifted onto its surface at (x, y) and tilted to its normal there.
     """
     soil = soil_lib.get(soil)
     front, rear = ROVER.static_wheel_load
@@ -217,4 +242,15 @@ def resting_pose(soil, x: float, y: float, yaw: float) -> np.ndarray:
     q_pitch = np.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0])
     quat = np.empty(4)
     mj.mju_mulQuat(quat, q_yaw, q_pitch)
-    return np.concatenate([[x, y, z], quat])
+    if terrain is None:
+        return np.concatenate([[x, y, z], quat])
+    zg = float(terrain.height(x, y))
+    n = np.asarray(terrain.normal(x, y), dtype=np.float64).reshape(3)
+    tilt = np.array([1.0, 0.0, 0.0, 0.0])
+    axis = np.array([-n[1], n[0], 0.0])  # z x n
+    if np.linalg.norm(axis) > 1e-12:
+        angle = math.acos(min(max(n[2], -1.0), 1.0))
+        mj.mju_axisAngle2Quat(tilt, axis / np.linalg.norm(axis), angle)
+    tilted = np.empty(4)
+    mj.mju_mulQuat(tilted, tilt, quat)
+    return np.concatenate([[x + z * n[0], y + z * n[1], zg + z * n[2]], tilted])

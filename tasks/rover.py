@@ -14,6 +14,8 @@ Tasks
     regions (patches of snow) from a seeded layout (``terramj.obstacles.make_world``).
   * ``navigate_dynamic``: the same plus moving obstacles: bodies welded to mocap bodies that
     follow the obstacle model, with real contacts against the rover.
+  * ``navigate_terrain``: ``navigate_static`` on seeded procedural hills or craters (a
+    ``terrain.Heightfield``, an hfield in the scene, the ground the wheels meet).
   * ``follow_path``: follow a time-parameterized reference path (default: a seeded smooth
     path); reward from the tracking error of the tracking point (d_o ahead of the C.G.).
 """
@@ -32,9 +34,9 @@ from terramj.tasks.constants import (
 )
 from terramj.tasks.drive import Drive, drive
 from terramj.tasks.follow_path import FollowPath, default_reference_path, follow_path
-from terramj.tasks.navigate import Navigate, navigate_dynamic, navigate_static
+from terramj.tasks.navigate import Navigate, navigate_dynamic, navigate_static, navigate_terrain
 from terramj.tasks.physics import Physics, WheelState, resting_pose
-from terramj.tasks.scene import build_model_xml, make_physics
+from terramj.tasks.scene import build_model_xml, build_spec, make_physics
 
 __all__ = [
     "SUITE",
@@ -42,6 +44,7 @@ __all__ = [
     "WheelState",
     "resting_pose",
     "build_model_xml",
+    "build_spec",
     "make_physics",
     "Drive",
     "Navigate",
@@ -56,5 +59,5 @@ __all__ = [
 ]
 
 SUITE = containers.TaggedTasks()
-for _factory in (drive, navigate_static, navigate_dynamic, follow_path):
+for _factory in (drive, navigate_static, navigate_dynamic, navigate_terrain, follow_path):
     SUITE.add()(_factory)

@@ -10,7 +10,7 @@ from terramj.assets import SCENE_XML
 from terramj.tasks.constants import GOAL_RADIUS, MOVING_RGBA, OBSTACLE_MASS, OBSTACLE_RGBA
 from terramj.tasks.physics import Physics
 
-__all__ = ["build_model_xml", "make_physics"]
+__all__ = ["build_model_xml", "build_spec", "make_physics"]
 
 
 def _cone_vertices(radius: float, height: float, sides: int = 24) -> list:
@@ -19,7 +19,7 @@ def _cone_vertices(radius: float, height: float, sides: int = 24) -> list:
     return np.concatenate([ring.ravel(), [0.0, 0.0, height]]).tolist()
 
 
-def _add_shape(spec, parent, name: str, obstacle, rgba, pos) -> None:
+def _add_shape(spec, parent, name: str, obstacle, rgba, pos, z=0.0) -> None:
     if obstacle.shape == "cone":
         spec.add_mesh(
             name=f"{name}_mesh", uservert=_cone_vertices(obstacle.radius, obstacle.height)
@@ -28,14 +28,14 @@ def _add_shape(spec, parent, name: str, obstacle, rgba, pos) -> None:
             name=name,
             type=mj.mjtGeom.mjGEOM_MESH,
             meshname=f"{name}_mesh",
-            pos=[pos[0], pos[1], 0.0],
+            pos=[pos[0], pos[1], z],
         )
     else:
         geom = parent.add_geom(
             name=name,
             type=mj.mjtGeom.mjGEOM_CYLINDER,
             size=[obstacle.radius, obstacle.height / 2, 0.0],
-            pos=[pos[0], pos[1], obstacle.height / 2],
+            pos=[pos[0], pos[1], z + obstacle.height / 2],
         )
     geom.rgba = rgba
     geom.contype, geom.conaffinity = 1, 1
@@ -53,17 +53,48 @@ def _marker(parent, name, center, radius, rgba, z=0.004, height=0.004):
     geom.group = 2
 
 
-def build_model_xml(world=None, path=None) -> str:
-    """The scene MJCF with the world's obstacles, entrapment regions, markers and path."""
+def _terrain(terrain):
+    """None (the flat plane) or a checked ``terrain.Heightfield``."""
+    from terramj.terrain import Heightfield
+
+    if terrain is None or isinstance(terrain, Heightfield):
+        return terrain
+    raise ValueError(f"terrain must be a terramj.terrain.Heightfield, got {type(terrain).__name__}")
+
+
+def build_model_xml(world=None, path=None, terrain=None) -> str:
+    """The scene MJCF (``build_spec``) as text."""
+    return build_spec(world, path, terrain).to_xml()
+
+
+def build_spec(world=None, path=None, terrain=None) -> mj.MjSpec:
+    """The scene with the world's obstacles, entrapment regions, markers and path; on a
+    ``terrain`` (a Heightfield) the ground is an hfield of its grid and everything placed
+    stands on its surface."""
+    terrain = _terrain(terrain)
     spec = mj.MjSpec.from_file(str(SCENE_XML))
     wb = spec.worldbody
+
+    def z_at(x, y):
+        return 0.0 if terrain is None else float(terrain.height(x, y))
+
+    if terrain is not None:
+        data, size, offset = terrain.hfield()
+        ny, nx = data.shape
+        field = spec.add_hfield(name="terrain", size=list(size), nrow=ny, ncol=nx)
+        field.userdata = data.ravel().astype(np.float32)
+        ground = spec.geom("ground")
+        ground.type = mj.mjtGeom.mjGEOM_HFIELD
+        ground.hfieldname = "terrain"
+        ground.pos = [size[0], size[1], offset]
     if world is not None:
         for i, o in enumerate(world.obstacles):
+            zc = z_at(*o.center)
             if o.is_static:
-                _add_shape(spec, wb, f"obstacle_{i}", o, OBSTACLE_RGBA, o.center)
+                _add_shape(spec, wb, f"obstacle_{i}", o, OBSTACLE_RGBA, o.center, zc)
                 continue
-            wb.add_body(name=f"obstacle_{i}_target", mocap=True, pos=[*o.center, 0.0])
-            body = wb.add_body(name=f"obstacle_{i}_body", pos=[*o.center, 0.0])
+            wb.add_body(name=f"obstacle_{i}_target", mocap=True, pos=[*o.center, zc])
+            body = wb.add_body(name=f"obstacle_{i}_body", pos=[*o.center, zc])
             body.add_freejoint(name=f"obstacle_{i}_free")
             _add_shape(spec, body, f"obstacle_{i}", o, MOVING_RGBA, (0.0, 0.0))
             body.geoms[0].mass = OBSTACLE_MASS
@@ -75,25 +106,39 @@ def build_model_xml(world=None, path=None) -> str:
                 objtype=mj.mjtObj.mjOBJ_BODY,
             )
         for i, e in enumerate(world.entrapments):
-            _marker(wb, f"entrapment_{i}", e.center, e.radius, (0.95, 0.95, 1.0, 1.0))
-        _marker(wb, "start_marker", world.start, 1.0, (0.1, 0.7, 0.2, 1.0), z=0.006)
-        _marker(wb, "goal_marker", world.goal, GOAL_RADIUS, (0.85, 0.1, 0.1, 1.0), z=0.006)
+            z = z_at(*e.center) + 0.004
+            _marker(wb, f"entrapment_{i}", e.center, e.radius, (0.95, 0.95, 1.0, 1.0), z=z)
+        z = z_at(*world.start) + 0.006
+        _marker(wb, "start_marker", world.start, 1.0, (0.1, 0.7, 0.2, 1.0), z=z)
+        z = z_at(*world.goal) + 0.006
+        _marker(wb, "goal_marker", world.goal, GOAL_RADIUS, (0.85, 0.1, 0.1, 1.0), z=z)
     if path is not None:
         pts = np.asarray(path, dtype=np.float64)
         for k in range(len(pts) - 1):
             geom = wb.add_geom(
                 name=f"path_{k}",
                 type=mj.mjtGeom.mjGEOM_CAPSULE,
-                fromto=[*pts[k], 0.02, *pts[k + 1], 0.02],
+                fromto=[*pts[k], z_at(*pts[k]) + 0.02, *pts[k + 1], z_at(*pts[k + 1]) + 0.02],
                 size=[0.06, 0, 0],
             )
             geom.rgba = (0.1, 0.4, 0.95, 1.0)
             geom.contype, geom.conaffinity, geom.group = 0, 0, 2
-    return spec.to_xml()
+    return spec
 
 
-def make_physics(world=None, path=None) -> Physics:
-    physics = Physics.from_xml_string(build_model_xml(world, path))
+def make_physics(world=None, path=None, terrain=None) -> Physics:
+    """The rover's Physics of the scene (``build_spec``); on a heightfield the coupling reads
+    the grid the hfield is made of (compiled from the spec: its elevation data is not
+    written out as text)."""
+    terrain = _terrain(terrain)
+    if terrain is None:
+        physics = Physics.from_xml_string(build_model_xml(world, path))
+    else:
+        from dm_control.mujoco import wrapper
+
+        model = wrapper.MjModel(build_spec(world, path, terrain).compile())
+        physics = Physics.from_model(model)
+        physics.set_terrain(terrain)
     if world is not None:
         physics.attach_world(world)
     return physics

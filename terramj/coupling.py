@@ -56,6 +56,7 @@ import numpy as np
 from terramj import soil as soil_lib
 from terramj import terramechanics as tm
 from terramj.soil import SoilMap  # re-exported: SoilCoupling takes one
+from terramj.terrain import ground_at
 
 __all__ = [
     "Terrain",
@@ -102,14 +103,36 @@ class Terrain:
     def array(self) -> np.ndarray:
         return np.array([self.z0, self.gx, self.gy], dtype=np.float64)
 
+    def height(self, x, y):
+        """The plane's height (m) at (x, y)."""
+        return self.z0 + self.gx * np.asarray(x, dtype=np.float64) + self.gy * np.asarray(y)
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def _ground(terrain, x, y):
-    """Height and unit normal of the ground at (x, y)."""
-    z = terrain[0] + terrain[1] * x + terrain[2] * y
-    nx, ny, nz = -terrain[1], -terrain[2], 1.0
-    norm = math.sqrt(nx * nx + ny * ny + 1.0)
-    return z, nx / norm, ny / norm, nz / norm
+    def normal(self, x, y) -> np.ndarray:
+        """The plane's unit normal (..., 3) at (x, y)."""
+        n = np.array([-self.gx, -self.gy, 1.0]) / math.sqrt(self.gx**2 + self.gy**2 + 1.0)
+        shape = np.broadcast(np.asarray(x), np.asarray(y)).shape
+        return np.broadcast_to(n, (*shape, 3)).copy()
+
+    def grid(self) -> tuple[np.ndarray, float, float]:
+        """The plane as the kernel's grid (heights, dx, dy): one 1 m cell whose bilinear
+        surface, continued beyond it (G1), is the plane everywhere."""
+        z0, gx, gy = self.z0, self.gx, self.gy
+        heights = np.array([[z0, z0 + gx], [z0 + gy, z0 + gx + gy]], dtype=np.float64)
+        return heights, 1.0, 1.0
+
+
+def _grid(terrain) -> tuple[np.ndarray, float, float]:
+    """(heights, dx, dy) the kernel reads for a :class:`Terrain` or a Heightfield."""
+    from terramj.terrain import Heightfield
+
+    if isinstance(terrain, Terrain):
+        return terrain.grid()
+    if isinstance(terrain, Heightfield):
+        dx, dy = terrain.spacing
+        return np.ascontiguousarray(terrain.heights), float(dx), float(dy)
+    raise ValueError(
+        f"terrain must be a coupling.Terrain or a terrain.Heightfield, got {type(terrain).__name__}"
+    )
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -124,7 +147,9 @@ def _couple(
     xfrc,
     state,
     memory,
-    terrain,
+    heights,
+    spacing_x,
+    spacing_y,
     soil_rows,
     circles,
     R,
@@ -139,7 +164,7 @@ def _couple(
         bid = bodies[k]
         cx, cy, cz = xpos[bid, 0], xpos[bid, 1], xpos[bid, 2]
         ax, ay, az = xmat[bid, 1], xmat[bid, 4], xmat[bid, 7]  # body y axis = axle
-        zg, nx, ny, nz = _ground(terrain, cx, cy)
+        zg, nx, ny, nz = ground_at(heights, spacing_x, spacing_y, cx, cy)  # G1-G2
         # forward t = a x n
         tx, ty, tz = ay * nz - az * ny, az * nx - ax * nz, ax * ny - ay * nx
         tn = math.sqrt(tx * tx + ty * ty + tz * tz)
@@ -274,14 +299,18 @@ class SoilCoupling:
         #: L of C3 (m); None: RELAXATION_OVER_K x the K of the soil under each wheel
         self.relaxation_length = relaxation_length
         self.vertical_damping = float(vertical_damping)
-        self.terrain = terrain or Terrain()
-        self._terrain = self.terrain.array()
+        self.set_terrain(terrain or Terrain())
         self.x, self.w = tm.gauss_legendre(points)
         self.state = np.zeros((len(ids), len(STATE_FIELDS)))
         self.memory = np.zeros((len(ids), len(MEMORY_FIELDS)))
         self.steps = 0
         self._views = None
         self.set_soil_map(soil_map or SoilMap())
+
+    def set_terrain(self, terrain) -> None:
+        """The ground the wheels meet: a :class:`Terrain` plane or a ``terrain.Heightfield``."""
+        self._grid = _grid(terrain)
+        self.terrain = terrain
 
     def set_soil_map(self, soil_map: SoilMap) -> None:
         self.soil_map = soil_map
@@ -315,7 +344,7 @@ class SoilCoupling:
             *self._views[1],
             self.state,
             self.memory,
-            self._terrain,
+            *self._grid,
             self._rows,
             self._circles,
             self.wheel.radius,

@@ -98,3 +98,91 @@ def test_procedural_terrain_is_seeded_and_flat_at_the_start_and_goal(kind):
 def test_bad_input_names_the_field(build, field):
     with pytest.raises(ValueError, match=field):
         build()
+
+
+def _drive(terrain, steps, action=(0.7, 0.6)):
+    from terramj import tasks
+
+    kwargs = {"random": 0, "time_limit": 100.0}
+    if terrain is not None:
+        kwargs["terrain"] = terrain
+    env = tasks.load("rover", "drive", task_kwargs=kwargs)
+    env.reset()
+    states = []
+    for _ in range(steps):
+        env.step(list(action))
+        states.append([w[1:] for w in env.physics.wheel_states()])
+    return np.array(states), env
+
+
+def test_a_flat_heightfield_gives_the_planes_wheel_forces():
+    """3 s of the same commands on the flat plane and on a flat 1051 x 1051 heightfield:
+    every wheel's forces agree within 0.1 % of the largest."""
+    plane, _ = _drive(None, 150)
+    field, env = _drive(Heightfield.plane(), 150)
+    assert env.physics.model.hfield_nrow[0] == 1051
+    forces = slice(3, 7)  # fx, fy, fz, torque
+    scale = np.abs(plane[:, :, forces]).max()
+    assert np.abs(field[:, :, forces] - plane[:, :, forces]).max() < 1e-3 * scale
+
+
+def test_the_scenes_hfield_is_the_ground_the_coupling_reads():
+    """A ray cast down onto MuJoCo's hfield at nodes and on cell edges (where its triangles
+    and G1's bilinear cells coincide) hits the height the coupling and the obstacles use."""
+    from terramj import tasks
+
+    env = tasks.load(
+        "rover", "navigate_terrain", task_kwargs={"random": 5, "resolution": 0.5, "kind": "craters"}
+    )
+    env.reset()
+    physics = env.physics
+    model, data = physics.model.ptr, physics.data.ptr
+    ground = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+    rng = np.random.default_rng(0)
+    i, j = rng.integers(1, 200, 50), rng.integers(1, 200, 50)
+    points = [(0.5 * a, 0.5 * b) for a, b in zip(i, j)] + [
+        (0.5 * a + 0.2, 0.5 * b) for a, b in zip(i, j)
+    ]
+    for x, y in points:
+        top = 10.0
+        dist = mujoco.mj_rayHfield(
+            model, data, ground, np.array([x, y, top]), np.array([0.0, 0.0, -1.0])
+        )
+        assert top - dist == pytest.approx(physics.ground_height(x, y), abs=2e-4)
+    # the terrain of the task is the seeded procedural one the coupling was given
+    assert isinstance(physics.terrain, Heightfield) and physics.terrain.shape == (211, 211)
+
+
+def test_obstacles_stand_on_the_terrain():
+    from terramj import tasks
+
+    env = tasks.load("rover", "navigate_terrain", task_kwargs={"random": 2, "resolution": 0.5})
+    env.reset()
+    physics = env.physics
+    world = physics.world
+    model = physics.model.ptr
+    for k, o in enumerate(world.obstacles):
+        g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle_{k}")
+        centre, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]  # in the geom frame
+        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+        corners = (centre + signs * half) @ physics.data.geom_xmat[g].reshape(3, 3).T
+        bottom = physics.data.geom_xpos[g, 2] + corners[:, 2].min()
+        assert bottom == pytest.approx(physics.ground_height(*o.center), abs=1e-6)
+
+
+@pytest.mark.slow
+def test_the_rover_climbs_below_the_envelopes_slope_and_stalls_above_it():
+    """Full throttle up a plane on seed_sand: 1 degree below the envelope's steepest
+    climbable slope (4.3 degrees) it keeps moving up; 1 degree above it stalls, wheels
+    spinning (docs/model.md M1-M4 against the simulation)."""
+    from terramj.mobility import envelope
+
+    limit = envelope("seed_sand", speed=2.0).max_slope_deg
+    for slope, climbs in ((limit - 1.0, True), (limit + 1.0, False)):
+        hf = Heightfield.plane(slope_deg=slope, resolution=0.5)
+        states, env = _drive(hf, 750, action=(1.0, 1.0))
+        speed = env.physics.body_velocity()[0]
+        if climbs:
+            assert speed > 0.5, (slope, speed)
+        else:
+            assert abs(speed) < 0.05 and states[-1, 0, 1] > 0.9, (slope, speed)  # slip ~ 1
