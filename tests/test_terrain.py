@@ -186,3 +186,73 @@ def test_the_rover_climbs_below_the_envelopes_slope_and_stalls_above_it():
             assert speed > 0.5, (slope, speed)
         else:
             assert abs(speed) < 0.05 and states[-1, 0, 1] > 0.9, (slope, speed)  # slip ~ 1
+
+
+@pytest.mark.parametrize("slope", [3.0, 6.0])
+def test_traversability_of_a_plane_is_its_closed_form(slope):
+    """P6 on a uniform slope on seed_sand: below the envelope's climb limit every cell's
+    risk is (theta / theta_max)^2 and none is no-go; above it every cell is no-go."""
+    from terramj.mobility import envelope
+    from terramj.planning.traversability import traversability
+
+    limit = envelope("seed_sand", speed=2.0).max_slope_deg
+    tr = traversability(Heightfield.plane(slope_deg=slope, resolution=0.5), "seed_sand")
+    assert np.allclose(tr.slope_deg, slope, atol=1e-6)
+    if slope < limit:
+        assert not tr.nogo.any()
+        assert np.allclose(tr.risk, (slope / limit) ** 2)
+    else:
+        assert tr.nogo.all() and np.all(tr.risk == 1.0)
+
+
+def _ridge_with_a_gap():
+    """A 3 m ridge (up to 40 degrees) across the start-goal diagonal, flattened around
+    (70, 35)."""
+    x = np.linspace(0.0, 105.0, 526)
+    X, Y = np.meshgrid(x, x)
+    d = (X + Y - 105.0) / math.sqrt(2.0)
+    gap = np.exp(-((X - 70.0) ** 2 + (Y - 35.0) ** 2) / (2 * 15.0**2))
+    return Heightfield.from_array(3.0 * np.exp(-((d / 3.0) ** 2)) * (1.0 - gap), (105.0, 105.0))
+
+
+def test_plans_go_around_no_go_terrain_and_never_cross_it():
+    from terramj.planning import plan
+    from terramj.planning.traversability import traversability
+
+    tr = traversability(_ridge_with_a_gap(), "seed_sand")
+    assert tr.nogo.sum() > 1000  # the ridge's walls
+    result = plan((5, 5), (100, 100), [], (105, 105), seed=0, speed=2.0, terrain=tr)
+    assert result.feasible
+    pts = result.waypoints
+    dense = np.concatenate(
+        [a + (b - a) * np.linspace(0, 1, 400)[:, None] for a, b in zip(pts[:-1], pts[1:])]
+    )
+    j, i = tr.at(dense[:, 0], dense[:, 1])
+    assert not tr.nogo[j, i].any()
+    # it crosses the diagonal in the gap
+    k = int(np.argmin(np.abs(dense[:, 0] + dense[:, 1] - 105.0)))
+    assert np.hypot(dense[k, 0] - 70.0, dense[k, 1] - 35.0) < 10.0
+    # and the problem's risk field (Fig. 5) carries the terrain's risk: 1 on the ridge
+    from terramj.planning.cost import PlanningProblem
+
+    problem = PlanningProblem((5, 5), (100, 100), speed=2.0, terrain=tr)
+    assert problem.risk(np.array([[50.0, 55.0], [10.0, 10.0]])) == pytest.approx([1.0, 0.0])
+
+
+def test_flat_terrain_leaves_the_plan_unchanged():
+    from terramj.obstacles import make_world
+    from terramj.planning import plan
+
+    world = make_world(0, layout="reference")
+    obstacles = list(world.obstacles) + list(world.entrapments)
+    bare = plan(world.start, world.goal, obstacles, world.bounds, seed=0, speed=2.0)
+    flat = plan(
+        world.start,
+        world.goal,
+        obstacles,
+        world.bounds,
+        seed=0,
+        speed=2.0,
+        terrain=Heightfield.plane(resolution=1.0),
+    )
+    assert np.array_equal(bare.waypoints, flat.waypoints)

@@ -68,9 +68,13 @@ def _path_costs(
     mr,
     footprint,
     goal_leg,
+    terrain_risk,
+    terrain_nogo,
+    terrain_cell,
     out,
 ):
     P, n = paths.shape[0], paths.shape[1]
+    tny, tnx = terrain_risk.shape
     ns, nm, nt = sc.shape[0], mr.shape[0], moving_pos.shape[0]
     for p in range(P):
         j1 = 0.0
@@ -115,7 +119,12 @@ def _path_costs(
                 s = (q + 0.5) * h
                 ts = t + s / v
                 px, py = ax + ex * s, ay + ey * s
-                risk = 0.0
+                # terrain (P6): the cell's risk, and no-go cells (dilated) as a violation
+                ti = min(max(int(math.floor(px / terrain_cell)), 0), tnx - 1)
+                tj = min(max(int(math.floor(py / terrain_cell)), 0), tny - 1)
+                risk = terrain_risk[tj, ti]
+                if terrain_nogo[tj, ti] > 0.0:
+                    viol += h
                 for i in range(ns):
                     d = math.sqrt((px - sc[i, 0]) ** 2 + (py - sc[i, 1]) ** 2) - sr[i]
                     if d < 0.0:
@@ -190,6 +199,7 @@ class PlanningProblem:
     moving_dt: float = 0.1
     start_speed: float | None = None
     accel: float | None = None
+    terrain: object = None  # a planning.traversability.Traversability (P6), or None
 
     def __post_init__(self):
         self.start = np.array(self.start, dtype=np.float64).reshape(2)
@@ -240,6 +250,15 @@ class PlanningProblem:
                     f"accel must be finite and > 0 with start_speed, got {self.accel!r}"
                 )
         self._tabulate_moving()
+        if self.terrain is None:
+            self._terrain_arrays = (np.zeros((1, 1)), np.zeros((1, 1)), 1.0)
+        else:
+            reach = self.required_clearance + 0.5 * self.ds  # no sample may miss a no-go cell
+            self._terrain_arrays = (
+                np.ascontiguousarray(self.terrain.risk, dtype=np.float64),
+                self.terrain.kernel_mask(reach),
+                float(self.terrain.cell),
+            )
 
     def arrival_time(self, arc) -> np.ndarray:
         """Absolute time (s) at which the rover reaches arc length ``arc`` (m) of a path (P1)."""
@@ -301,7 +320,10 @@ class PlanningProblem:
         radii = np.concatenate([self.static_radii, self.moving_radii])
         d = np.maximum(np.linalg.norm(pts[..., None, :] - centres, axis=-1) - radii, 0.0)
         e = self.kappa * d * d
-        return np.where(e < 40.0, np.exp(-np.minimum(e, 40.0)), 0.0).sum(axis=-1)
+        total = np.where(e < 40.0, np.exp(-np.minimum(e, 40.0)), 0.0).sum(axis=-1)
+        if self.terrain is not None:  # P6's terrain risk of the cell
+            total = total + self.terrain.risk[self.terrain.at(pts[..., 0], pts[..., 1])]
+        return total
 
     def evaluate(self, paths, goal_leg=True) -> np.ndarray:
         """(P, 5) columns cost, J1, J2, violation, min_clearance for paths (P, n, 2)."""
@@ -331,6 +353,7 @@ class PlanningProblem:
             self.moving_radii,
             self.footprint,
             goal_leg,
+            *self._terrain_arrays,
             out,
         )
         return out

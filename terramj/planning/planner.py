@@ -203,6 +203,8 @@ def plan(
     raise_on_failure: bool = True,
     start_speed: float | None = None,
     accel: float | None = None,
+    terrain=None,
+    soil_map=None,
 ) -> PlanResult:
     """The shortest safe path from ``start`` to ``goal`` (m) among ``obstacles``.
 
@@ -215,7 +217,10 @@ def plan(
     full cost warm-started from the static path (with K + 1, then 2 (K + 1) free points).
     speed: nominal travel speed (m/s) of the time parameterization; start_speed (m/s) and
     accel (m/s^2): a rover that starts slower reaches it at accel (re-planning on the move;
-    None: at ``speed`` from t0 on). Raises
+    None: at ``speed`` from t0 on). terrain (a ``terramj.terrain.Heightfield``, or its
+    ``planning.traversability.Traversability`` computed once) and soil_map:
+    the cost adds their traversability (P6: slopes and soft soil add risk, slopes beyond the
+    envelope's climb limit are no-go). Raises
     :class:`PlanningError` if no path keeps ``footprint + margin`` m from every obstacle
     (unless ``raise_on_failure`` is False, then ``.feasible`` says it).
     """
@@ -238,6 +243,12 @@ def plan(
     )
     if footprint is not None:
         kwargs["footprint"] = footprint
+    if terrain is not None:
+        from terramj.planning.traversability import Traversability, traversability
+
+        if not isinstance(terrain, Traversability):  # a heightfield: its raster, once
+            terrain = traversability(terrain, soil_map, speed=speed)
+        kwargs["terrain"] = terrain
     problem = PlanningProblem(start, goal, tuple(obstacles), bounds, **kwargs)
     rng = np.random.default_rng(seed)
     n_points = int(waypoints) + 1
