@@ -125,6 +125,7 @@ def _cmd_run(args) -> int:
             disturbance=args.disturbance,
             speed=args.speed,
             governor=not args.no_governor,
+            terrain=None if args.terrain == "flat" else args.terrain,
         )
         return 0
 
@@ -524,6 +525,15 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_float,
         default=NOMINAL_SPEED,
         help=f"nominal speed, m/s (default {NOMINAL_SPEED:g})",
+    )
+    from terramj.terrain import KINDS
+
+    run.add_argument(
+        "--terrain",
+        type=_choice(["flat", *KINDS], "terrain"),
+        default="flat",
+        metavar="NAME",
+        help=f"flat (default) or procedural {', '.join(KINDS)} from the seed (1 m relief)",
     )
     run.add_argument(
         "--no-governor",

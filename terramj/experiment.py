@@ -72,6 +72,9 @@ class ExperimentConfig:
     lateral_margin: float = 0.5  # ... of its lateral acceleration (the push shares it)
     controller_params: dict = dataclasses.field(default_factory=dict)  # the controller's
     #                                gains (its constructor's keywords): tuned ones, or {}
+    terrain: object = None  # None (the flat field), "hills" or "craters" (procedural, from
+    #                         the seed), or a terramj.terrain.Heightfield
+    relief: float = 1.0  # m, of the procedural terrain
 
     def __post_init__(self):
         from terramj.control import CONTROLLERS
@@ -103,6 +106,17 @@ class ExperimentConfig:
         for name in ("accel_margin", "brake_margin", "lateral_margin"):
             if not 0.0 < getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in (0, 1], got {getattr(self, name)!r}")
+        from terramj.terrain import KINDS, Heightfield
+
+        if not (
+            self.terrain is None or self.terrain in KINDS or isinstance(self.terrain, Heightfield)
+        ):
+            raise ValueError(
+                f"terrain must be None, one of {', '.join(KINDS)} or a Heightfield, "
+                f"got {self.terrain!r}"
+            )
+        if not (math.isfinite(self.relief) and self.relief >= 0):
+            raise ValueError(f"relief must be >= 0 m, got {self.relief!r}")
         if not isinstance(self.controller_params, dict):
             raise ValueError("controller_params must be a dict of the controller's gains")
         try:
@@ -186,6 +200,15 @@ def _reference(path, config, limits, t0=0.0, start_speed=0.0, obstacles=()):
     )
 
 
+def _terrain(config):
+    """The run's Heightfield (None: the flat field)."""
+    if config.terrain is None or not isinstance(config.terrain, str):
+        return config.terrain
+    from terramj.terrain import Heightfield
+
+    return Heightfield.procedural(config.seed, config.terrain, relief=config.relief)
+
+
 def run_experiment(
     config: ExperimentConfig | None = None, frame_callback=None, progress=None, **overrides
 ) -> ExperimentResult:
@@ -194,6 +217,7 @@ def run_experiment(
     wall0 = time.perf_counter()
     soil = get_soil(config.soil)
     assumed = get_soil(config.assumed_soil or config.soil)
+    terrain = _terrain(config)
     env = tasks.load(
         "rover",
         "navigate_dynamic",
@@ -203,6 +227,7 @@ def run_experiment(
             soil=SoilMap(soil, patches=config.soil_patches),
             n_moving=config.n_moving,
             time_limit=1e4,
+            terrain=terrain,
         ),
     )
     env.reset()
@@ -219,14 +244,26 @@ def run_experiment(
     )
     d_o = ROVER.tracking_offset
     tic = time.perf_counter()
+    # the planner's terrain (P6): the heightfield and the survey soil, computed once
+    ground = {}
+    if terrain is not None:
+        from terramj.planning.traversability import traversability
+
+        ground["terrain"] = traversability(terrain, assumed, speed=config.speed)
     first = plan(
-        world.start, world.goal, obstacles, world.bounds, seed=config.seed, speed=config.speed
+        world.start,
+        world.goal,
+        obstacles,
+        world.bounds,
+        seed=config.seed,
+        speed=config.speed,
+        **ground,
     )
     planner_time = time.perf_counter() - tic
     # the rover starts facing along its path, its tracking point on the first segment
     a, b = first.waypoints[0], first.waypoints[1]
     yaw = math.atan2(b[1] - a[1], b[0] - a[0])
-    physics.place_rover(resting_pose(soil, *world.start, yaw))
+    physics.place_rover(resting_pose(soil, *world.start, yaw, terrain=physics.terrain))
     m = measure(physics)
     path = first.waypoints.copy()
     path[0] = m.tracking_point(d_o)
@@ -304,6 +341,7 @@ def run_experiment(
                         speed=config.speed,
                         start_speed=start_speed,
                         accel=limits[0] if config.governor else config.accel,
+                        **ground,
                     )
                 except PlanningError:  # no safe path now: keep the current one, try later
                     new = None

@@ -78,6 +78,7 @@ def run_job(
     disturbance="default",
     speed=None,
     governor=True,
+    terrain=None,
 ) -> dict:
     """Run the job into ``out_dir`` (claimed by the caller, see ``outdir.claim``).
 
@@ -108,6 +109,7 @@ def run_job(
         disturbance=disturbance,
         speed=NOMINAL_SPEED if speed is None else speed,
         governor=governor,
+        terrain=terrain,
     )
     video_path, video_part = out / "run.mp4", atomic_path(out / "run.mp4")
     recorder, progress = None, Progress("simulate")

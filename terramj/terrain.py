@@ -213,11 +213,28 @@ class Heightfield:
         """The ground's inclination (deg) at (x, y)."""
         return np.degrees(np.arccos(np.clip(self.ground(x, y)[..., 3], -1.0, 1.0)))
 
-    def hfield(self) -> tuple[np.ndarray, tuple[float, float, float, float], float]:
-        """MuJoCo's ``hfield`` of this grid: (data in [0, 1] (n_y, n_x), size (r_x, r_y,
-        z_top, z_bottom), the geom's z offset): elevation = z_offset + data z_top, the
-        geom centred on the field."""
-        lo, hi = float(self.heights.min()), float(self.heights.max())
+    def hfield(self, max_nodes: int = 256) -> tuple[np.ndarray, tuple, float]:
+        """MuJoCo's ``hfield`` of this grid: (data in [0, 1] (rows, columns), size (r_x, r_y,
+        z_top, z_bottom), the geom's z offset): elevation = z_offset + data z_top, the geom
+        centred on the field. The scene's hfield is for drawing and for the chassis's
+        contact (the wheels meet G1 of the full grid in the coupling): every ``stride``-th
+        node (``render_stride``), at most ``max_nodes`` a side where the node count allows."""
+        sy, sx = self.render_stride(max_nodes)
+        heights = self.heights[::sy, ::sx]
+        lo, hi = float(heights.min()), float(heights.max())
         span = max(hi - lo, 1e-6)  # MuJoCo needs z_top > 0
-        data = (self.heights - lo) / span
+        data = (heights - lo) / span
         return data, (self.size[0] / 2, self.size[1] / 2, span, 0.1), lo
+
+    def render_stride(self, max_nodes: int = 256) -> tuple[int, int]:
+        """(rows, columns) stride of the scene's hfield: the smallest divisor of n - 1 that
+        leaves at most ``max_nodes`` nodes a side (so the last node is kept)."""
+
+        def stride(n):
+            for k in range(1, n):
+                if (n - 1) % k == 0 and (n - 1) // k + 1 <= max_nodes:
+                    return k
+            return 1
+
+        ny, nx = self.heights.shape
+        return stride(ny), stride(nx)

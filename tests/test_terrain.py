@@ -120,37 +120,38 @@ def test_a_flat_heightfield_gives_the_planes_wheel_forces():
     every wheel's forces agree within 0.1 % of the largest."""
     plane, _ = _drive(None, 150)
     field, env = _drive(Heightfield.plane(), 150)
-    assert env.physics.model.hfield_nrow[0] == 1051
+    assert env.physics.terrain.shape == (1051, 1051)  # the wheels meet the full grid
     forces = slice(3, 7)  # fx, fy, fz, torque
     scale = np.abs(plane[:, :, forces]).max()
     assert np.abs(field[:, :, forces] - plane[:, :, forces]).max() < 1e-3 * scale
 
 
 def test_the_scenes_hfield_is_the_ground_the_coupling_reads():
-    """A ray cast down onto MuJoCo's hfield at nodes and on cell edges (where its triangles
-    and G1's bilinear cells coincide) hits the height the coupling and the obstacles use."""
+    """A ray cast down onto MuJoCo's hfield at its nodes (every 5th of the 0.1 m grid: the
+    scene draws a 211 x 211 hfield) and on its edges at a coarse resolution (where its
+    triangles and G1's bilinear cells coincide) hits the height the coupling reads."""
     from terramj import tasks
 
-    env = tasks.load(
-        "rover", "navigate_terrain", task_kwargs={"random": 5, "resolution": 0.5, "kind": "craters"}
-    )
-    env.reset()
-    physics = env.physics
-    model, data = physics.model.ptr, physics.data.ptr
-    ground = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
-    rng = np.random.default_rng(0)
-    i, j = rng.integers(1, 200, 50), rng.integers(1, 200, 50)
-    points = [(0.5 * a, 0.5 * b) for a, b in zip(i, j)] + [
-        (0.5 * a + 0.2, 0.5 * b) for a, b in zip(i, j)
-    ]
-    for x, y in points:
-        top = 10.0
-        dist = mujoco.mj_rayHfield(
-            model, data, ground, np.array([x, y, top]), np.array([0.0, 0.0, -1.0])
+    for resolution, stride, shift in ((0.1, 5, 0.0), (0.5, 1, 0.2)):
+        env = tasks.load(
+            "rover",
+            "navigate_terrain",
+            task_kwargs={"random": 5, "resolution": resolution, "kind": "craters"},
         )
-        assert top - dist == pytest.approx(physics.ground_height(x, y), abs=2e-4)
-    # the terrain of the task is the seeded procedural one the coupling was given
-    assert isinstance(physics.terrain, Heightfield) and physics.terrain.shape == (211, 211)
+        env.reset()
+        physics = env.physics
+        model, data = physics.model.ptr, physics.data.ptr
+        assert model.hfield_nrow[0] == 211 and physics.terrain.render_stride() == (stride, stride)
+        ground = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+        rng = np.random.default_rng(0)
+        step = resolution * stride
+        for a, b in zip(rng.integers(1, 200, 60), rng.integers(1, 200, 60)):
+            x, y = step * a + shift * step, step * b
+            top = 10.0
+            dist = mujoco.mj_rayHfield(
+                model, data, ground, np.array([x, y, top]), np.array([0.0, 0.0, -1.0])
+            )
+            assert top - dist == pytest.approx(physics.ground_height(x, y), abs=2e-4)
 
 
 def test_obstacles_stand_on_the_terrain():
