@@ -257,3 +257,24 @@ def test_flat_terrain_leaves_the_plan_unchanged():
         terrain=Heightfield.plane(resolution=1.0),
     )
     assert np.array_equal(bare.waypoints, flat.waypoints)
+
+
+def test_experiment_terrain_is_checked_by_name():
+    from terramj.experiment import ExperimentConfig
+
+    with pytest.raises(ValueError, match="terrain"):
+        ExperimentConfig(terrain="dunes")
+    with pytest.raises(ValueError, match="relief"):
+        ExperimentConfig(terrain="hills", relief=-1.0)
+
+
+@pytest.mark.slow
+def test_the_closed_loop_crosses_procedural_hills():
+    """Seed 0 on 1 m hills: planned around the slopes beyond the climb limit, followed to
+    the goal without a collision, the plan longer than on the flat field."""
+    from terramj.experiment import run_experiment
+
+    hills = run_experiment(seed=0, terrain="hills").metrics
+    assert hills["reached_goal"] and hills["collisions"] == 0
+    assert hills["contour_rms_m"] < 0.1
+    assert hills["planned_length_m"] > 136.4  # the flat field's plan (README)
