@@ -104,8 +104,10 @@ class Physics(mujoco.Physics):
         return None if isinstance(self.terrain, coupling_lib.Terrain) else self.coupling._grid
 
     def ground_height(self, x: float, y: float) -> float:
-        """Height (m) of the ground at (x, y): the plane, or the heightfield's G1."""
-        return float(self.terrain.height(x, y))
+        """Height (m) of the ground at (x, y) now: the plane, or G1 of the heightfield with
+        the ruts the wheels left in it (G3)."""
+        _, dx, dy = self.coupling._grid
+        return float(ground_at(self.coupling.surface, dx, dy, x, y)[0])
 
     def set_soil(self, soil_map) -> None:
         """Soil under the rover: a preset name, a Soil, or a :class:`terramj.soil.SoilMap`."""

@@ -90,6 +90,9 @@ RELAXATION_OVER_K = 0.1
 REVERSAL_SPEED = 0.02
 #: Column of the Janosi-Hanamoto K in a soil row (the relaxation length's default scale).
 _K_COLUMN = soil_lib.PARAM_FIELDS.index("K")
+#: Columns of G4's precompaction and reload modulus in a soil row.
+_PRECOMPACTION_COLUMN = soil_lib.PARAM_FIELDS.index("precompaction")
+_RELOAD_COLUMN = soil_lib.PARAM_FIELDS.index("reload_modulus")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,10 +132,46 @@ def _grid(terrain) -> tuple[np.ndarray, float, float]:
         return terrain.grid()
     if isinstance(terrain, Heightfield):
         dx, dy = terrain.spacing
-        return np.ascontiguousarray(terrain.heights), float(dx), float(dy)
+        # a writable copy: the kernel is compiled for one array type (the plane's grid)
+        return terrain.heights.copy(), float(dx), float(dy)
     raise ValueError(
         f"terrain must be a coupling.Terrain or a terrain.Heightfield, got {type(terrain).__name__}"
     )
+
+
+@numba.njit(cache=True, nogil=True)
+def _elastic_depth(row, b, precompaction):
+    """G4's elastic depth (m) of soil precompacted to ``precompaction``: k z_p^n / k_u."""
+    if precompaction <= 0.0:
+        return 0.0
+    k = row[0] / b + row[1]
+    return k * precompaction ** row[2] / (row[_RELOAD_COLUMN] * precompaction)
+
+
+@numba.njit(cache=True, nogil=True)
+def _press(surface, dx, dy, cx, cy, cz, thx, thy, travel, half_chord, R, b, rebound):
+    """G3: the nodes under the rear half of a wheel's contact patch (within b/2 of its
+    centre line, from the bottom back to where the rim leaves the surface) are pressed down
+    to the rim, cz - sqrt(R^2 - s^2) at s behind the axle, less the elastic depth that
+    springs back (G4); they keep the lowest level any wheel left."""
+    if half_chord <= 0.0:
+        return
+    ny_, nx_ = surface.shape
+    reach = max(half_chord, 0.5 * b)
+    i0 = max(int(math.floor((cx - reach) / dx)), 0)
+    i1 = min(int(math.ceil((cx + reach) / dx)), nx_ - 1)
+    j0 = max(int(math.floor((cy - reach) / dy)), 0)
+    j1 = min(int(math.ceil((cy + reach) / dy)), ny_ - 1)
+    for j in range(j0, j1 + 1):
+        for i in range(i0, i1 + 1):
+            rx, ry = i * dx - cx, j * dy - cy
+            s = travel * (rx * thx + ry * thy)  # ahead of the axle: > 0
+            lat = -rx * thy + ry * thx
+            if s > 0.0 or s < -half_chord or abs(lat) > 0.5 * b:
+                continue
+            level = cz - math.sqrt(max(R * R - s * s, 0.0)) + rebound
+            if level < surface[j, i]:
+                surface[j, i] = level
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -150,6 +189,8 @@ def _couple(
     heights,
     spacing_x,
     spacing_y,
+    surface,
+    deform,
     soil_rows,
     circles,
     R,
@@ -176,6 +217,21 @@ def _couple(
         ux, uy, uz = ux / un, uy / un, uz / un
         nu = nx * ux + ny * uy + nz * uz
         h = R - (nz * (cz - zg)) / nu
+        # G3: on a deformable ground the sinkage is taken from the soil surface where the
+        # rim enters it (ahead in the travel direction), rutted or not, and the soil there
+        # was compacted to the rut's depth z_p (G4's precompaction)
+        precompaction = 0.0
+        travel = -1.0 if memory[k, 3] < 0.0 else 1.0
+        thn = math.sqrt(tx * tx + ty * ty)
+        thx, thy = tx / thn, ty / thn  # the travel direction on the ground, horizontal
+        half_chord = 0.0
+        if deform and h > 0.0:
+            half_chord = math.sqrt(max(h * (2.0 * R - h), 0.0))
+            ex, ey = cx + travel * half_chord * thx, cy + travel * half_chord * thy
+            z_now = ground_at(surface, spacing_x, spacing_y, ex, ey)[0]
+            z_was = ground_at(heights, spacing_x, spacing_y, ex, ey)[0]
+            precompaction = max(z_was - z_now, 0.0)
+            h -= precompaction * nz / nu
         for j in range(6):
             xfrc[bid, j] = 0.0
         if h <= 0.0:
@@ -225,9 +281,29 @@ def _couple(
         direction = -1.0 if memory[k, 3] < 0.0 else 1.0
         slip = min(max(direction * sx, -1.0), 1.0 - 1e-9)
         tan_alpha = sy / max(math.sqrt(1.0 - sy * sy), 1e-3)
+        soil_row = soil_rows[row]
+        if precompaction > 0.0:  # the compacted soil of the rut (G4)
+            soil_row = soil_row.copy()
+            soil_row[_PRECOMPACTION_COLUMN] = precompaction
         fx, fy, fz, torque, fx_normal, my_lat, mz_lat = tm._one_wheel(
-            h, slip, tan_alpha, soil_rows[row], R, b, x, w
+            h, slip, tan_alpha, soil_row, R, b, x, w
         )
+        if deform:
+            _press(
+                surface,
+                spacing_x,
+                spacing_y,
+                cx,
+                cy,
+                cz,
+                thx,
+                thy,
+                travel,
+                half_chord,
+                R,
+                b,
+                _elastic_depth(soil_row, b, precompaction),
+            )
         # shear exists once the wheel has rolled or slipped (|psi| or |S| of order one);
         # the compaction resistance opposes the travel, as a Dahl-type state psi in [-1, 1]
         rolling = max(abs(psi), abs(sx))
@@ -308,18 +384,25 @@ class SoilCoupling:
         self.set_soil_map(soil_map or SoilMap())
 
     def set_terrain(self, terrain) -> None:
-        """The ground the wheels meet: a :class:`Terrain` plane or a ``terrain.Heightfield``."""
+        """The ground the wheels meet: a :class:`Terrain` plane or a ``terrain.Heightfield``;
+        a deformable heightfield keeps its ruts in ``surface`` (G3), the original heights
+        give the ground's normal and the precompaction (G4)."""
         self._grid = _grid(terrain)
         self.terrain = terrain
+        self.deformable = bool(getattr(terrain, "deformable", False))
+        self.surface = self._grid[0].copy()  # the ruts: written only when deformable
 
     def set_soil_map(self, soil_map: SoilMap) -> None:
         self.soil_map = soil_map
         self._rows, self._circles = soil_map.arrays()
 
     def reset(self) -> None:
-        """Forget the shear-displacement states (a new episode: undisturbed soil)."""
+        """Forget the shear-displacement states and the ruts (a new episode: undisturbed
+        soil)."""
         self.memory[:] = 0.0
         self.state[:] = 0.0
+        if self.deformable:
+            self.surface[:] = self._grid[0]
 
     def apply(self, data: mujoco.MjData, dt: float | None = None) -> None:
         """Compute every wheel's soil forces from ``data`` and write its xfrc_applied row.
@@ -345,6 +428,8 @@ class SoilCoupling:
             self.state,
             self.memory,
             *self._grid,
+            self.surface,
+            self.deformable,
             self._rows,
             self._circles,
             self.wheel.radius,

@@ -30,6 +30,15 @@ unit_weight N/m^3                   soil unit weight; > 0: side-wall bulldozing 
 phi_rim     rad or None             rim-soil interface friction angle (W2b)
 ==========  ======================  ==============================================
 
+Compaction (docs/model.md G4; off at precompaction 0, the virgin soil)
+
+==============  ==================  ==============================================
+precompaction   m                   depth below its original surface to which the soil
+                                    was compacted by an earlier pass (a rut): it reloads
+                                    elastically up to the pressure it carried
+reload_modulus  N/m^4               A_u of Wong's repetitive loading, k_u = A_u z_p
+==============  ==================  ==============================================
+
 Presets
 -------
 ``seed_table1``
@@ -101,6 +110,8 @@ PARAM_FIELDS = (
     "a1_brake",
     "unit_weight",
     "phi_rim",
+    "reload_modulus",
+    "precompaction",
 )
 #: The fields of the extended model terms and their neutral values: at these values each
 #: term vanishes and the wheel model is the classic Wong-Reece model (docs/model.md W2b-W12).
@@ -111,7 +122,12 @@ EXTENDED_NEUTRAL = {
     "a1_brake": None,
     "unit_weight": 0.0,
     "phi_rim": None,
+    "precompaction": 0.0,
 }
+#: A_u (N/m^4) of every preset: the order of Wong's measurements of repetitive loading on
+#: sand and sandy loam (Theory of Ground Vehicles, 4th ed., 2.4), not measured for these
+#: presets; it matters only once a soil is precompacted (G4).
+RELOAD_MODULUS = 5.0e8
 #: Fields that may be None, and the value that stands for None in the kernel's row.
 _OPTIONAL = {"a1_brake": -1.0, "phi_rim": 0.0}
 
@@ -135,6 +151,8 @@ class Soil:
     a1_brake: float | None = None
     unit_weight: float = 0.0
     phi_rim: float | None = None
+    reload_modulus: float = RELOAD_MODULUS
+    precompaction: float = 0.0
     name: str = dataclasses.field(default="", compare=False)
 
     def __post_init__(self):
@@ -168,7 +186,9 @@ class Soil:
             raise ValueError(f"Soil.a1 must be in [0, 1], got {self.a1!r}")
         if not 0.0 <= self.rebound <= 1.0:
             raise ValueError(f"Soil.rebound must be in [0, 1], got {self.rebound!r}")
-        for field in ("K_lat", "unit_weight"):
+        if self.reload_modulus <= 0.0:
+            raise ValueError(f"Soil.reload_modulus must be > 0 N/m^4, got {self.reload_modulus!r}")
+        for field in ("K_lat", "unit_weight", "precompaction"):
             if getattr(self, field) < 0.0:
                 raise ValueError(f"Soil.{field} must be >= 0, got {getattr(self, field)!r}")
         if self.phi_rim is not None and not 0.0 < self.phi_rim < math.pi / 2:

@@ -84,6 +84,7 @@ class Heightfield:
 
     heights: np.ndarray
     size: tuple = FIELD
+    deformable: bool = True  # wheels leave ruts in it (docs/model.md G3-G4)
 
     def __post_init__(self):
         size = _size(self.size)
@@ -98,6 +99,7 @@ class Heightfield:
         heights.setflags(write=False)
         object.__setattr__(self, "heights", heights)
         object.__setattr__(self, "size", size)
+        object.__setattr__(self, "deformable", bool(self.deformable))
 
     # --- construction --------------------------------------------------------------------
     @classmethod
@@ -107,6 +109,7 @@ class Heightfield:
         slope_deg: float = 0.0,
         uphill_heading_deg: float = 0.0,
         resolution: float = 0.1,
+        deformable: bool = True,
     ) -> Heightfield:
         """A uniform slope rising at ``slope_deg`` toward ``uphill_heading_deg`` (counter-
         clockwise from +x), 0 m at the origin, nodes every ``resolution`` m."""
@@ -122,13 +125,13 @@ class Heightfield:
         g = math.tan(math.radians(slope_deg))
         h = math.radians(uphill_heading_deg)
         gx, gy = g * math.cos(h), g * math.sin(h)
-        return cls(gy * y[:, None] + gx * x[None, :], (lx, ly))
+        return cls(gy * y[:, None] + gx * x[None, :], (lx, ly), deformable)
 
     @classmethod
-    def from_array(cls, heights, size=FIELD) -> Heightfield:
+    def from_array(cls, heights, size=FIELD, deformable: bool = True) -> Heightfield:
         """A user's grid of heights (m; rows along y from y = 0), e.g. a DEM, or a PNG read
         with imageio and scaled to metres, spread over ``size``."""
-        return cls(heights, size)
+        return cls(heights, size, deformable)
 
     @classmethod
     def procedural(
@@ -138,6 +141,7 @@ class Heightfield:
         size=FIELD,
         resolution: float = 0.1,
         relief: float = 1.0,
+        deformable: bool = True,
     ) -> Heightfield:
         """Seeded terrain: ``"hills"`` (a sum of Gaussian hills and hollows, 3-12 m wide,
         up to ``relief`` m high) or ``"craters"`` (bowls 2-8 m in radius with raised rims,
@@ -177,7 +181,7 @@ class Heightfield:
         for px, py in (_START, _GOAL):  # flat where the tasks start and end: a smoothstep
             s = np.clip((np.hypot(X - px, Y - py) - 4.0) / 6.0, 0.0, 1.0)  # from 4 to 10 m
             z *= s * s * (3.0 - 2.0 * s)
-        return cls(z, (lx, ly))
+        return cls(z, (lx, ly), deformable)
 
     # --- queries -------------------------------------------------------------------------
     @property

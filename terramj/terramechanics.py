@@ -148,8 +148,40 @@ def _node(region, k, te, tm, tr, cos_e, x, w):
 
 
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline="always")
+def _sigma(base, ks, n, zr, der, kur):
+    """Normal stress at a rim point whose depth below the surface is R base (W7 with G4):
+    ks base^n on virgin soil (zr = der = 0); on soil precompacted to R zr, k_u R base up to
+    the elastic depth R der, then ks (zr + base - der)^n."""
+    if base <= 0.0:
+        return 0.0
+    if base > der:
+        return ks * (zr + base - der) ** n
+    return kur * base
+
+
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline="always")
 def _shear_integrals(
-    separate, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, vx, vy, R, inv_uk, inv_ukl, x, w
+    separate,
+    te,
+    tm,
+    tr,
+    cos_e,
+    sin_e,
+    ks,
+    n,
+    zr,
+    der,
+    kur,
+    c,
+    tan_rim,
+    u,
+    vx,
+    vy,
+    R,
+    inv_uk,
+    inv_ukl,
+    x,
+    w,
 ):
     """The stress integrals of W13 and W14 over the two regions (``separate``: W11 shear,
     else W10); a compile-time flag, so that each variant is a loop without the branch."""
@@ -166,7 +198,7 @@ def _shear_integrals(
             continue
         for k in range(npts):
             th, wt, cth, sth, base = _node(region, k, te, tm, tr, cos_e, x, w)
-            sigma = ks * base**n if base > 0.0 else 0.0
+            sigma = _sigma(base, ks, n, zr, der, kur)
             tmax = c + sigma * tan_rim
             # shear displacements times u (W3): j = (u (te - th) - vx (sin te - sin th), ...)
             jxs = R * (u * (te - th) - vx * (sin_e - sth))
@@ -225,6 +257,7 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     kc, kphi, n0, c, phi, K, a0, a1, lam = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8]
     n1, n2, k_lat, a1b, gamma, phi_rim = p[9], p[10], p[11], p[12], p[13], p[14]
+    a_u, zp = p[15], p[16]
     # slip (W5): E6 on the longitudinal velocity, for the peak-stress angle (W8)
     slip = (u - vx) / max(u, vx) if max(u, vx) > 0.0 else 0.0
     # slip-sinkage (W9): the rim's slip velocity relative to the soil, (u - vx, -vy), over
@@ -238,6 +271,15 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
             push = max(vx - u, 0.0)
             n += (n1 * max(u - vx, 0.0) + n2 * math.sqrt(push * push + vy * vy)) / top
     ks = (kc / b + kphi) * R**n
+    # G4: soil precompacted to z_p reloads elastically, k_u = A_u z_p, up to the pressure it
+    # carried, k z_p^n (an elastic depth de = k z_p^n / k_u), then plastically; in units of R
+    zr = zp / R
+    der = 0.0
+    kur = 0.0
+    if zp > 0.0:
+        ku = a_u * zp
+        der = (kc / b + kphi) * zp**n / ku / R
+        kur = ku * R
     tanphi = math.tan(phi)
     # W2b: a smooth rim slides on the soil at the interface friction angle (0: phi)
     tan_rim = math.tan(phi_rim) if phi_rim > 0.0 else tanphi
@@ -261,6 +303,9 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
             sin_e,
             ks,
             n,
+            zr,
+            der,
+            kur,
             c,
             tan_rim,
             u,
@@ -274,7 +319,27 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
         )
     else:
         ix, ixn, iy, iz, it, imx, imz = _shear_integrals(
-            False, te, tm, tr, cos_e, sin_e, ks, n, c, tan_rim, u, vx, vy, R, inv_uk, 0.0, x, w
+            False,
+            te,
+            tm,
+            tr,
+            cos_e,
+            sin_e,
+            ks,
+            n,
+            zr,
+            der,
+            kur,
+            c,
+            tan_rim,
+            u,
+            vx,
+            vy,
+            R,
+            inv_uk,
+            0.0,
+            x,
+            w,
         )
     npts = x.shape[0]
     rb_ = R * b
@@ -302,7 +367,10 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
                 continue
             for k in range(npts):
                 th, wt, cth, sth, base = _node(region, k, te, tm, tr, cos_e, x, w)
-                ws = wt * ks * base**n if base > 0.0 else 0.0
+                if zr == 0.0:  # virgin soil: W7 as it always was
+                    ws = wt * ks * base**n if base > 0.0 else 0.0
+                else:
+                    ws = wt * _sigma(base, ks, n, zr, der, kur)
                 inx -= ws * sth * sth
                 inz += ws * sth * cth
                 if cth > cos_e:

@@ -116,10 +116,10 @@ def _drive(terrain, steps, action=(0.7, 0.6)):
 
 
 def test_a_flat_heightfield_gives_the_planes_wheel_forces():
-    """3 s of the same commands on the flat plane and on a flat 1051 x 1051 heightfield:
+    """3 s of the same commands on the flat plane and on a flat, rigid 1051 x 1051 heightfield:
     every wheel's forces agree within 0.1 % of the largest."""
     plane, _ = _drive(None, 150)
-    field, env = _drive(Heightfield.plane(), 150)
+    field, env = _drive(Heightfield.plane(deformable=False), 150)
     assert env.physics.terrain.shape == (1051, 1051)  # the wheels meet the full grid
     forces = slice(3, 7)  # fx, fy, fz, torque
     scale = np.abs(plane[:, :, forces]).max()
@@ -278,3 +278,91 @@ def test_the_closed_loop_crosses_procedural_hills():
     assert hills["reached_goal"] and hills["collisions"] == 0
     assert hills["contour_rms_m"] < 0.1
     assert hills["planned_length_m"] > 136.4  # the flat field's plan (README)
+
+
+def _bin_passes(passes=2, speed=0.5, slip=0.1):
+    """The single-wheel soil bin (the rover's rear wheel, 220.7 N, seed_sand) driven over a
+    deformable flat heightfield (0.02 m nodes) ``passes`` times along y = 1 m from x = 0;
+    per pass the wheel's mean sinkage over x in (0.6, 1.4) m and the surface after it."""
+    from terramj.assets import ASSETS_DIR
+    from terramj.coupling import SoilCoupling, SoilMap
+    from terramj.soil import PRESETS
+    from terramj.terramechanics import Wheel
+
+    soil, wheel = PRESETS["seed_sand"], Wheel(0.25, 0.15)
+    model = mujoco.MjModel.from_xml_path(str(ASSETS_DIR / "soil_bin.xml"))
+    model.body("carriage").pos[1] = 1.0
+    data = mujoco.MjData(model)
+    coupling = SoilCoupling(
+        model,
+        ["wheel"],
+        wheel,
+        SoilMap(soil),
+        terrain=Heightfield.plane((6.0, 2.0), resolution=0.02),
+    )
+    out = []
+    for _ in range(passes):
+        mujoco.mj_resetData(model, data)  # the carriage back at x = 0; the soil keeps its ruts
+        data.ctrl[:] = [speed, speed / (wheel.radius * (1 - slip))]
+        data.qvel[:] = [speed, 0.0, data.ctrl[1]]
+        coupling.memory[:] = 0.0
+        mujoco.mj_forward(model, data)
+        sinkage = []
+        for _ in range(200):
+            coupling.step(data, 20)
+            if 0.6 < data.qpos[0] < 1.4:
+                sinkage.append(coupling.state[0, 0])
+        out.append((float(np.mean(sinkage)), coupling.surface.copy()))
+    load = -model.body_subtreemass[model.body("carriage").id] * model.opt.gravity[2]
+    return out, soil, wheel, load, slip
+
+
+def test_a_pass_leaves_a_rut_as_deep_as_the_wheel_sank_and_nothing_beside_it():
+    (first, surface), *_ = _bin_passes(passes=1)[0]
+    ys = np.arange(surface.shape[0]) * 0.02
+    xs = np.arange(surface.shape[1]) * 0.02
+    along = (xs > 0.6) & (xs < 1.4)
+    rut = -surface[np.ix_(np.abs(ys - 1.0) <= 0.03, along)].min(axis=0)
+    assert np.allclose(rut, first, rtol=0.10)  # goal: within 10 % (measured: exact)
+    beside = surface[np.ix_(np.abs(ys - 1.0) >= 0.1, along)]
+    assert np.abs(beside).max() < 1e-3  # the ground between tracks, within 1 mm
+
+
+def test_a_second_pass_sinks_less_as_the_reloading_law_predicts():
+    from terramj.terramechanics import contact_at_load
+
+    (passes, soil, wheel, load, slip) = _bin_passes(passes=2)
+    (first, surface1), (second, surface2) = passes
+    ys = np.arange(surface1.shape[0]) * 0.02
+    xs = np.arange(surface1.shape[1]) * 0.02
+    track = np.ix_(np.abs(ys - 1.0) <= 0.03, (xs > 0.6) & (xs < 1.4))
+    rut1 = float(-surface1[track].min(axis=0).mean())
+    assert second < 0.5 * first
+    # G4: the wheel on the soil compacted to the first rut's depth, at the same load and slip
+    predicted = contact_at_load(soil.replace(precompaction=rut1), wheel, load, slip).sinkage
+    assert second == pytest.approx(predicted, rel=0.05)
+    # the rut deepens by the plastic part: the second sinkage less what springs back
+    k = soil.kc / wheel.width + soil.kphi
+    elastic = k * rut1**soil.n / (soil.reload_modulus * rut1)
+    rut2 = float(-surface2[track].min(axis=0).mean())
+    assert rut2 == pytest.approx(rut1 + second - elastic, abs=5e-4)
+
+
+def test_the_reloading_law_is_continuous_and_virgin_soil_is_unchanged():
+    """G4's stress at the elastic depth meets the plastic branch (no jump in fz), and a
+    precompaction of 0 is the classic model exactly."""
+    from terramj.soil import PRESETS
+    from terramj.terramechanics import Wheel, wheel_forces
+
+    soil, wheel = PRESETS["seed_sand"], Wheel(0.25, 0.15)
+    assert wheel_forces(soil.replace(precompaction=0.0), wheel, 0.02, 0.2) == wheel_forces(
+        soil, wheel, 0.02, 0.2
+    )
+    pre = soil.replace(precompaction=0.02)
+    k = soil.kc / wheel.width + soil.kphi
+    de = k * 0.02**soil.n / (soil.reload_modulus * 0.02)
+    h = np.linspace(0.2 * de, 3 * de, 200)
+    fz = wheel_forces(pre, wheel, h, 0.0).fz
+    assert np.all(np.diff(fz) > 0)
+    steps = np.diff(fz)
+    assert steps.max() < 3 * np.median(steps)  # smooth through h = de
