@@ -103,6 +103,44 @@ class Physics(mujoco.Physics):
         """The grid the moving obstacles ride (None on the flat plane)."""
         return None if isinstance(self.terrain, coupling_lib.Terrain) else self.coupling._grid
 
+    def render(self, *args, **kwargs):
+        """dm_control's render, with the ruts around the rover drawn first (a deformable
+        heightfield: the patch of the surface under and behind the rover, re-uploaded)."""
+        self.draw_ruts()
+        return super().render(*args, **kwargs)
+
+    def draw_ruts(self) -> bool:
+        """Copy the deformed surface around the rover into the ``ruts`` hfield (the grid's
+        resolution, a patch of RUT_PATCH_NODES a side, 2 mm above the coarse ground) and
+        upload it to the renderer; False where there is nothing to draw."""
+        model = self.model.ptr
+        field = mj.mj_name2id(model, mj.mjtObj.mjOBJ_HFIELD, "ruts")
+        if field < 0 or not self.coupling.deformable:
+            return False
+        surface = self.coupling.surface
+        _, dx, dy = self.coupling._grid
+        n = int(model.hfield_nrow[field])
+        rows, cols = surface.shape
+        cx, cy = self.data.xpos[self._chassis, :2]
+        i0 = min(max(int(round(cx / dx)) - n // 2, 0), max(cols - n, 0))
+        j0 = min(max(int(round(cy / dy)) - n // 2, 0), max(rows - n, 0))
+        patch = surface[j0 : j0 + n, i0 : i0 + n]
+        lo, hi = float(patch.min()), float(patch.max())
+        span = max(hi - lo, 1e-6)
+        adr = int(model.hfield_adr[field])
+        data = np.zeros((n, n), dtype=np.float32)
+        data[: patch.shape[0], : patch.shape[1]] = (patch - lo) / span
+        model.hfield_data[adr : adr + n * n] = data.ravel()
+        model.hfield_size[field] = [0.5 * (n - 1) * dx, 0.5 * (n - 1) * dy, span, 0.05]
+        geom = mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, "ruts")
+        pos = [(i0 + 0.5 * (n - 1)) * dx, (j0 + 0.5 * (n - 1)) * dy, lo + 0.002]
+        model.geom_pos[geom] = pos
+        self.data.geom_xpos[geom] = pos
+        if self._contexts is not None and self._contexts.mujoco is not None:
+            with self._contexts.gl.make_current() as ctx:
+                ctx.call(mj.mjr_uploadHField, model, self._contexts.mujoco.ptr, field)
+        return True
+
     def ground_height(self, x: float, y: float) -> float:
         """Height (m) of the ground at (x, y) now: the plane, or G1 of the heightfield with
         the ruts the wheels left in it (G3)."""

@@ -10,7 +10,10 @@ from terramj.assets import SCENE_XML
 from terramj.tasks.constants import GOAL_RADIUS, MOVING_RGBA, OBSTACLE_MASS, OBSTACLE_RGBA
 from terramj.tasks.physics import Physics
 
-__all__ = ["build_model_xml", "build_spec", "make_physics"]
+__all__ = ["build_model_xml", "build_spec", "make_physics", "RUT_PATCH_NODES"]
+
+#: Nodes a side of the rut patch drawn around the rover on a deformable heightfield.
+RUT_PATCH_NODES = 101
 
 
 def _cone_vertices(radius: float, height: float, sides: int = 24) -> list:
@@ -87,6 +90,18 @@ def build_spec(world=None, path=None, terrain=None) -> mj.MjSpec:
         ground.type = mj.mjtGeom.mjGEOM_HFIELD
         ground.hfieldname = "terrain"
         ground.pos = [size[0], size[1], offset]
+        if terrain.deformable:  # the ruts around the rover, drawn at the grid's resolution
+            nodes = RUT_PATCH_NODES
+            patch = spec.add_hfield(name="ruts", size=[1.0, 1.0, 1.0, 0.05], nrow=nodes, ncol=nodes)
+            patch.userdata = np.zeros(nodes * nodes, dtype=np.float32)
+            geom = wb.add_geom(
+                name="ruts",
+                type=mj.mjtGeom.mjGEOM_HFIELD,
+                hfieldname="ruts",
+                material="soil",
+                pos=[size[0], size[1], offset],
+            )
+            geom.contype, geom.conaffinity = 0, 0
     if world is not None:
         for i, o in enumerate(world.obstacles):
             zc = z_at(*o.center)

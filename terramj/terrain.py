@@ -217,7 +217,7 @@ class Heightfield:
         """The ground's inclination (deg) at (x, y)."""
         return np.degrees(np.arccos(np.clip(self.ground(x, y)[..., 3], -1.0, 1.0)))
 
-    def hfield(self, max_nodes: int = 256) -> tuple[np.ndarray, tuple, float]:
+    def hfield(self, max_nodes: int = 128) -> tuple[np.ndarray, tuple, float]:
         """MuJoCo's ``hfield`` of this grid: (data in [0, 1] (rows, columns), size (r_x, r_y,
         z_top, z_bottom), the geom's z offset): elevation = z_offset + data z_top, the geom
         centred on the field. The scene's hfield is for drawing and for the chassis's
@@ -230,7 +230,7 @@ class Heightfield:
         data = (heights - lo) / span
         return data, (self.size[0] / 2, self.size[1] / 2, span, 0.1), lo
 
-    def render_stride(self, max_nodes: int = 256) -> tuple[int, int]:
+    def render_stride(self, max_nodes: int = 128) -> tuple[int, int]:
         """(rows, columns) stride of the scene's hfield: the smallest divisor of n - 1 that
         leaves at most ``max_nodes`` nodes a side (so the last node is kept)."""
 

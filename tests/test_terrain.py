@@ -127,12 +127,12 @@ def test_a_flat_heightfield_gives_the_planes_wheel_forces():
 
 
 def test_the_scenes_hfield_is_the_ground_the_coupling_reads():
-    """A ray cast down onto MuJoCo's hfield at its nodes (every 5th of the 0.1 m grid: the
-    scene draws a 211 x 211 hfield) and on its edges at a coarse resolution (where its
+    """A ray cast down onto MuJoCo's hfield at its nodes (every 10th of the 0.1 m grid: the
+    scene draws a 106 x 106 hfield) and on its edges at a coarse resolution (where its
     triangles and G1's bilinear cells coincide) hits the height the coupling reads."""
     from terramj import tasks
 
-    for resolution, stride, shift in ((0.1, 5, 0.0), (0.5, 1, 0.2)):
+    for resolution, stride, shift in ((0.1, 10, 0.0), (1.0, 1, 0.2)):
         env = tasks.load(
             "rover",
             "navigate_terrain",
@@ -141,11 +141,11 @@ def test_the_scenes_hfield_is_the_ground_the_coupling_reads():
         env.reset()
         physics = env.physics
         model, data = physics.model.ptr, physics.data.ptr
-        assert model.hfield_nrow[0] == 211 and physics.terrain.render_stride() == (stride, stride)
+        assert model.hfield_nrow[0] == 106 and physics.terrain.render_stride() == (stride, stride)
         ground = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
         rng = np.random.default_rng(0)
         step = resolution * stride
-        for a, b in zip(rng.integers(1, 200, 60), rng.integers(1, 200, 60)):
+        for a, b in zip(rng.integers(20, 100, 60), rng.integers(20, 100, 60)):
             x, y = step * a + shift * step, step * b
             top = 10.0
             dist = mujoco.mj_rayHfield(
@@ -366,3 +366,28 @@ def test_the_reloading_law_is_continuous_and_virgin_soil_is_unchanged():
     assert np.all(np.diff(fz) > 0)
     steps = np.diff(fz)
     assert steps.max() < 3 * np.median(steps)  # smooth through h = de
+
+
+def test_the_drawn_rut_patch_is_the_deformed_surface():
+    """After 3 s on a deformable flat field the rover has left ruts; the patch the renderer
+    draws (the ``ruts`` hfield) holds the coupling's deformed surface around the rover,
+    node for node (float32 data), 2 mm above it."""
+    _, env = _drive(Heightfield.plane(), 150)
+    physics = env.physics
+    surface = physics.coupling.surface
+    assert surface.min() < -0.02  # ruts as deep as the rear wheels sank
+    assert physics.draw_ruts()
+    model = physics.model.ptr
+    field = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_HFIELD, "ruts")
+    geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ruts")
+    n = model.hfield_nrow[field]
+    adr = model.hfield_adr[field]
+    data = model.hfield_data[adr : adr + n * n].reshape(n, n)
+    rx, ry, span, _ = model.hfield_size[field]
+    pos = model.geom_pos[geom]
+    i0 = int(round((pos[0] - rx) / 0.1))
+    j0 = int(round((pos[1] - ry) / 0.1))
+    drawn = pos[2] - 0.002 + data * span
+    assert np.allclose(drawn, surface[j0 : j0 + n, i0 : i0 + n], atol=1e-6)
+    chassis = physics.chassis_position()
+    assert abs(pos[0] - chassis[0]) < 0.2 and abs(pos[1] - chassis[1]) < 0.2
