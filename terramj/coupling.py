@@ -193,6 +193,8 @@ def _couple(
     deform,
     soil_rows,
     circles,
+    raster,
+    raster_cell,
     R,
     b,
     dt,
@@ -263,6 +265,11 @@ def _couple(
             if dx * dx + dy * dy <= circles[p, 2] * circles[p, 2]:
                 row = p + 1
                 break
+        if row == 0:  # the raster's soil where no patch holds the wheel
+            ri = int(math.floor(cx / raster_cell))
+            rj = int(math.floor(cy / raster_cell))
+            if 0 <= ri < raster.shape[1] and 0 <= rj < raster.shape[0]:
+                row = raster[rj, ri]
         # shear-displacement states (C3): slip, sideslip and travel relax toward their
         # kinematic values over the relaxation length L; implicit Euler, stable for any dt
         L = relaxation if relaxation > 0.0 else RELAXATION_OVER_K * soil_rows[row, _K_COLUMN]
@@ -394,7 +401,7 @@ class SoilCoupling:
 
     def set_soil_map(self, soil_map: SoilMap) -> None:
         self.soil_map = soil_map
-        self._rows, self._circles = soil_map.arrays()
+        self._rows, self._circles, self._raster, self._raster_cell = soil_map.arrays()
 
     def reset(self) -> None:
         """Forget the shear-displacement states and the ruts (a new episode: undisturbed
@@ -432,6 +439,8 @@ class SoilCoupling:
             self.deformable,
             self._rows,
             self._circles,
+            self._raster,
+            self._raster_cell,
             self.wheel.radius,
             self.wheel.width,
             dt,

@@ -270,12 +270,12 @@ class World:
 
     def soil_map(self, base="seed_sand"):
         """The :class:`terramj.soil.SoilMap` of this world: the entrapment regions over
-        ``base`` (a soil, or a SoilMap whose patches then lie under the regions)."""
+        ``base`` (a soil, or a SoilMap whose patches and raster then lie under the regions)."""
         from terramj.soil import SoilMap
 
         base = SoilMap.of(base)
         regions = tuple((*e.center, e.radius, e.soil) for e in self.entrapments)
-        return SoilMap(base.base, patches=regions + base.patches)
+        return dataclasses.replace(base, patches=regions + base.patches)  # raster kept
 
 
 def surface_distance(obstacles, points, times, bounds=FIELD) -> np.ndarray:

@@ -276,19 +276,48 @@ def get(soil) -> Soil:
     raise ValueError(f"unknown soil {soil!r}; valid presets: {', '.join(PRESETS)}")
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class SoilMap:
-    """Soil by position: ``base`` everywhere except inside circular ``patches``.
+    """Soil by position: ``base`` everywhere except inside circular ``patches`` and where a
+    ``raster`` names another soil.
 
     patches: sequence of (center_x, center_y, radius, soil) in m; the first patch that holds
-    a point wins. Soils are :class:`terramj.soil.Soil` or preset names.
+    a point wins. raster: a 2-D array of soil indices over the field, cells of
+    ``raster_cell`` m from the origin (rows along y): 0 is ``base``, k is
+    ``raster_soils[k - 1]``; outside it, ``base``. Patches come before the raster. Soils are
+    :class:`terramj.soil.Soil` or preset names.
     """
 
     base: object = "seed_sand"
     patches: tuple = ()
+    raster: object = None
+    raster_soils: tuple = ()
+    raster_cell: float = 1.0
 
     def __post_init__(self):
         object.__setattr__(self, "base", get(self.base))
+        if self.raster is not None:
+            try:
+                raster = np.array(self.raster)
+            except (TypeError, ValueError):
+                raise ValueError("SoilMap.raster must be a 2-D array of soil indices") from None
+            if raster.ndim != 2 or raster.size == 0 or not np.issubdtype(raster.dtype, np.integer):
+                raise ValueError("SoilMap.raster must be a non-empty 2-D array of integers")
+            soils = tuple(get(s) for s in self.raster_soils)
+            if raster.min() < 0 or raster.max() > len(soils):
+                raise ValueError(
+                    f"SoilMap.raster indices must be in [0, {len(soils)}] (0: base, k: "
+                    "raster_soils[k - 1])"
+                )
+            if not (math.isfinite(self.raster_cell) and self.raster_cell > 0):
+                raise ValueError(f"SoilMap.raster_cell must be > 0 m, got {self.raster_cell!r}")
+            raster = raster.astype(np.int64)
+            raster.setflags(write=False)
+            object.__setattr__(self, "raster", raster)
+            object.__setattr__(self, "raster_soils", soils)
+            object.__setattr__(self, "raster_cell", float(self.raster_cell))
+        elif self.raster_soils:
+            raise ValueError("SoilMap.raster_soils need a raster")
         patches = []
         for i, patch in enumerate(self.patches):
             try:
@@ -309,10 +338,22 @@ class SoilMap:
         for cx, cy, r, soil in self.patches:
             if (x - cx) ** 2 + (y - cy) ** 2 <= r * r:
                 return soil
+        if self.raster is not None:
+            i, j = math.floor(x / self.raster_cell), math.floor(y / self.raster_cell)
+            rows, cols = self.raster.shape
+            if 0 <= i < cols and 0 <= j < rows and self.raster[j, i] > 0:
+                return self.raster_soils[self.raster[j, i] - 1]
         return self.base
 
-    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """(rows, circles): soil rows [base, patch 0, ...] and patch circles (x, y, r)."""
-        rows = np.vstack([self.base.params()] + [p[3].params() for p in self.patches])
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """(rows, circles, raster rows, raster cell): soil rows [base, patch 0, ..., raster
+        soil 0, ...], patch circles (x, y, r), and the raster as indices into the rows (a
+        1 x 1 raster of the base where there is none)."""
+        soils = [self.base] + [p[3] for p in self.patches] + list(self.raster_soils)
+        rows = np.vstack([s.params() for s in soils])
         circles = np.array([p[:3] for p in self.patches], dtype=np.float64).reshape(-1, 3)
-        return rows, circles
+        if self.raster is None:
+            return rows, circles, np.zeros((1, 1), dtype=np.int64), 1e9
+        offset = len(self.patches)
+        raster = np.where(self.raster > 0, self.raster + offset, 0).astype(np.int64)
+        return rows, circles, raster, self.raster_cell

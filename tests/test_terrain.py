@@ -391,3 +391,34 @@ def test_the_drawn_rut_patch_is_the_deformed_surface():
     assert np.allclose(drawn, surface[j0 : j0 + n, i0 : i0 + n], atol=1e-6)
     chassis = physics.chassis_position()
     assert abs(pos[0] - chassis[0]) < 0.2 and abs(pos[1] - chassis[1]) < 0.2
+
+
+def test_soil_by_raster_is_what_the_wheels_meet():
+    """A raster of soil indices (0: base, k: raster_soils[k - 1]) beside the circular patches:
+    a wheel on a snow cell of the raster sinks as deep as on snow everywhere, and patches
+    come before the raster."""
+    from terramj import tasks
+    from terramj.soil import SoilMap
+
+    raster = np.zeros((105, 105), dtype=int)
+    raster[:, :] = 1  # the whole field snow by the raster ...
+    soils = SoilMap(
+        "seed_sand", patches=[(5.0, 52.5, 3.0, "sandy_loam")], raster=raster, raster_soils=("snow",)
+    )
+    assert (
+        soils.soil_at(50.0, 50.0).name == "snow" and soils.soil_at(5.0, 52.5).name == "sandy_loam"
+    )
+    assert soils.soil_at(-1.0, 50.0).name == "seed_sand"  # outside the raster: the base
+    sinkage = {}
+    for name, soil in (
+        ("raster", SoilMap("seed_sand", raster=raster[:, :], raster_soils=("snow",))),
+        ("snow", "snow"),
+    ):
+        env = tasks.load("rover", "drive", task_kwargs={"random": 0, "soil": soil})
+        env.reset()
+        for _ in range(25):
+            env.step([0.0, 0.0])
+        sinkage[name] = env.physics.wheel_sinkage()
+    assert np.allclose(sinkage["raster"], sinkage["snow"], rtol=1e-9)
+    with pytest.raises(ValueError, match="raster"):
+        SoilMap("seed_sand", raster=raster * 2, raster_soils=("snow",))
