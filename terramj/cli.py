@@ -78,7 +78,9 @@ def _cmd_plan_bench(args) -> int:
         return 2
     from terramj.planning.bench import main as plan_bench_main
 
-    plan_bench_main(str(out), n_fields=args.fields, ompl_seconds=args.ompl_seconds)
+    plan_bench_main(
+        str(out), n_fields=args.fields, ompl_seconds=args.ompl_seconds, n_static=args.obstacles
+    )
     print(f"wrote {out}")
     return 0
 
@@ -462,6 +464,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_float,
         default=1.0,
         help="RRT* planning time per field (default 1 s)",
+    )
+    pb.add_argument(
+        "--obstacles",
+        type=_positive_int,
+        default=8,
+        help="static obstacles per field (default 8; above 8 every field is a random layout)",
     )
     pb.add_argument("--out", default="plan_bench.json", help="JSON file to write")
     pb.set_defaults(func=_cmd_plan_bench)

@@ -287,3 +287,29 @@ def test_every_reference_seed_plans_a_path_that_keeps_clear_of_moving_obstacles(
         for region in world.entrapments:  # soft patches: kept clear of as obstacles
             d = np.minimum(d, np.linalg.norm(points - region.center, axis=1) - region.radius)
         assert d.min() >= 0.9 + 0.5 - 0.05, seed
+
+
+@pytest.mark.parametrize("seed", [3, 15, 16])
+def test_capso_is_within_3pct_of_the_optimum_among_16_obstacles(seed):
+    """Random fields with 16 static obstacles (the worst three of seeds 0-19 as measured):
+    CAPSO's path keeps the clearance and is within 3 % of the clearance-aware shortest path
+    (the visibility graph's)."""
+    from terramj.obstacles import make_world
+    from terramj.planning import plan
+    from terramj.planning.cost import PlanningProblem
+    from terramj.planning.visibility import shortest_path
+
+    world = make_world(seed, layout="random", n_static=16, n_moving=0)
+    obstacles = list(world.obstacles) + list(world.entrapments)
+    problem = PlanningProblem(world.start, world.goal, tuple(obstacles), world.bounds, speed=6.6)
+    optimum, _ = shortest_path(
+        problem.start,
+        problem.goal,
+        problem.static_centers,
+        problem.static_radii,
+        problem.required_clearance,
+        problem.bounds,
+    )
+    result = plan(world.start, world.goal, obstacles, world.bounds, seed=seed, speed=6.6)
+    assert result.feasible and result.min_clearance >= problem.margin - 1e-9
+    assert result.length <= 1.03 * optimum

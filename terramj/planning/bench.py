@@ -30,11 +30,13 @@ from terramj.planning.visibility import shortest_path
 SPEED = 6.6  # m/s, the reference's travel speed
 
 
-def _fields(n, seed0=0):
+def _fields(n, seed0=0, n_static=8):
+    """Seeded fields: half on the reference layout, half random (all random with more than
+    the reference layout's 8 static obstacles, which its clusters cannot hold)."""
     for kind, n_moving in (("static", 0), ("dynamic", 3)):
         for k in range(n):
-            layout = "reference" if k % 2 == 0 else "random"
-            world = make_world(seed0 + k, layout=layout, n_moving=n_moving)
+            layout = "reference" if k % 2 == 0 and n_static <= 8 else "random"
+            world = make_world(seed0 + k, layout=layout, n_static=n_static, n_moving=n_moving)
             yield kind, layout, seed0 + k, world
 
 
@@ -116,9 +118,11 @@ def _ompl(problem, seconds):
     )
 
 
-def run_plan_bench(n_fields=20, ompl_seconds=1.0, seed=0, methods=("capso", "apso", "pso")):
+def run_plan_bench(
+    n_fields=20, ompl_seconds=1.0, seed=0, methods=("capso", "apso", "pso"), n_static=8
+):
     rows = []
-    for kind, layout, field_seed, world in _fields(n_fields, seed):
+    for kind, layout, field_seed, world in _fields(n_fields, seed, n_static):
         obstacles = list(world.obstacles) + list(world.entrapments)
         problem = PlanningProblem(
             world.start, world.goal, tuple(obstacles), world.bounds, speed=SPEED
@@ -166,7 +170,12 @@ def run_plan_bench(n_fields=20, ompl_seconds=1.0, seed=0, methods=("capso", "aps
                 continue
             row[name] = _score(problem, path, time.perf_counter() - tic, optimum)
         rows.append(row)
-    return {"speed_m_s": SPEED, "fields": rows, "summary": summarize(rows)}
+    return {
+        "speed_m_s": SPEED,
+        "static_obstacles": n_static,
+        "fields": rows,
+        "summary": summarize(rows),
+    }
 
 
 def summarize(rows):
@@ -187,9 +196,11 @@ def summarize(rows):
                 "length_ratio_median": statistics.median(ratios) if ratios else None,
                 "length_ratio_max": max(ratios) if ratios else None,
                 "within_2pct": (sum(r <= 1.02 for r in ratios) / len(ratios)) if ratios else None,
+                "within_3pct": (sum(r <= 1.03 for r in ratios) / len(ratios)) if ratios else None,
                 "min_clearance_m": min(s["min_clearance"] for s in ok) if ok else None,
                 "cost_median": statistics.median([s["cost"] for s in ok]) if ok else None,
                 "time_s_median": statistics.median([s["time_s"] for s in scores]),
+                "time_s_max": max(s["time_s"] for s in scores),
             }
         if all(n in names for n in ("capso", "pyswarms")):
             pairs = [
@@ -249,13 +260,13 @@ def missing_baselines() -> dict:
     return missing
 
 
-def main(out_path, n_fields=20, ompl_seconds=1.0, stream=None):
+def main(out_path, n_fields=20, ompl_seconds=1.0, stream=None, n_static=8):
     import sys
 
     stream = stream or sys.stderr
     for name, why in missing_baselines().items():
         stream.write(f"terramj plan-bench: {name} left out: {why}\n")
-    result = run_plan_bench(n_fields=n_fields, ompl_seconds=ompl_seconds)
+    result = run_plan_bench(n_fields=n_fields, ompl_seconds=ompl_seconds, n_static=n_static)
     with open(out_path, "w") as f:
         json.dump(result, f, indent=2)
     print(format_summary(result["summary"]))
