@@ -25,7 +25,11 @@ from terramj.tasks.constants import (
 from terramj.terrain import ground_at
 from terramj.terramechanics import static_sinkage
 
-__all__ = ["Physics", "WheelState", "resting_pose"]
+__all__ = ["Physics", "WheelState", "resting_pose", "RUT_PATCH_LIFT"]
+
+#: m the drawn rut patch sits above the surface it shows: above the coarse ground's
+#: triangles wherever they cut under the fine grid (hills curve them by about 1 cm).
+RUT_PATCH_LIFT = 0.02
 
 WheelState = collections.namedtuple(
     "WheelState", ("name", "sinkage", "slip", "slip_angle", "fx", "fy", "fz", "torque")
@@ -111,7 +115,7 @@ class Physics(mujoco.Physics):
 
     def draw_ruts(self) -> bool:
         """Copy the deformed surface around the rover into the ``ruts`` hfield (the grid's
-        resolution, a patch of RUT_PATCH_NODES a side, 2 mm above the coarse ground) and
+        resolution, a patch of RUT_PATCH_NODES a side, RUT_PATCH_LIFT above the surface) and
         upload it to the renderer; False where there is nothing to draw."""
         model = self.model.ptr
         field = mj.mj_name2id(model, mj.mjtObj.mjOBJ_HFIELD, "ruts")
@@ -133,7 +137,7 @@ class Physics(mujoco.Physics):
         model.hfield_data[adr : adr + n * n] = data.ravel()
         model.hfield_size[field] = [0.5 * (n - 1) * dx, 0.5 * (n - 1) * dy, span, 0.05]
         geom = mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, "ruts")
-        pos = [(i0 + 0.5 * (n - 1)) * dx, (j0 + 0.5 * (n - 1)) * dy, lo + 0.002]
+        pos = [(i0 + 0.5 * (n - 1)) * dx, (j0 + 0.5 * (n - 1)) * dy, lo + RUT_PATCH_LIFT]
         model.geom_pos[geom] = pos
         self.data.geom_xpos[geom] = pos
         if self._contexts is not None and self._contexts.mujoco is not None:

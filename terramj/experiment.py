@@ -135,6 +135,7 @@ class ExperimentResult:
     references: list
     disturbance: disturbance_lib.Disturbance
     envelope: object = None
+    traversability: object = None  # the planner's terrain raster (P6), on a heightfield
 
 
 class Recorder:
@@ -451,7 +452,9 @@ def run_experiment(
         if config.duration is None and m.t > give_up_time():
             break
     log = log.arrays()
-    result = ExperimentResult(config, world, first, log, {}, references, disturbance, limits_of)
+    result = ExperimentResult(
+        config, world, first, log, {}, references, disturbance, limits_of, ground.get("terrain")
+    )
     result.metrics = metrics(
         result,
         soil,

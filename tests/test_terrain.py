@@ -369,9 +369,11 @@ def test_the_reloading_law_is_continuous_and_virgin_soil_is_unchanged():
 
 
 def test_the_drawn_rut_patch_is_the_deformed_surface():
+    from terramj.tasks.physics import RUT_PATCH_LIFT
+
     """After 3 s on a deformable flat field the rover has left ruts; the patch the renderer
     draws (the ``ruts`` hfield) holds the coupling's deformed surface around the rover,
-    node for node (float32 data), 2 mm above it."""
+    node for node (float32 data), RUT_PATCH_LIFT above it."""
     _, env = _drive(Heightfield.plane(), 150)
     physics = env.physics
     surface = physics.coupling.surface
@@ -387,7 +389,7 @@ def test_the_drawn_rut_patch_is_the_deformed_surface():
     pos = model.geom_pos[geom]
     i0 = int(round((pos[0] - rx) / 0.1))
     j0 = int(round((pos[1] - ry) / 0.1))
-    drawn = pos[2] - 0.002 + data * span
+    drawn = pos[2] - RUT_PATCH_LIFT + data * span
     assert np.allclose(drawn, surface[j0 : j0 + n, i0 : i0 + n], atol=1e-6)
     chassis = physics.chassis_position()
     assert abs(pos[0] - chassis[0]) < 0.2 and abs(pos[1] - chassis[1]) < 0.2

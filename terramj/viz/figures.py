@@ -35,11 +35,16 @@ FIGURES = (
 _WHEELS = ("rear left", "rear right", "front left", "front right")
 
 
-def _fields(world, grid=160):
+def _fields(world, grid=160, traversability=None):
     """Fig. 4-6 from the planner's own cost (``PlanningProblem`` with its default kappa and
-    weights): J1's and J2's integrands over the field, and w1 J1 + w2 J2 each normalized."""
+    weights, and the run's terrain raster, P6): J1's and J2's integrands over the field, and
+    w1 J1 + w2 J2 each normalized."""
     problem = PlanningProblem(
-        world.start, world.goal, tuple(world.obstacles) + tuple(world.entrapments), world.bounds
+        world.start,
+        world.goal,
+        tuple(world.obstacles) + tuple(world.entrapments),
+        world.bounds,
+        terrain=traversability,
     )
     x = np.linspace(0, world.bounds[0], grid)
     y = np.linspace(0, world.bounds[1], grid)
@@ -74,7 +79,7 @@ def save_figures(result, out_dir) -> list[pathlib.Path]:
     """Write every figure of ``result`` (an ExperimentResult) to ``out_dir``; their paths."""
     out = pathlib.Path(out_dir)
     world, log, plan = result.world, result.log, result.initial_plan
-    X, Y, j1, risk, combined = _fields(world)
+    X, Y, j1, risk, combined = _fields(world, traversability=result.traversability)
     t = log["t"]
     paths = []
 
