@@ -48,10 +48,11 @@ class Physics(mujoco.Physics):
     #: The ground: the flat plane (``coupling.Terrain``) or a ``terrain.Heightfield``
     #: (``set_terrain``); ``terrain.height(x, y)`` is what the wheels meet.
     terrain = coupling_lib.Terrain()
+    _ground = None  # the terrain as given to set_terrain (None: the flat plane)
 
     def _reload_from_data(self, data):
         model = data.model.ptr
-        self.coupling = coupling_lib.SoilCoupling(model, WHEELS, self.wheel, terrain=self.terrain)
+        self.coupling = coupling_lib.SoilCoupling(model, WHEELS, self.wheel)
         self.collisions = 0
         rover_root = mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, CHASSIS)
         self._rover_geom = model.body_rootid[model.geom_bodyid] == rover_root
@@ -64,7 +65,7 @@ class Physics(mujoco.Physics):
         self._lin = tuple(np.zeros((0, 2)) for _ in range(4))
         self._lin_pos, self._lin_vel = np.zeros((0, 2)), np.zeros((0, 2))
         self._lin_mocap = np.zeros(0, dtype=np.int64)
-        self._drape = self._draped()
+        self.set_terrain(self._ground)  # undeformed: a reload starts from the heightfield
         super()._reload_from_data(data)
 
     def attach_world(self, world) -> None:
@@ -98,9 +99,13 @@ class Physics(mujoco.Physics):
     def set_terrain(self, terrain) -> None:
         """The ground under the soil: a ``terrain.Heightfield`` (the scene's hfield must be
         built from it: ``scene.make_physics(terrain=...)``) or None for the flat plane."""
+        self._ground = terrain  # as given: what a reload starts from
         terrain = coupling_lib.Terrain() if terrain is None else terrain
         self.coupling.set_terrain(terrain)
-        self.terrain = terrain
+        if isinstance(terrain, coupling_lib.Terrain):
+            self.terrain = terrain
+        else:  # the heightfield as the wheels leave it: a view of the coupling's surface
+            self.terrain = terrain.over(self.coupling.surface)
         self._drape = self._draped()
 
     def _draped(self):
@@ -146,10 +151,9 @@ class Physics(mujoco.Physics):
         return True
 
     def ground_height(self, x: float, y: float) -> float:
-        """Height (m) of the ground at (x, y) now: the plane, or G1 of the heightfield with
-        the ruts the wheels left in it (G3)."""
-        _, dx, dy = self.coupling._grid
-        return float(ground_at(self.coupling.surface, dx, dy, x, y)[0])
+        """Height (m) of the ground at (x, y) now: ``terrain.height``, the plane or G1 of the
+        heightfield with the ruts the wheels left in it (G3)."""
+        return float(self.terrain.height(x, y))
 
     def set_soil(self, soil_map) -> None:
         """Soil under the rover: a preset name, a Soil, or a :class:`terramj.soil.SoilMap`."""

@@ -183,6 +183,20 @@ class Heightfield:
             z *= s * s * (3.0 - 2.0 * s)
         return cls(z, (lx, ly), deformable)
 
+    def over(self, surface: np.ndarray) -> Heightfield:
+        """This heightfield's grid and size over ``surface`` (an array of its shape, e.g.
+        the coupling's deformed surface): a read-only view that follows it, not a copy."""
+        surface = np.asarray(surface, dtype=np.float64)
+        if surface.shape != self.heights.shape:
+            raise ValueError(f"surface must have the shape {self.heights.shape}")
+        view = object.__new__(Heightfield)
+        live = surface.view()
+        live.setflags(write=False)
+        object.__setattr__(view, "heights", live)
+        object.__setattr__(view, "size", self.size)
+        object.__setattr__(view, "deformable", self.deformable)
+        return view
+
     # --- queries -------------------------------------------------------------------------
     @property
     def shape(self) -> tuple[int, int]:

@@ -378,6 +378,10 @@ def test_the_drawn_rut_patch_is_the_deformed_surface():
     physics = env.physics
     surface = physics.coupling.surface
     assert surface.min() < -0.02  # ruts as deep as the rear wheels sank
+    # physics.terrain is the ground as the wheels left it
+    j, i = np.unravel_index(np.argmin(surface), surface.shape)
+    assert physics.terrain.height(i * 0.1, j * 0.1) == pytest.approx(surface.min(), abs=1e-12)
+    assert physics.ground_height(i * 0.1, j * 0.1) == pytest.approx(surface.min(), abs=1e-12)
     assert physics.draw_ruts()
     model = physics.model.ptr
     field = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_HFIELD, "ruts")
