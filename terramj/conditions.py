@@ -56,7 +56,7 @@ class Condition:
         if self.push_share is not None:
             from terramj.mobility import envelope
 
-            base = ExperimentConfig(**fields)
+            base = ExperimentConfig(controller=controller, seed=seed, **fields)
             limit = envelope(base.assumed_soil or base.soil, speed=base.speed).max_push_N
             fields["disturbance"] = dataclasses.replace(
                 disturbance_lib.get("default"), amplitude=round(self.push_share * limit, 1)

@@ -123,6 +123,21 @@ def test_the_ray_backend_gives_the_same_comparison():
         run_comparison(backend="processes", address="ray://nowhere:10001", **kwargs)
 
 
+@pytest.mark.parametrize("condition", ["push_limit", "nominal"])
+def test_every_condition_takes_every_controllers_tuned_gains(condition):
+    """A condition's scenario is built with the controller's own gains (push_limit's
+    envelope once refused the type-2 fuzzy law's tuned keywords for eismc_rbf's)."""
+    from terramj.compare import _gains
+    from terramj.conditions import CONDITIONS
+
+    for name in ("type2_fuzzy", "kanayama", "mpc"):
+        extra = {"duration": 0.1, **_gains(name, "tuned")}
+        config = CONDITIONS[condition].config(name, 0, **extra)
+        assert config.controller == name and config.controller_params == extra["controller_params"]
+    run = run_one(condition, "kanayama", 0, extra={"duration": 0.1, **_gains("kanayama", "tuned")})
+    assert run["status"] == "ok", run["error"]
+
+
 def test_a_failed_run_is_recorded_not_dropped():
     bad = run_one("nominal", "eismc_rbf", 0, extra={"layout": "maze"})
     assert bad["status"] == "error" and "layout" in bad["error"]
