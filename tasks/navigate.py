@@ -194,18 +194,16 @@ def navigate_terrain(
     terrain = Heightfield.procedural(
         int(random.randint(2**31)), kind=kind, relief=relief, resolution=resolution
     )
-    return _navigate(
+    return navigate_static(
         time_limit,
         random,
         soil,
+        layout,
+        n_static,
+        n_entrapment,
+        entrapment_soil,
         max_obstacles,
         world,
         environment_kwargs,
-        terrain,
-        layout=layout,
-        n_static=n_static,
-        n_moving=0,
-        n_entrapment=n_entrapment,
-        speed=(0.0, 0.0),
-        entrapment_soil=entrapment_soil,
+        terrain=terrain,
     )
