@@ -3,6 +3,7 @@
 import dataclasses
 import itertools
 import json
+import re
 
 import numpy as np
 import pytest
@@ -183,9 +184,29 @@ def test_an_interrupted_compare_leaves_no_worker_behind(tmp_path, backend):
         text=True,
         cwd=tmp_path,  # the installed package, not the checkout's sources
     )
-    time.sleep(12.0)  # the workers are busy with their first runs
+    # SIGTERM once the first run has finished (the progress bar says so): the backend is up
+    # and the workers are busy with the next runs, however long Ray took to start
+    import threading
+
+    chunks, started = [], threading.Event()
+
+    def read():
+        while True:
+            block = proc.stderr.read(64)
+            if not block:
+                break
+            chunks.append(block)
+            if re.search(r"\] 1/\d+ runs", "".join(chunks)):
+                started.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    assert started.wait(timeout=180), "".join(chunks)[-1000:]
+    time.sleep(1.0)
     proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
+    proc.wait(timeout=60)
+    reader.join(timeout=10)
+    err = "".join(chunks)
     assert proc.returncode == 143, err[-1000:]
     assert not (out / "comparison.json").exists()
     time.sleep(1.0)
