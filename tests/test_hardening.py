@@ -63,6 +63,9 @@ def test_interruption_exits_and_keeps_a_playable_video(tmp_path, signum, status)
         text=True,
         start_new_session=True,
         cwd=tmp_path,
+        # as a terminal's foreground job: a test run started in the background (`cmd &` in
+        # a script) hands its children SIGINT ignored, and Python then installs no handler
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.time() + 120
     part = None
