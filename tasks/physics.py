@@ -63,7 +63,6 @@ class Physics(mujoco.Physics):
         # moving obstacles: none until a world is attached (attach_world)
         self._looping, self._mocap = [], {}
         self._lin = tuple(np.zeros((0, 2)) for _ in range(4))
-        self._lin_pos, self._lin_vel = np.zeros((0, 2)), np.zeros((0, 2))
         self._lin_mocap = np.zeros(0, dtype=np.int64)
         self.set_terrain(self._ground)  # undeformed: a reload starts from the heightfield
         super()._reload_from_data(data)
@@ -92,8 +91,6 @@ class Physics(mujoco.Physics):
         index, *arrays = world.linear_motion
         rows = np.array([k for k, i in enumerate(index) if i in self._mocap], dtype=np.int64)
         self._lin = tuple(np.ascontiguousarray(a[rows]) for a in arrays)
-        self._lin_pos = np.empty_like(self._lin[0])
-        self._lin_vel = np.empty_like(self._lin[0])
         self._lin_mocap = np.array([self._mocap[index[k]] for k in rows], dtype=np.int64)
 
     def set_terrain(self, terrain) -> None:

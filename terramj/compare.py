@@ -287,12 +287,8 @@ def run_comparison(
     for every run (layout, duration, ...). ``gains``: "tuned" (each controller's shipped
     ``terramj tune`` result, where there is one) or "default". ``progress(done, total,
     started)`` after each run; default a progress bar on stderr."""
-    tasks = [
-        (c, n, int(s), {**(extra or {}), **_gains(n, gains)})
-        for c in conditions
-        for n in controllers
-        for s in seeds
-    ]
+    fields = {n: {**(extra or {}), **_gains(n, gains)} for n in controllers}  # read once
+    tasks = [(c, n, int(s), fields[n]) for c in conditions for n in controllers for s in seeds]
     runs = run_tasks(tasks, workers, backend, address, progress)
     return summarize(runs, conditions, controllers, seeds)
 

@@ -103,9 +103,6 @@ class Terrain:
     gx: float = 0.0
     gy: float = 0.0
 
-    def array(self) -> np.ndarray:
-        return np.array([self.z0, self.gx, self.gy], dtype=np.float64)
-
     def height(self, x, y):
         """The plane's height (m) at (x, y)."""
         return self.z0 + self.gx * np.asarray(x, dtype=np.float64) + self.gy * np.asarray(y)
@@ -137,15 +134,6 @@ def _grid(terrain) -> tuple[np.ndarray, float, float]:
     raise ValueError(
         f"terrain must be a coupling.Terrain or a terrain.Heightfield, got {type(terrain).__name__}"
     )
-
-
-@numba.njit(cache=True, nogil=True)
-def _elastic_depth(row, b, precompaction):
-    """G4's elastic depth (m) of soil precompacted to ``precompaction``: k z_p^n / k_u."""
-    if precompaction <= 0.0:
-        return 0.0
-    k = row[0] / b + row[1]
-    return k * precompaction ** row[2] / (row[_RELOAD_COLUMN] * precompaction)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -223,10 +211,12 @@ def _couple(
         # rim enters it (ahead in the travel direction), rutted or not, and the soil there
         # was compacted to the rut's depth z_p (G4's precompaction)
         precompaction = 0.0
-        travel = -1.0 if memory[k, 3] < 0.0 else 1.0
-        thn = math.sqrt(tx * tx + ty * ty)
-        thx, thy = tx / thn, ty / thn  # the travel direction on the ground, horizontal
         half_chord = 0.0
+        travel, thx, thy = 1.0, 0.0, 0.0
+        if deform:
+            travel = -1.0 if memory[k, 3] < 0.0 else 1.0
+            thn = math.sqrt(tx * tx + ty * ty)
+            thx, thy = tx / thn, ty / thn  # the travel direction on the ground, horizontal
         if deform and h > 0.0:
             half_chord = math.sqrt(max(h * (2.0 * R - h), 0.0))
             ex, ey = cx + travel * half_chord * thx, cy + travel * half_chord * thy
@@ -309,7 +299,12 @@ def _couple(
                 half_chord,
                 R,
                 b,
-                _elastic_depth(soil_row, b, precompaction),
+                tm.elastic_depth(
+                    soil_row[0] / b + soil_row[1],
+                    soil_row[2],
+                    soil_row[_RELOAD_COLUMN],
+                    precompaction,
+                ),
             )
         # shear exists once the wheel has rolled or slipped (|psi| or |S| of order one);
         # the compaction resistance opposes the travel, as a Dahl-type state psi in [-1, 1]

@@ -543,10 +543,8 @@ def metrics(
         "sim_time_s": float(t[-1]),
         "wall_time_s": float(wall_time),
         # the controller's wall time per 20 ms control step (ms): median and worst
-        "controller_ms_median": 1e3 * float(np.median(controller_time))
-        if controller_time
-        else None,
-        "controller_ms_max": 1e3 * float(np.max(controller_time)) if controller_time else None,
+        "controller_ms_median": _ms(np.median, controller_time),
+        "controller_ms_max": _ms(np.max, controller_time),
         "estimates": {
             "n": {"true": soil.n, "final": float(log["n_hat"][-1])},
             "c": {"true": soil.c, "final": float(log["c_hat"][-1])},

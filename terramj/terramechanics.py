@@ -147,6 +147,15 @@ def _node(region, k, te, tm, tr, cos_e, x, w):
     return th, abs(span) * t * w[k], cth, math.sin(th), base
 
 
+@numba.njit(cache=True, nogil=True)
+def elastic_depth(k, n, reload_modulus, precompaction):
+    """G4's elastic depth (m) of soil precompacted to ``precompaction`` (m), with Bekker's
+    k = kc/b + kphi and exponent n: k z_p^n / k_u, k_u = A_u z_p; 0 on virgin soil."""
+    if precompaction <= 0.0:
+        return 0.0
+    return k * precompaction**n / (reload_modulus * precompaction)
+
+
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline="always")
 def _sigma(base, ks, n, zr, der, kur):
     """Normal stress at a rim point whose depth below the surface is R base (W7 with G4):
@@ -277,9 +286,8 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
     der = 0.0
     kur = 0.0
     if zp > 0.0:
-        ku = a_u * zp
-        der = (kc / b + kphi) * zp**n / ku / R
-        kur = ku * R
+        der = elastic_depth(kc / b + kphi, n, a_u, zp) / R
+        kur = a_u * zp * R
     tanphi = math.tan(phi)
     # W2b: a smooth rim slides on the soil at the interface friction angle (0: phi)
     tan_rim = math.tan(phi_rim) if phi_rim > 0.0 else tanphi
