@@ -103,6 +103,12 @@ def _in_folder(args, command, outputs, job, interrupted="its results were not wr
     except KeyboardInterrupt as exc:
         print(f"\nterramj {command}: interrupted; {interrupted}", file=sys.stderr)
         return _interrupted_status(exc)
+    except SystemError as exc:  # the interruption, raised while a compiled kernel ran
+        signal = _interruption(exc)
+        if signal is None:
+            raise
+        print(f"\nterramj {command}: interrupted; {interrupted}", file=sys.stderr)
+        return _interrupted_status(signal)
     except OSError as exc:
         print(
             f"terramj {command}: writing into {args.out} failed: {write_error_reason(exc)}",
@@ -224,9 +230,12 @@ def _cmd_tune(args) -> int:
             progress=_progress_bar,
             command=command,
         )
-    except KeyboardInterrupt as exc:
+    except (KeyboardInterrupt, SystemError) as exc:
+        signal = _interruption(exc)
+        if signal is None:
+            raise
         print(f"terramj tune: interrupted; {out} not written", file=sys.stderr)
-        return _interrupted_status(exc)
+        return _interrupted_status(signal)
     write_atomic(out, lambda p: p.write_text(json.dumps(result, indent=1, allow_nan=False)))
     print(
         f"{args.controller}: training objective {result['default_objective']:.4f} (default "
@@ -726,6 +735,18 @@ class Terminated(KeyboardInterrupt):
 
 def _on_sigterm(signum, frame):
     raise Terminated()
+
+
+def _interruption(exc: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl-C or SIGTERM behind ``exc``: a signal handler's exception raised while a
+    numba dispatcher was returning reaches Python as a SystemError caused by it."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
 
 
 def _interrupted_status(exc: KeyboardInterrupt) -> int:

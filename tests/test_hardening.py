@@ -345,3 +345,19 @@ def test_batch_kernel_falls_back_to_serial_when_threads_are_slower(monkeypatch):
     monkeypatch.setattr(tm, "forces_into_parallel", lambda *a: calls.append(1))
     wheel_forces(soil, wheel, h, slip)
     assert calls == []  # the serial choice holds for the next batches
+
+
+def test_an_interruption_inside_a_compiled_kernel_is_still_an_interruption():
+    """A signal handler's exception raised while a numba dispatcher returns reaches Python
+    as a SystemError caused by it (seen in CI under SIGTERM): the command line maps it to
+    the interruption's exit status, and leaves any other SystemError alone."""
+    from terramj.cli import Terminated, _interrupted_status, _interruption
+
+    try:
+        try:
+            raise Terminated()
+        except Terminated as signal_exc:
+            raise SystemError("returned a result with an exception set") from signal_exc
+    except SystemError as exc:
+        assert _interrupted_status(_interruption(exc)) == 143
+    assert _interruption(SystemError("a real one")) is None
