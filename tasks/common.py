@@ -10,9 +10,9 @@ import numpy as np
 from dm_control.rl import control
 from dm_control.suite import base
 
-from terramj.seeds import check_seed
 from terramj.tasks.constants import CONTROL_TIMESTEP
 from terramj.tasks.physics import resting_pose
+from terramj.util.seeds import check_seed
 
 __all__ = ["RoverTask", "environment", "seeded"]
 

@@ -1,8 +1,8 @@
 """Names and facts of the rover scene: one place for each (the MJCF and the Python side are
 tied by tests/test_rover.py)."""
 
-from terramj.coupling import STATE_FIELDS
-from terramj.rover import CONTROL_PERIOD
+from terramj.physics.coupling import STATE_FIELDS
+from terramj.vehicle.rover import CONTROL_PERIOD
 
 #: The rover's root body, and the site of its tracking point (d_o ahead of the C.G.).
 CHASSIS = "chassis"

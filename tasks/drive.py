@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from dm_control.utils import rewards
 
-from terramj.soil import SoilMap
+from terramj.physics.soil import SoilMap
 from terramj.tasks.common import RoverTask, environment, seeded
 from terramj.tasks.scene import make_physics
 
@@ -44,7 +44,7 @@ def drive(
     terrain=None,
 ):
     """Drive toward +x (``soil``: preset name, Soil or SoilMap; ``terrain``: a
-    ``terramj.terrain.Heightfield``, default the flat field)."""
+    ``terramj.physics.terrain.Heightfield``, default the flat field)."""
     return environment(
         make_physics(terrain=terrain),
         Drive(soil=soil, random=seeded(random)),

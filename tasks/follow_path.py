@@ -7,11 +7,11 @@ import math
 import numpy as np
 from dm_control.utils import rewards
 
-from terramj.rover import ROVER
-from terramj.soil import SoilMap
+from terramj.physics.soil import SoilMap
+from terramj.planning.trajectory import Reference, arc_length
 from terramj.tasks.common import RoverTask, environment, seeded
 from terramj.tasks.scene import make_physics
-from terramj.trajectory import Reference, arc_length
+from terramj.vehicle.rover import ROVER
 
 __all__ = ["FollowPath", "follow_path", "default_reference_path"]
 
@@ -100,7 +100,7 @@ def follow_path(
     terrain=None,
 ):
     """Follow ``path`` (N x 2 waypoints; default: a seeded smooth path) at ``speed`` m/s
-    (``terrain``: a ``terramj.terrain.Heightfield``, default the flat field)."""
+    (``terrain``: a ``terramj.physics.terrain.Heightfield``, default the flat field)."""
     random = seeded(random)
     if path is None:
         path = default_reference_path(random)

@@ -8,10 +8,10 @@ import math
 import numpy as np
 from dm_control.utils import rewards
 
-from terramj import obstacles as obstacles_lib
 from terramj.tasks.common import RoverTask, environment, seeded
 from terramj.tasks.constants import GOAL_RADIUS, PLACEMENT_HORIZON
 from terramj.tasks.scene import make_physics
+from terramj.world import obstacles as obstacles_lib
 
 __all__ = ["Navigate", "navigate_static", "navigate_dynamic", "navigate_terrain"]
 
@@ -90,7 +90,9 @@ def _navigate(
             **layout,
         )
     elif not isinstance(world, obstacles_lib.World):
-        raise ValueError(f"world must be a terramj.obstacles.World, got {type(world).__name__}")
+        raise ValueError(
+            f"world must be a terramj.world.obstacles.World, got {type(world).__name__}"
+        )
     task = Navigate(world, soil=soil, max_obstacles=max_obstacles, random=random)
     return environment(make_physics(world, terrain=terrain), task, time_limit, environment_kwargs)
 
@@ -110,8 +112,8 @@ def navigate_static(
 ):
     """Start (5, 5) to goal (100, 100) among static obstacles and entrapment regions.
 
-    ``world``: a ready :class:`terramj.obstacles.World` instead of a seeded layout;
-    ``terrain``: a ``terramj.terrain.Heightfield`` (default the flat field).
+    ``world``: a ready :class:`terramj.world.obstacles.World` instead of a seeded layout;
+    ``terrain``: a ``terramj.physics.terrain.Heightfield`` (default the flat field).
     """
     return _navigate(
         time_limit,
@@ -188,7 +190,7 @@ def navigate_terrain(
     """``navigate_static`` on seeded procedural terrain (``terrain.Heightfield.procedural``:
     ``kind`` "hills" or "craters", up to ``relief`` m, nodes every ``resolution`` m; flat
     around the start and the goal), its static obstacles standing on the ground."""
-    from terramj.terrain import Heightfield
+    from terramj.physics.terrain import Heightfield
 
     random = seeded(random)
     terrain = Heightfield.procedural(

@@ -10,10 +10,10 @@ import mujoco as mj
 import numpy as np
 from dm_control import mujoco
 
-from terramj import coupling as coupling_lib
-from terramj import obstacles as obstacles_lib
-from terramj import soil as soil_lib
-from terramj.rover import ROVER
+from terramj.physics import coupling as coupling_lib
+from terramj.physics import soil as soil_lib
+from terramj.physics.terrain import ground_at
+from terramj.physics.terramechanics import static_sinkage
 from terramj.tasks.constants import (
     CHASSIS,
     SINKAGE_COLUMN,
@@ -22,8 +22,8 @@ from terramj.tasks.constants import (
     TRACKING_SITE,
     WHEELS,
 )
-from terramj.terrain import ground_at
-from terramj.terramechanics import static_sinkage
+from terramj.vehicle.rover import ROVER
+from terramj.world import obstacles as obstacles_lib
 
 __all__ = ["Physics", "WheelState", "resting_pose", "RUT_PATCH_LIFT"]
 
@@ -39,7 +39,7 @@ WheelState = collections.namedtuple(
 class Physics(mujoco.Physics):
     """Rover physics: soil coupling and moving obstacles updated at every physics step.
 
-    ``world`` (a :class:`terramj.obstacles.World`, or None) is attached by the task's model
+    ``world`` (a :class:`terramj.world.obstacles.World`, or None) is attached by the task's model
     builder; ``collisions`` counts rover-obstacle contact events (a contact that starts).
     """
 
@@ -166,7 +166,7 @@ class Physics(mujoco.Physics):
         self.coupling.apply(self.data.ptr, dt=0.0)
 
     def apply_disturbance(self, disturbance, t: float, heading: float) -> None:
-        """Write ``disturbance`` (a :class:`terramj.disturbance.Disturbance`) at time t (s)
+        """Write ``disturbance`` (a :class:`terramj.world.disturbance.Disturbance`) at time t (s)
         and rover heading (rad) onto the chassis (``xfrc_applied``)."""
         disturbance.apply(self.data, self._chassis, t, heading)
 

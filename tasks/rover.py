@@ -11,7 +11,7 @@ forces are recomputed, and the moving obstacles moved, at every physics step
 Tasks
   * ``drive``: flat field, no obstacles; reward = forward speed toward +x.
   * ``navigate_static``: start (5, 5) m, goal (100, 100) m, static obstacles and entrapment
-    regions (patches of snow) from a seeded layout (``terramj.obstacles.make_world``).
+    regions (patches of snow) from a seeded layout (``terramj.world.obstacles.make_world``).
   * ``navigate_dynamic``: the same plus moving obstacles: bodies welded to mocap bodies that
     follow the obstacle model, with real contacts against the rover.
   * ``navigate_terrain``: ``navigate_static`` on seeded procedural hills or craters (a

@@ -58,11 +58,13 @@ def _marker(parent, name, center, radius, rgba, z=0.004, height=0.004):
 
 def _terrain(terrain):
     """None (the flat plane) or a checked ``terrain.Heightfield``."""
-    from terramj.terrain import Heightfield
+    from terramj.physics.terrain import Heightfield
 
     if terrain is None or isinstance(terrain, Heightfield):
         return terrain
-    raise ValueError(f"terrain must be a terramj.terrain.Heightfield, got {type(terrain).__name__}")
+    raise ValueError(
+        f"terrain must be a terramj.physics.terrain.Heightfield, got {type(terrain).__name__}"
+    )
 
 
 def build_model_xml(world=None, path=None, terrain=None) -> str:

@@ -1,7 +1,7 @@
 """terramj: wheeled rovers on deformable soil in MuJoCo.
 
-Bekker / Wong-Reece terramechanics (:mod:`terramj.terramechanics`), soil presets
-(:mod:`terramj.soil`), rover parameters (:mod:`terramj.rover`).
+Bekker / Wong-Reece terramechanics (:mod:`terramj.physics.terramechanics`), soil presets
+(:mod:`terramj.physics.soil`), rover parameters (:mod:`terramj.vehicle.rover`).
 """
 
 import os

@@ -13,7 +13,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def test_soils_prints_every_preset_and_table1_is_immobile(capsys):
-    from terramj.soil import PRESETS
+    from terramj.physics.soil import PRESETS
 
     assert main(["soils"]) == 0
     out = capsys.readouterr().out
@@ -124,7 +124,7 @@ def test_every_subpackage_is_packaged():
     assert found <= listed, found - listed
     assert {"terramj.tasks", "terramj.assets"} <= listed
     # every data file the package reads at run time is package data (the fit behind
-    # cmu_sand was not, and a non-editable install could not import terramj.soil)
+    # cmu_sand was not, and a non-editable install could not import terramj.physics.soil)
     import fnmatch
 
     globs = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][

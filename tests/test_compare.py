@@ -8,10 +8,10 @@ import re
 import numpy as np
 import pytest
 
-from terramj.compare import TIMING_FIELDS, paired_test, run_comparison, run_one, summarize
-from terramj.conditions import CONDITIONS, PATCHES, PUSH_LIMIT_SHARE, resolve
-from terramj.disturbance import DISTURBANCES
-from terramj.mobility import envelope
+from terramj.benchmark.compare import TIMING_FIELDS, paired_test, run_comparison, run_one, summarize
+from terramj.benchmark.conditions import CONDITIONS, PATCHES, PUSH_LIMIT_SHARE, resolve
+from terramj.vehicle.mobility import envelope
+from terramj.world.disturbance import DISTURBANCES
 
 
 def _changed(condition):
@@ -128,8 +128,8 @@ def test_the_ray_backend_gives_the_same_comparison():
 def test_every_condition_takes_every_controllers_tuned_gains(condition):
     """A condition's scenario is built with the controller's own gains (push_limit's
     envelope once refused the type-2 fuzzy law's tuned keywords for eismc_rbf's)."""
-    from terramj.compare import _gains
-    from terramj.conditions import CONDITIONS
+    from terramj.benchmark.compare import _gains
+    from terramj.benchmark.conditions import CONDITIONS
 
     for name in ("type2_fuzzy", "kanayama", "mpc"):
         extra = {"duration": 0.1, **_gains(name, "tuned")}

@@ -7,9 +7,9 @@ import pytest
 
 from terramj import tasks
 from terramj.control import CONTROLLERS, Measurement, Reference, make
-from terramj.disturbance import HarmonicDisturbance
-from terramj.rover import ROVER
-from terramj.sensing import measure
+from terramj.vehicle.rover import ROVER
+from terramj.vehicle.sensing import measure
+from terramj.world.disturbance import HarmonicDisturbance
 
 NAMES = list(CONTROLLERS)
 

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from terramj.control import Measurement
-from terramj.estimation import DisturbanceEstimator, SoilEstimator, wheel_loads
-from terramj.rover import ROVER
-from terramj.soil import PRESETS
-from terramj.terramechanics import static_sinkage, wheel_forces
+from terramj.physics.soil import PRESETS
+from terramj.physics.terramechanics import static_sinkage, wheel_forces
+from terramj.vehicle.estimation import DisturbanceEstimator, SoilEstimator, wheel_loads
+from terramj.vehicle.rover import ROVER
 
 
 def _synthetic(soil, slip, speed=2.0, force=(0.0, 0.0)):

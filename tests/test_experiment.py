@@ -46,7 +46,7 @@ def test_bad_experiment_config():
 
 
 def test_recorder_stacks_steps_and_refuses_a_ragged_log():
-    from terramj.experiment import Recorder
+    from terramj.experiment.loop import Recorder
 
     log = Recorder()
     log.record(t=0.0, position=np.array([1.0, 2.0]))
@@ -59,7 +59,7 @@ def test_recorder_stacks_steps_and_refuses_a_ragged_log():
 
 
 def test_controller_rate_must_match_the_control_step(monkeypatch):
-    import terramj.experiment as experiment
+    import terramj.experiment.loop as experiment
     from terramj.control import make
 
     monkeypatch.setattr(experiment, "make", lambda name, **kw: make(name, rate_hz=100.0, **kw))

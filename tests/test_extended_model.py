@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from terramj import terramechanics as tm
-from terramj.soil import PRESETS, Soil
+from terramj.physics import terramechanics as tm
+from terramj.physics.soil import PRESETS, Soil
 
 WHEEL = tm.Wheel(0.058, 0.05)
 BASE = Soil(kc=0.0, kphi=8e6, n=1.46, c=1000.0, phi=math.radians(29.0), K=0.021)

@@ -8,13 +8,13 @@ import pytest
 
 from terramj import tasks
 from terramj.control import Reference, make
-from terramj.disturbance import DISTURBANCES, Disturbance
-from terramj.envelope_sim import pushed_run
 from terramj.experiment import run_experiment
-from terramj.mobility import envelope
-from terramj.rover import CONTROL_PERIOD, ROVER
-from terramj.sensing import measure
-from terramj.trajectory import GovernedReference, retimed, smooth_path, timed_reference
+from terramj.planning.trajectory import GovernedReference, retimed, smooth_path, timed_reference
+from terramj.vehicle.envelope_sim import pushed_run
+from terramj.vehicle.mobility import envelope
+from terramj.vehicle.rover import CONTROL_PERIOD, ROVER
+from terramj.vehicle.sensing import measure
+from terramj.world.disturbance import DISTURBANCES, Disturbance
 
 
 def _straight(
@@ -101,8 +101,8 @@ def test_push_balance_is_the_simulated_steady_state():
     """M3's balance at 40 N on seed_sand (1 m/s) against the simulation's steady state:
     rear slips within 0.03, sideslip within 0.5 deg, roll within 5 %; beyond the envelope's
     limit there is no balance."""
-    from terramj.envelope_sim import LOG_FIELDS
-    from terramj.mobility import push_balance
+    from terramj.vehicle.envelope_sim import LOG_FIELDS
+    from terramj.vehicle.mobility import push_balance
 
     b = push_balance("seed_sand", 40.0, 1.0)
     tail = pushed_run("seed_sand", 40.0, 1.0)[-int(round(5.0 / CONTROL_PERIOD)) :].mean(axis=0)

@@ -18,8 +18,8 @@ import pytest
 
 from terramj import tasks
 from terramj.cli import main
-from terramj.soil import PRESETS
-from terramj.terramechanics import Wheel, static_sinkage, wheel_forces
+from terramj.physics.soil import PRESETS
+from terramj.physics.terramechanics import Wheel, static_sinkage, wheel_forces
 
 
 def terramj(*args, env=None, cwd=None, timeout=300):
@@ -236,7 +236,7 @@ def test_first_run_equals_later_runs(tmp_path):
 def test_progress_never_goes_back_and_ends_full_off_a_terminal():
     import io
 
-    from terramj.runner import Progress
+    from terramj.experiment.job import Progress
 
     stream = io.StringIO()
     bar = Progress("simulate", stream=stream)
@@ -323,7 +323,7 @@ def test_wheel_model_rejects_nan_load_and_absurd_quadrature():
 
 # 12. the threaded batch is chosen only when it is faster
 def test_batch_kernel_falls_back_to_serial_when_threads_are_slower(monkeypatch):
-    import terramj.terramechanics as tm
+    import terramj.physics.terramechanics as tm
 
     soil, wheel = PRESETS["seed_sand"], Wheel(0.25, 0.15)
     h = np.full(4096, 0.02)
@@ -351,7 +351,7 @@ def test_an_interruption_inside_a_compiled_kernel_is_still_an_interruption():
     """A signal handler's exception raised while a numba dispatcher returns reaches Python
     as a SystemError caused by it (seen in CI under SIGTERM): the command line maps it to
     the interruption's exit status, and leaves any other SystemError alone."""
-    from terramj.cli import Terminated, _interrupted_status, _interruption
+    from terramj.cli.main import Terminated, _interrupted_status, _interruption
 
     try:
         try:

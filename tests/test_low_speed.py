@@ -8,9 +8,9 @@ import pytest
 
 from terramj import tasks
 from terramj.assets import ASSETS_DIR
-from terramj.coupling import SoilCoupling, SoilMap
-from terramj.soil import PRESETS
-from terramj.terramechanics import Wheel, drawbar_pull
+from terramj.physics.coupling import SoilCoupling, SoilMap
+from terramj.physics.soil import PRESETS
+from terramj.physics.terramechanics import Wheel, drawbar_pull
 
 
 def soil_bin(speed, slip, seconds):

@@ -8,9 +8,9 @@ import pytest
 
 from terramj import tasks
 from terramj.control import Reference, make
-from terramj.disturbance import HarmonicDisturbance
-from terramj.rover import ROVER
-from terramj.sensing import measure
+from terramj.vehicle.rover import ROVER
+from terramj.vehicle.sensing import measure
+from terramj.world.disturbance import HarmonicDisturbance
 
 TOL = 2e-3  # N m at the motor: OSQP's tolerances (1e-4) on rows scaled by up to ~10
 

@@ -6,8 +6,16 @@ import numpy as np
 import pytest
 
 from terramj import tasks
-from terramj.obstacles import FIELD, GOAL, START, EntrapmentRegion, Obstacle, World, make_world
-from terramj.rover import ROVER
+from terramj.vehicle.rover import ROVER
+from terramj.world.obstacles import (
+    FIELD,
+    GOAL,
+    START,
+    EntrapmentRegion,
+    Obstacle,
+    World,
+    make_world,
+)
 
 
 def test_constant_velocity_reflects_at_the_border():

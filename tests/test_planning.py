@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from terramj.obstacles import EntrapmentRegion, Obstacle, make_world, surface_distance
 from terramj.planning import PlanningError, PlanningProblem, plan, replan, swarm
 from terramj.planning.chaos import MAPS, ChaoticSequence
 from terramj.planning.visibility import shortest_path
+from terramj.world.obstacles import EntrapmentRegion, Obstacle, make_world, surface_distance
 
 
 def test_j1_of_a_straight_line_matches_closed_form():
@@ -294,10 +294,10 @@ def test_capso_is_within_3pct_of_the_optimum_among_16_obstacles(seed):
     """Random fields with 16 static obstacles (the worst three of seeds 0-19 as measured):
     CAPSO's path keeps the clearance and is within 3 % of the clearance-aware shortest path
     (the visibility graph's)."""
-    from terramj.obstacles import make_world
     from terramj.planning import plan
     from terramj.planning.cost import PlanningProblem
     from terramj.planning.visibility import shortest_path
+    from terramj.world.obstacles import make_world
 
     world = make_world(seed, layout="random", n_static=16, n_moving=0)
     obstacles = list(world.obstacles) + list(world.entrapments)

@@ -8,13 +8,13 @@ import pytest
 
 from terramj import tasks
 from terramj.assets import ASSETS_DIR, ROVER_XML, SCENE_XML
-from terramj.coupling import SoilCoupling, SoilMap
-from terramj.mobility import rover_net_pull
-from terramj.rover import GRAVITY, ROVER
-from terramj.soil import PRESETS
+from terramj.physics.coupling import SoilCoupling, SoilMap
+from terramj.physics.soil import PRESETS
+from terramj.physics.terramechanics import Wheel, drawbar_pull, static_sinkage
 from terramj.tasks import constants
 from terramj.tasks import rover as rover_domain
-from terramj.terramechanics import Wheel, drawbar_pull, static_sinkage
+from terramj.vehicle.mobility import rover_net_pull
+from terramj.vehicle.rover import GRAVITY, ROVER
 
 
 def make_env(soil="seed_sand", seed=0, **kwargs):

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from terramj import singlewheel as sw
-from terramj.calibration import calibrate, repeatability
 from terramj.cli import main
-from terramj.soil import PRESETS
-from terramj.validation import validate
+from terramj.physics.soil import PRESETS
+from terramj.singlewheel import trials as sw
+from terramj.singlewheel.calibration import calibrate, repeatability
+from terramj.singlewheel.validation import validate
 
 WHEEL = sw.RIG_WHEEL
 
@@ -190,7 +190,7 @@ def test_cmu_sand_reproduces_the_calibration_set(trials):
     assert zero["longitudinal_mae_over_load"] <= 0.095
     assert zero["sinkage_mae_over_radius"] <= 0.05  # within the goal at 0 deg
     # against the classic model with the source's values, the fit is a real improvement
-    from terramj.calibration import START
+    from terramj.singlewheel.calibration import START
 
     classic = START.replace(n1=0.0, n2=0.0, a1_brake=None, unit_weight=0.0, phi_rim=None)
     before = validate(trials, classic, WHEEL)["summary"]["all"]

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from terramj.soil import PRESETS, Soil, get
+from terramj.physics.soil import PRESETS, Soil, get
 
 VALID = dict(kc=1000.0, kphi=1.5e6, n=1.1, c=200.0, phi=0.47, K=0.024, a0=0.4, a1=0.3)
 

@@ -7,8 +7,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from terramj.coupling import Terrain
-from terramj.terrain import Heightfield
+from terramj.physics.coupling import Terrain
+from terramj.physics.terrain import Heightfield
 
 
 @pytest.mark.parametrize("slope,heading", [(0.0, 0.0), (10.0, 30.0), (25.0, -120.0)])
@@ -176,7 +176,7 @@ def test_the_rover_climbs_below_the_envelopes_slope_and_stalls_above_it():
     """Full throttle up a plane on seed_sand: 1 degree below the envelope's steepest
     climbable slope (4.3 degrees) it keeps moving up; 1 degree above it stalls, wheels
     spinning (docs/model.md M1-M4 against the simulation)."""
-    from terramj.mobility import envelope
+    from terramj.vehicle.mobility import envelope
 
     limit = envelope("seed_sand", speed=2.0).max_slope_deg
     for slope, climbs in ((limit - 1.0, True), (limit + 1.0, False)):
@@ -193,8 +193,8 @@ def test_the_rover_climbs_below_the_envelopes_slope_and_stalls_above_it():
 def test_traversability_of_a_plane_is_its_closed_form(slope):
     """P6 on a uniform slope on seed_sand: below the envelope's climb limit every cell's
     risk is (theta / theta_max)^2 and none is no-go; above it every cell is no-go."""
-    from terramj.mobility import envelope
     from terramj.planning.traversability import traversability
+    from terramj.vehicle.mobility import envelope
 
     limit = envelope("seed_sand", speed=2.0).max_slope_deg
     tr = traversability(Heightfield.plane(slope_deg=slope, resolution=0.5), "seed_sand")
@@ -241,8 +241,8 @@ def test_plans_go_around_no_go_terrain_and_never_cross_it():
 
 
 def test_flat_terrain_leaves_the_plan_unchanged():
-    from terramj.obstacles import make_world
     from terramj.planning import plan
+    from terramj.world.obstacles import make_world
 
     world = make_world(0, layout="reference")
     obstacles = list(world.obstacles) + list(world.entrapments)
@@ -285,9 +285,9 @@ def _bin_passes(passes=2, speed=0.5, slip=0.1):
     deformable flat heightfield (0.02 m nodes) ``passes`` times along y = 1 m from x = 0;
     per pass the wheel's mean sinkage over x in (0.6, 1.4) m and the surface after it."""
     from terramj.assets import ASSETS_DIR
-    from terramj.coupling import SoilCoupling, SoilMap
-    from terramj.soil import PRESETS
-    from terramj.terramechanics import Wheel
+    from terramj.physics.coupling import SoilCoupling, SoilMap
+    from terramj.physics.soil import PRESETS
+    from terramj.physics.terramechanics import Wheel
 
     soil, wheel = PRESETS["seed_sand"], Wheel(0.25, 0.15)
     model = mujoco.MjModel.from_xml_path(str(ASSETS_DIR / "soil_bin.xml"))
@@ -329,7 +329,7 @@ def test_a_pass_leaves_a_rut_as_deep_as_the_wheel_sank_and_nothing_beside_it():
 
 
 def test_a_second_pass_sinks_less_as_the_reloading_law_predicts():
-    from terramj.terramechanics import contact_at_load
+    from terramj.physics.terramechanics import contact_at_load
 
     (passes, soil, wheel, load, slip) = _bin_passes(passes=2)
     (first, surface1), (second, surface2) = passes
@@ -351,8 +351,8 @@ def test_a_second_pass_sinks_less_as_the_reloading_law_predicts():
 def test_the_reloading_law_is_continuous_and_virgin_soil_is_unchanged():
     """G4's stress at the elastic depth meets the plastic branch (no jump in fz), and a
     precompaction of 0 is the classic model exactly."""
-    from terramj.soil import PRESETS
-    from terramj.terramechanics import Wheel, wheel_forces
+    from terramj.physics.soil import PRESETS
+    from terramj.physics.terramechanics import Wheel, wheel_forces
 
     soil, wheel = PRESETS["seed_sand"], Wheel(0.25, 0.15)
     assert wheel_forces(soil.replace(precompaction=0.0), wheel, 0.02, 0.2) == wheel_forces(
@@ -404,7 +404,7 @@ def test_soil_by_raster_is_what_the_wheels_meet():
     a wheel on a snow cell of the raster sinks as deep as on snow everywhere, and patches
     come before the raster."""
     from terramj import tasks
-    from terramj.soil import SoilMap
+    from terramj.physics.soil import SoilMap
 
     raster = np.zeros((105, 105), dtype=int)
     raster[:, :] = 1  # the whole field snow by the raster ...

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy import integrate, special
 
-from terramj.soil import PRESETS
-from terramj.terramechanics import Wheel, drawbar_pull, static_sinkage, wheel_forces
+from terramj.physics.soil import PRESETS
+from terramj.physics.terramechanics import Wheel, drawbar_pull, static_sinkage, wheel_forces
 
 SAND = PRESETS["seed_sand"]
 WHEEL = Wheel(0.25, 0.15)

@@ -6,9 +6,9 @@ import math
 
 import pytest
 
-from terramj import tuning
+from terramj.benchmark import tuning
+from terramj.benchmark.compare import _gains
 from terramj.cli import main
-from terramj.compare import _gains
 from terramj.control import CONTROLLERS, make
 from terramj.experiment import ExperimentConfig
 

@@ -11,8 +11,8 @@ from terramj.control.geometric import PurePursuit, Stanley
 from terramj.control.kanayama import Kanayama
 from terramj.control.mpc import MPCFollower
 from terramj.control.sliding import EISMCRBF, GWNNController, Type2FuzzySMC
-from terramj.sensing import Measurement
-from terramj.trajectory import Reference
+from terramj.planning.trajectory import Reference
+from terramj.vehicle.sensing import Measurement
 
 __all__ = ["make", "CONTROLLERS", "Controller", "Measurement", "Reference"]
 

@@ -5,7 +5,7 @@ times, for the tracking point d_o ahead of the C.G.) and the rover parameters, t
 :class:`Measurement` to the two rear motor commands in [-1, 1] at a fixed control rate
 (50 Hz by default; physics runs at 1 kHz). Motor limits are respected: the commanded motor
 torque is converted to an action through the DC motor line (stall torque, back EMF) of
-:class:`terramj.rover.RoverParams` and clipped to [-1, 1].
+:class:`terramj.vehicle.rover.RoverParams` and clipped to [-1, 1].
 
 Structure (docs/model.md K2-K8; E32-E45):
   * outer kinematic loop on the tracking point P = G + d_o [cos psi, sin psi] (E18-E19): the
@@ -26,11 +26,11 @@ import math
 
 import numpy as np
 
-from terramj.rover import ROVER, RoverParams
-from terramj.sensing import Measurement, wheel_centre_velocity
-from terramj.trajectory import Reference
+from terramj.planning.trajectory import Reference
+from terramj.vehicle.rover import ROVER, RoverParams
+from terramj.vehicle.sensing import Measurement, wheel_centre_velocity
 
-# Measurement (terramj.sensing) and Reference (terramj.trajectory) are re-exported: the
+# Measurement (vehicle.sensing) and Reference (planning.trajectory) are re-exported: the
 # controller protocol is written in them
 __all__ = ["Measurement", "Reference", "Controller", "KinematicPI", "TractionLimit"]
 
@@ -50,9 +50,9 @@ class TractionLimit:
 
     @classmethod
     def for_soil(cls, soil, rover: RoverParams = ROVER) -> TractionLimit:
-        from terramj.mobility import useful_slip
-        from terramj.soil import get as get_soil
-        from terramj.terramechanics import contact_at_load
+        from terramj.physics.soil import get as get_soil
+        from terramj.physics.terramechanics import contact_at_load
+        from terramj.vehicle.mobility import useful_slip
 
         soil = get_soil(soil)
         rear = rover.static_wheel_load[1]

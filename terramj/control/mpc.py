@@ -40,7 +40,7 @@ import osqp
 import scipy.sparse as sp
 
 from terramj.control.base import Controller
-from terramj.sensing import wheel_centre_velocity
+from terramj.vehicle.sensing import wheel_centre_velocity
 
 __all__ = ["MPCFollower"]
 

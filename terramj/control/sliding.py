@@ -38,7 +38,7 @@ from terramj.control.approximators import (
     MexicanHatWavelets,
 )
 from terramj.control.base import Controller
-from terramj.sensing import Measurement
+from terramj.vehicle.sensing import Measurement
 
 __all__ = ["AdaptiveSlidingMode", "EISMCRBF", "Type2FuzzySMC", "GWNNController"]
 

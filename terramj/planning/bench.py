@@ -22,10 +22,10 @@ import time
 
 import numpy as np
 
-from terramj.obstacles import make_world
 from terramj.planning import planner
 from terramj.planning.cost import PlanningProblem
 from terramj.planning.visibility import shortest_path
+from terramj.world.obstacles import make_world
 
 SPEED = 6.6  # m/s, the reference's travel speed
 

@@ -36,8 +36,8 @@ import math
 import numba
 import numpy as np
 
-from terramj.obstacles import FIELD, EntrapmentRegion, Obstacle
-from terramj.rover import ROVER
+from terramj.vehicle.rover import ROVER
+from terramj.world.obstacles import FIELD, EntrapmentRegion, Obstacle
 
 __all__ = ["PlanningProblem", "ROVER_FOOTPRINT"]
 

@@ -18,10 +18,10 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from terramj.obstacles import FIELD, surface_distance
 from terramj.planning import swarm
 from terramj.planning.cost import PlanningProblem
-from terramj.trajectory import Reference, arc_length
+from terramj.planning.trajectory import Reference, arc_length
+from terramj.world.obstacles import FIELD, surface_distance
 
 __all__ = ["plan", "replan", "PlanResult", "PlanningError", "METHODS"]
 
@@ -208,8 +208,8 @@ def plan(
 ) -> PlanResult:
     """The shortest safe path from ``start`` to ``goal`` (m) among ``obstacles``.
 
-    obstacles: :class:`terramj.obstacles.Obstacle` (static or moving) and
-    :class:`terramj.obstacles.EntrapmentRegion`. method: "capso" (default), "apso", "pso"
+    obstacles: :class:`terramj.world.obstacles.Obstacle` (static or moving) and
+    :class:`terramj.world.obstacles.EntrapmentRegion`. method: "capso" (default), "apso", "pso"
     (E27-E28) or "pso_inertia" (E29). waypoints: free waypoints K (plus the free end).
     restarts: independent global swarms (different seeds), the best one is kept.
     refine_attempts: stage-2 swarms (fresh draws) tried, in turn, until one finds a detour
@@ -217,7 +217,7 @@ def plan(
     full cost warm-started from the static path (with K + 1, then 2 (K + 1) free points).
     speed: nominal travel speed (m/s) of the time parameterization; start_speed (m/s) and
     accel (m/s^2): a rover that starts slower reaches it at accel (re-planning on the move;
-    None: at ``speed`` from t0 on). terrain (a ``terramj.terrain.Heightfield``, or its
+    None: at ``speed`` from t0 on). terrain (a ``terramj.physics.terrain.Heightfield``, or its
     ``planning.traversability.Traversability`` computed once) and soil_map:
     the cost adds their traversability (P6: slopes and soft soil add risk, slopes beyond the
     envelope's climb limit are no-go). Raises

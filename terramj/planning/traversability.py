@@ -65,8 +65,8 @@ class Traversability:
 def traversability(terrain, soil_map=None, cell: float = 1.0, speed: float = 2.0):
     """The raster (module doc) of ``terrain`` (a ``terramj.terrain.Heightfield``) with the soil
     of ``soil_map`` (a SoilMap, a preset name or a Soil; default seed_sand) at each cell."""
-    from terramj.mobility import envelope
-    from terramj.soil import SoilMap
+    from terramj.physics.soil import SoilMap
+    from terramj.vehicle.mobility import envelope
 
     if not (math.isfinite(cell) and cell > 0):
         raise ValueError(f"cell must be > 0 m, got {cell!r}")

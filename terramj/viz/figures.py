@@ -16,8 +16,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from terramj.outdir import write_atomic  # noqa: E402
 from terramj.planning.cost import PlanningProblem  # noqa: E402
+from terramj.util.outdir import write_atomic  # noqa: E402
 
 FIGURES = (
     "fig04_goal_cost",

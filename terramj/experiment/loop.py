@@ -28,20 +28,20 @@ import time
 
 import numpy as np
 
-from terramj import disturbance as disturbance_lib
-from terramj import tasks, trajectory
+from terramj import tasks
 from terramj.control import Reference, make
-from terramj.estimation import DisturbanceEstimator, SoilEstimator
-from terramj.mobility import envelope
-from terramj.obstacles import LAYOUTS, surface_distance
-from terramj.planning import PlanningError, plan, replan
+from terramj.physics.soil import SoilMap
+from terramj.physics.soil import get as get_soil
+from terramj.planning import PlanningError, plan, replan, trajectory
 from terramj.planning.cost import ROVER_FOOTPRINT
-from terramj.rover import CONTROL_PERIOD, NOMINAL_SPEED, ROVER
-from terramj.seeds import check_seed
-from terramj.sensing import measure
-from terramj.soil import SoilMap
-from terramj.soil import get as get_soil
 from terramj.tasks.rover import GOAL_RADIUS, resting_pose
+from terramj.util.seeds import check_seed
+from terramj.vehicle.estimation import DisturbanceEstimator, SoilEstimator
+from terramj.vehicle.mobility import envelope
+from terramj.vehicle.rover import CONTROL_PERIOD, NOMINAL_SPEED, ROVER
+from terramj.vehicle.sensing import measure
+from terramj.world import disturbance as disturbance_lib
+from terramj.world.obstacles import LAYOUTS, surface_distance
 
 __all__ = ["ExperimentConfig", "ExperimentResult", "run_experiment", "metrics"]
 
@@ -73,7 +73,7 @@ class ExperimentConfig:
     controller_params: dict = dataclasses.field(default_factory=dict)  # the controller's
     #                                gains (its constructor's keywords): tuned ones, or {}
     terrain: object = None  # None (the flat field), "hills" or "craters" (procedural, from
-    #                         the seed), or a terramj.terrain.Heightfield
+    #                         the seed), or a terramj.physics.terrain.Heightfield
     relief: float = 1.0  # m, of the procedural terrain
 
     def __post_init__(self):
@@ -106,7 +106,7 @@ class ExperimentConfig:
         for name in ("accel_margin", "brake_margin", "lateral_margin"):
             if not 0.0 < getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in (0, 1], got {getattr(self, name)!r}")
-        from terramj.terrain import KINDS, Heightfield
+        from terramj.physics.terrain import KINDS, Heightfield
 
         if not (
             self.terrain is None or self.terrain in KINDS or isinstance(self.terrain, Heightfield)
@@ -205,7 +205,7 @@ def _terrain(config):
     """The run's Heightfield (None: the flat field)."""
     if config.terrain is None or not isinstance(config.terrain, str):
         return config.terrain
-    from terramj.terrain import Heightfield
+    from terramj.physics.terrain import Heightfield
 
     return Heightfield.procedural(config.seed, config.terrain, relief=config.relief)
 

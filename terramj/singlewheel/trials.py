@@ -24,8 +24,8 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from terramj import terramechanics as tm
-from terramj.soil import Soil
+from terramj.physics import terramechanics as tm
+from terramj.physics.soil import Soil
 
 __all__ = [
     "Trials",
@@ -38,7 +38,7 @@ __all__ = [
     "RIG_WHEEL",
 ]
 
-DATA_DIR = Path(__file__).resolve().parent / "data" / "single_wheel"
+DATA_DIR = Path(__file__).resolve().parents[1] / "data" / "single_wheel"
 CALIBRATION_CSV = DATA_DIR / "calibration.csv"
 #: The calibration rig's smooth wheel: radius 0.058 m, width 0.05 m.
 RIG_WHEEL = tm.Wheel(radius=0.058, width=0.05)

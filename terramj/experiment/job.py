@@ -60,7 +60,7 @@ OUTPUTS = ("metrics.json", "run.mp4", "run.interrupted.mp4", "fig*.png", "wheels
 
 
 def _write_failed(what, exc) -> RuntimeError:
-    from terramj.outdir import write_error_reason
+    from terramj.util.outdir import write_error_reason
 
     return RuntimeError(f"writing {what} failed: {write_error_reason(exc)}")
 
@@ -87,8 +87,8 @@ def run_job(
     ``run.interrupted.mp4``. metrics.json is written last and only on success.
     """
     from terramj.experiment import ExperimentConfig, run_experiment
-    from terramj.outdir import atomic_path, write_atomic
-    from terramj.rover import NOMINAL_SPEED
+    from terramj.util.outdir import atomic_path, write_atomic
+    from terramj.vehicle.rover import NOMINAL_SPEED
     from terramj.viz.figures import save_figures
     from terramj.viz.video import rendering_unavailable
 

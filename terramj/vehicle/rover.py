@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from terramj.terramechanics import Wheel
+from terramj.physics.terramechanics import Wheel
 
 #: The control period of every task and controller (s): 50 Hz.
 CONTROL_PERIOD = 0.02

@@ -7,7 +7,7 @@ the measurement over the row's *repeatability*: the standard deviation, for that
 of the repeated trials of the same condition (slip angle, slip set point), floored at the
 median of those standard deviations so that a condition whose two or three repeats happen
 to agree does not dominate (docs/model.md V1). The model predicts each row from its
-kinematics and measured load only (:func:`terramj.singlewheel.predict`).
+kinematics and measured load only (:func:`terramj.singlewheel.trials.predict`).
 
 Parameter uncertainty is the usual linearized estimate: the covariance
 s^2 (J^T J)^-1 at the optimum, with s^2 the residual variance per degree of freedom.
@@ -21,9 +21,9 @@ import math
 import numpy as np
 from scipy import optimize
 
-from terramj import singlewheel as sw
-from terramj import terramechanics as tm
-from terramj.soil import PARAM_FIELDS, Soil
+from terramj.physics import terramechanics as tm
+from terramj.physics.soil import PARAM_FIELDS, Soil
+from terramj.singlewheel import trials as sw
 
 __all__ = ["FREE_PARAMETERS", "BOUNDS", "START", "repeatability", "calibrate", "Calibration"]
 

@@ -45,10 +45,10 @@ import time
 import numpy as np
 from scipy import stats as scipy_stats
 
-from terramj.conditions import CONDITIONS
+from terramj.benchmark.conditions import CONDITIONS
 from terramj.control import CONTROLLERS
 from terramj.experiment import run_experiment
-from terramj.outdir import write_atomic
+from terramj.util.outdir import write_atomic
 
 __all__ = [
     "REFERENCE_TABLE3",
@@ -300,7 +300,7 @@ def _gains(controller: str, gains: str) -> dict:
         raise ValueError(f"unknown gains {gains!r}; valid gains: tuned, default")
     if gains == "default":
         return {}
-    from terramj.tuning import tuned_gains
+    from terramj.benchmark.tuning import tuned_gains
 
     params = tuned_gains(controller)
     return {"controller_params": params} if params else {}

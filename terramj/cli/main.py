@@ -9,16 +9,16 @@ import sys
 
 
 def _cmd_soils(args) -> int:
-    from terramj.mobility import (
+    from terramj.physics.soil import PRESETS
+    from terramj.physics.terramechanics import Wheel
+    from terramj.vehicle.mobility import (
         MAX_SIDESLIP_DEG,
         envelope,
         format_table,
         mobility_table,
         rover_net_pull,
     )
-    from terramj.rover import GRAVITY, NOMINAL_SPEED, ROVER
-    from terramj.soil import PRESETS
-    from terramj.terramechanics import Wheel
+    from terramj.vehicle.rover import GRAVITY, NOMINAL_SPEED, ROVER
 
     load = args.load or ROVER.mass * GRAVITY / 4
     for width in args.width or [ROVER.wheel_width]:
@@ -52,7 +52,7 @@ def _cmd_soils(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from terramj.bench import run_bench
+    from terramj.benchmark.performance import run_bench
 
     print(json.dumps(run_bench(), indent=2))
     return 0
@@ -89,7 +89,7 @@ def _in_folder(args, command, outputs, job, interrupted="its results were not wr
     """Run ``job(folder)`` in the claimed --out folder; the exit status of every outcome:
     2 for a folder it may not use, 1 for a failure (RuntimeError, a failed write), 130 / 143
     for an interruption."""
-    from terramj.outdir import FolderError, claim, write_error_reason
+    from terramj.util.outdir import FolderError, claim, write_error_reason
 
     try:
         with claim(args.out, outputs, force=getattr(args, "force", False)) as out:
@@ -118,7 +118,7 @@ def _in_folder(args, command, outputs, job, interrupted="its results were not wr
 
 
 def _cmd_run(args) -> int:
-    from terramj.runner import OUTPUTS, run_job
+    from terramj.experiment.job import OUTPUTS, run_job
 
     def job(out):
         run_job(
@@ -147,7 +147,7 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from terramj.compare import markdown, run_comparison, write_comparison
+    from terramj.benchmark.compare import markdown, run_comparison, write_comparison
 
     if not _ray_available(args, "compare"):
         return 2
@@ -201,9 +201,9 @@ def _cmd_tune(args) -> int:
         return 2
     if not _ray_available(args, "tune"):
         return 2
-    from terramj.compare import _progress_bar
-    from terramj.outdir import write_atomic
-    from terramj.tuning import check_budget, tune
+    from terramj.benchmark.compare import _progress_bar
+    from terramj.benchmark.tuning import check_budget, tune
+    from terramj.util.outdir import write_atomic
 
     try:
         check_budget(args.budget)
@@ -211,7 +211,7 @@ def _cmd_tune(args) -> int:
         print(f"terramj tune: argument --budget: {exc}", file=sys.stderr)
         return 2
 
-    from terramj.tuning import TRAINING_DURATION, TRAINING_SEEDS
+    from terramj.benchmark.tuning import TRAINING_DURATION, TRAINING_SEEDS
 
     command = f"terramj tune {args.controller} --budget {args.budget} --out {args.out}"
     if tuple(args.seeds) != TRAINING_SEEDS:
@@ -284,8 +284,8 @@ def _seed_list(text: str) -> tuple[int, ...]:
 
 def _data_and_wheel(args, command):
     """(trials, wheel) from --data, --wheel-radius, --wheel-width; None after a message."""
-    from terramj import singlewheel as sw
-    from terramj.terramechanics import Wheel
+    from terramj.physics.terramechanics import Wheel
+    from terramj.singlewheel import trials as sw
 
     try:
         trials = sw.load_trials(args.data)
@@ -305,8 +305,8 @@ def _cmd_calibrate(args) -> int:
     loaded = _data_and_wheel(args, "calibrate")
     if loaded is None:
         return 2
-    from terramj.calibration import FREE_PARAMETERS, START, calibrate
-    from terramj.outdir import write_atomic
+    from terramj.singlewheel.calibration import FREE_PARAMETERS, START, calibrate
+    from terramj.util.outdir import write_atomic
 
     trials, wheel = loaded
     result = calibrate(
@@ -319,7 +319,7 @@ def _cmd_calibrate(args) -> int:
         seed=args.seed,
     )
     document = result.as_dict()
-    from terramj.singlewheel import CALIBRATION_CSV
+    from terramj.singlewheel.trials import CALIBRATION_CSV
 
     shipped = pathlib.Path(args.data).resolve() == CALIBRATION_CSV
     document["data"] = "terramj/data/single_wheel/calibration.csv" if shipped else str(args.data)
@@ -340,8 +340,8 @@ def _cmd_validate(args) -> int:
     loaded = _data_and_wheel(args, "validate")
     if loaded is None:
         return 2
-    from terramj.soil import PRESETS
-    from terramj.validation import format_summary, validate, write_validation
+    from terramj.physics.soil import PRESETS
+    from terramj.singlewheel.validation import format_summary, validate, write_validation
 
     trials, wheel = loaded
     soil = PRESETS[args.soil]
@@ -404,8 +404,8 @@ def _int_in(low, high=None, high_text=None):
 
 
 def _seed(text: str) -> int:
-    """argparse type: a seed (``terramj.seeds.check_seed``)."""
-    from terramj.seeds import SEED_LIMIT
+    """argparse type: a seed (``terramj.util.seeds.check_seed``)."""
+    from terramj.util.seeds import SEED_LIMIT
 
     return _int_in(0, SEED_LIMIT, "2**32")(text)
 
@@ -415,7 +415,7 @@ _nonnegative_int = _int_in(0)
 
 def _duration(text: str) -> float:
     """argparse type: simulated seconds, finite and at least one control step."""
-    from terramj.rover import CONTROL_PERIOD
+    from terramj.vehicle.rover import CONTROL_PERIOD
 
     value = _positive_float(text)
     if value < CONTROL_PERIOD:
@@ -483,10 +483,10 @@ def build_parser() -> argparse.ArgumentParser:
     pb.add_argument("--out", default="plan_bench.json", help="JSON file to write")
     pb.set_defaults(func=_cmd_plan_bench)
     from terramj.control import CONTROLLERS
-    from terramj.disturbance import DISTURBANCES
-    from terramj.obstacles import LAYOUTS
-    from terramj.rover import NOMINAL_SPEED
-    from terramj.soil import PRESETS
+    from terramj.physics.soil import PRESETS
+    from terramj.vehicle.rover import NOMINAL_SPEED
+    from terramj.world.disturbance import DISTURBANCES
+    from terramj.world.obstacles import LAYOUTS
 
     run = sub.add_parser(
         "run", help="the reference scenario end to end: metrics.json, figures and run.mp4"
@@ -543,7 +543,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=NOMINAL_SPEED,
         help=f"nominal speed, m/s (default {NOMINAL_SPEED:g})",
     )
-    from terramj.terrain import KINDS
+    from terramj.physics.terrain import KINDS
 
     run.add_argument(
         "--terrain",
@@ -574,7 +574,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument(
         "--force", action="store_true", help="replace the results of an earlier comparison in --out"
     )
-    from terramj.conditions import CONDITIONS, GROUPS, resolve
+    from terramj.benchmark.conditions import CONDITIONS, GROUPS, resolve
     from terramj.control import CONTROLLERS
 
     cmp_.add_argument(
@@ -622,7 +622,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(the constructors' gains)",
     )
     cmp_.set_defaults(func=_cmd_compare)
-    from terramj.tuning import SPACES
+    from terramj.benchmark.tuning import SPACES
 
     tun = sub.add_parser(
         "tune",
@@ -640,7 +640,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=16,
         help="objective evaluations (a multiple of 8, >= 16; default 16: the shipped tunings)",
     )
-    from terramj.tuning import TRAINING_DURATION, TRAINING_SEEDS
+    from terramj.benchmark.tuning import TRAINING_DURATION, TRAINING_SEEDS
 
     tun.add_argument(
         "--seeds",
@@ -668,7 +668,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tun.add_argument("--address", default=None, help="a Ray cluster's address (ray backend)")
     tun.set_defaults(func=_cmd_tune)
-    from terramj.singlewheel import CALIBRATION_CSV, RIG_WHEEL
+    from terramj.singlewheel.trials import CALIBRATION_CSV, RIG_WHEEL
 
     def data_options(p):
         p.add_argument(

@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from terramj.rover import ROVER, RoverParams
-from terramj.terramechanics import slip_terms
+from terramj.physics.terramechanics import slip_terms
+from terramj.vehicle.rover import ROVER, RoverParams
 
 __all__ = ["Measurement", "measure", "wheel_kinematics", "wheel_centre_velocity"]
 

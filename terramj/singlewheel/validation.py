@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from terramj import singlewheel as sw
-from terramj import terramechanics as tm
-from terramj.outdir import write_atomic
-from terramj.soil import Soil
+from terramj.physics import terramechanics as tm
+from terramj.physics.soil import Soil
+from terramj.singlewheel import trials as sw
+from terramj.util.outdir import write_atomic
 
 __all__ = ["validate", "summary", "write_validation", "LABELS"]
 

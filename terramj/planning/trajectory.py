@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from terramj.obstacles import surface_distance
+from terramj.world.obstacles import surface_distance
 
 __all__ = [
     "Reference",
@@ -63,7 +63,7 @@ def speed_profile(ds, limit, start_speed: float, accel: float, brake: float) -> 
 class Reference:
     """A polyline traversed on a time schedule: ``waypoints`` (N, 2) m at ``times`` (N,) s.
 
-    A schedule timed by a speed profile (:func:`terramj.trajectory.timed_reference`) also
+    A schedule timed by a speed profile (:func:`terramj.planning.trajectory.timed_reference`) also
     carries ``speed``, the scheduled speed at each waypoint, and ``speed_limit``, the path's
     own limit there (curvature and nominal speed, without the acceleration phases: what a
     governor may catch up to); both m/s, None otherwise.
@@ -161,7 +161,7 @@ def smooth_path(
 
     radius: the fillet radius wanted (m); each corner gets the largest radius <= ``radius``
     whose tangent points stay within half of each adjacent segment and whose arc comes no
-    closer to the static ``obstacles`` (:class:`terramj.obstacles.Obstacle`; moving ones are
+    closer to the static ``obstacles`` (:class:`terramj.world.obstacles.Obstacle`; moving ones are
     ignored: the re-planning watches them) than
     ``clearance`` m or, where the polyline itself passes closer, than the polyline's two
     segments at that corner; a corner that allows less than ``min_radius`` stays sharp (its

@@ -7,9 +7,9 @@ import time
 
 import numpy as np
 
-from terramj import terramechanics as tm
-from terramj.rover import ROVER
-from terramj.soil import PRESETS
+from terramj.physics import terramechanics as tm
+from terramj.physics.soil import PRESETS
+from terramj.vehicle.rover import ROVER
 
 
 def _median_seconds(fn, calls: int, repeats: int = 7) -> float:

@@ -1,0 +1,8 @@
+"""The closed loop (docs/model.md R1-R4, Q1-Q6): its configuration (:mod:`.config`), the
+schedule that yields, re-times and re-plans (:mod:`.schedule`), the loop itself
+(:mod:`.loop`), the metrics (:mod:`.metrics`) and the ``terramj run`` job that writes a run's
+outputs (:mod:`.job`)."""
+
+from terramj.experiment.loop import ExperimentConfig, ExperimentResult, metrics, run_experiment
+
+__all__ = ["ExperimentConfig", "ExperimentResult", "run_experiment", "metrics"]
