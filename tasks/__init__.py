@@ -9,6 +9,7 @@ from __future__ import annotations
 from dm_control.rl import control
 
 from terramj.tasks import rover
+from terramj.util.names import check_name
 
 _DOMAINS = {"rover": rover}
 
@@ -26,13 +27,8 @@ def load(
     task_kwargs go to the task factory (``soil``: preset name or Soil, ``random``: seed or
     RandomState, ``time_limit``, ...); environment_kwargs to ``control.Environment``.
     """
-    if domain_name not in _DOMAINS:
-        raise ValueError(f"unknown domain {domain_name!r}; valid domains: {', '.join(_DOMAINS)}")
-    suite = _DOMAINS[domain_name].SUITE
-    if task_name not in suite:
-        raise ValueError(
-            f"unknown task {task_name!r} in domain {domain_name!r}; valid tasks: {', '.join(suite)}"
-        )
+    suite = _DOMAINS[check_name("domain", domain_name, _DOMAINS)].SUITE
+    check_name("task", task_name, suite)
     kwargs = dict(task_kwargs or {})
     if environment_kwargs is not None:
         kwargs["environment_kwargs"] = environment_kwargs

@@ -8,8 +8,8 @@ import re
 import numpy as np
 import pytest
 
-from terramj.benchmark.compare import TIMING_FIELDS, paired_test, run_comparison, run_one, summarize
-from terramj.benchmark.conditions import CONDITIONS, PATCHES, PUSH_LIMIT_SHARE, resolve
+from terramj.benchmark.compare import TIMING_FIELDS, paired_test, run_comparison, summarize
+from terramj.benchmark.conditions import CONDITIONS, PATCHES, PUSH_LIMIT_SHARE, resolve, run_one
 from terramj.vehicle.mobility import envelope
 from terramj.world.disturbance import DISTURBANCES
 

@@ -236,7 +236,7 @@ def test_first_run_equals_later_runs(tmp_path):
 def test_progress_never_goes_back_and_ends_full_off_a_terminal():
     import io
 
-    from terramj.experiment.job import Progress
+    from terramj.cli.progress import Progress
 
     stream = io.StringIO()
     bar = Progress("simulate", stream=stream)
@@ -351,7 +351,9 @@ def test_an_interruption_inside_a_compiled_kernel_is_still_an_interruption():
     """A signal handler's exception raised while a numba dispatcher returns reaches Python
     as a SystemError caused by it (seen in CI under SIGTERM): the command line maps it to
     the interruption's exit status, and leaves any other SystemError alone."""
-    from terramj.cli.main import Terminated, _interrupted_status, _interruption
+    from terramj.cli.outcomes import Terminated
+    from terramj.cli.outcomes import interrupted_status as _interrupted_status
+    from terramj.cli.outcomes import interruption as _interruption
 
     try:
         try:

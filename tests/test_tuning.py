@@ -10,6 +10,7 @@ from terramj.benchmark import tuning
 from terramj.benchmark.compare import _gains
 from terramj.cli import main
 from terramj.control import CONTROLLERS, make
+from terramj.control.gains import Gain
 from terramj.experiment import ExperimentConfig
 
 SHIPPED = sorted(p.stem for p in tuning.TUNED_DIR.glob("*.json"))
@@ -32,13 +33,13 @@ def test_every_controller_has_a_search_space_of_its_own_keywords():
 
 @pytest.mark.parametrize("log", [False, True])
 def test_a_gain_maps_the_unit_interval_onto_its_range_and_back(log):
-    g = tuning.Gain("x", 0.1, 10.0, log=log)
+    g = Gain("x", 0.1, 10.0, log=log)
     assert g.value(0.0) == pytest.approx(0.1) and g.value(1.0) == pytest.approx(10.0)
     mid = g.value(0.5)
     assert mid == pytest.approx(1.0 if log else 5.05)  # geometric or arithmetic midpoint
     for u in (0.0, 0.3, 0.77, 1.0):
         assert g.unit(g.value(u)) == pytest.approx(u)
-    assert tuning.Gain("y", 1.0, 2.0, pair=True).value(0.5) == (1.5, 1.5)
+    assert Gain("y", 1.0, 2.0, pair=True).value(0.5) == (1.5, 1.5)
 
 
 def test_the_objective_of_a_run_is_its_documented_sum():

@@ -25,9 +25,10 @@ from __future__ import annotations
 
 import dataclasses
 
+from terramj.util.names import unknown_name
 from terramj.world import disturbance as disturbance_lib
 
-__all__ = ["Condition", "CONDITIONS", "GROUPS", "resolve"]
+__all__ = ["Condition", "CONDITIONS", "GROUPS", "resolve", "run_one"]
 
 #: Unmapped patches of the patchy case: (x, y, radius, soil), m.
 PATCHES = tuple((c, c, 8.0, "seed_sand") for c in (28.0, 52.0, 76.0))
@@ -51,13 +52,13 @@ class Condition:
         """The complete scenario (an ExperimentConfig) for one controller and seed."""
         from terramj.experiment import ExperimentConfig  # the closed loop: imported on use
 
-        fields = dict(self.overrides)
-        fields.update(extra)
+        fields = {**dict(self.overrides), **extra}
         if self.push_share is not None:
             from terramj.vehicle.mobility import envelope
 
-            base = ExperimentConfig(controller=controller, seed=seed, **fields)
-            limit = envelope(base.assumed_soil or base.soil, speed=base.speed).max_push_N
+            default = {f.name: f.default for f in dataclasses.fields(ExperimentConfig)}
+            soil = fields.get("assumed_soil") or fields.get("soil", default["soil"])
+            limit = envelope(soil, speed=fields.get("speed", default["speed"])).max_push_N
             fields["disturbance"] = dataclasses.replace(
                 disturbance_lib.get("default"), amplitude=round(self.push_share * limit, 1)
             )
@@ -109,6 +110,18 @@ def resolve(names) -> tuple[str, ...]:
         elif name in CONDITIONS:
             out.append(name)
         else:
-            valid = ", ".join([*CONDITIONS, *GROUPS])
-            raise ValueError(f"unknown condition {name!r}; valid conditions: {valid}")
+            raise ValueError(unknown_name("condition", name, [*CONDITIONS, *GROUPS]))
     return tuple(dict.fromkeys(out))
+
+
+def run_one(condition: str, controller: str, seed: int, extra: dict | None = None) -> dict:
+    """One run of ``condition``: its metrics, with ``status`` "ok" (it ran to its end, at the
+    goal or not) or "error" (the exception's text in ``error``)."""
+    from terramj.experiment import run_experiment  # the closed loop: imported on use
+
+    head = {"condition": condition, "controller": controller, "seed": int(seed)}
+    try:
+        metrics = run_experiment(CONDITIONS[condition].config(controller, seed, **(extra or {})))
+    except Exception as exc:  # a failed run is a result: recorded, never dropped
+        return {**head, "status": "error", "error": f"{type(exc).__name__}: {exc}"}
+    return {**head, "status": "ok", "error": None, **metrics.metrics}

@@ -23,6 +23,7 @@ objective, every evaluation and the command that produced it. The shipped result
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import json
 import math
 import pathlib
@@ -32,13 +33,16 @@ import numpy as np
 from scipy import optimize
 from scipy.stats import qmc
 
+from terramj.benchmark.executor import choose_backend, ray_session, worker_count
+from terramj.control import CONTROLLERS
+from terramj.util.names import check_name
+
 __all__ = [
     "SPACES",
     "TRAINING_SEEDS",
     "TRAINING_DURATION",
     "POPULATION",
     "FAILED_RUN",
-    "Gain",
     "run_objective",
     "objective",
     "tune",
@@ -58,72 +62,13 @@ FAILED_RUN = 10.0
 TUNED_DIR = pathlib.Path(__file__).resolve().parents[1] / "data" / "tuned"
 
 
-@dataclasses.dataclass(frozen=True)
-class Gain:
-    """A tuned gain: the constructor keyword, its bounds, log-scaled or not, and whether the
-    keyword takes one value per channel (v_x, r): then both get the tuned value."""
-
-    name: str
-    low: float
-    high: float
-    log: bool = False
-    pair: bool = False
-
-    def value(self, u: float):
-        """The gain at u in [0, 1]."""
-        if self.log:
-            x = math.exp(math.log(self.low) + u * (math.log(self.high) - math.log(self.low)))
-        else:
-            x = self.low + u * (self.high - self.low)
-        return (x, x) if self.pair else x
-
-    def unit(self, x) -> float:
-        """u in [0, 1] of the gain x (a pair: its first channel)."""
-        x = float(x[0] if isinstance(x, (tuple, list, np.ndarray)) else x)
-        if self.log:
-            u = (math.log(x) - math.log(self.low)) / (math.log(self.high) - math.log(self.low))
-        else:
-            u = (x - self.low) / (self.high - self.low)
-        return min(max(u, 0.0), 1.0)
-
-
-_OUTER = Gain("k_position", 0.4, 3.0)  # K2's position gain (1/s)
-_SLIDING = (
-    _OUTER,
-    Gain("lam", 0.5, 6.0, pair=True),
-    Gain("k", 0.5, 8.0, pair=True),
-    Gain("theta", 0.1, 10.0, log=True),
-)
-#: The documented gains of every controller (docs/model.md K2-K10) and their ranges.
-SPACES = {
-    "eismc_rbf": (*_SLIDING, Gain("sigma1", 0.3, 3.0)),
-    "type2_fuzzy": (*_SLIDING, Gain("gain", 0.1, 2.0, pair=True)),
-    "gwnn": (*_SLIDING, Gain("gain", 0.1, 2.0, pair=True)),
-    "kanayama": (Gain("kx", 0.2, 4.0), Gain("ky", 0.05, 2.0, log=True), Gain("ktheta", 0.5, 6.0)),
-    "pure_pursuit": (
-        Gain("lookahead_min", 0.5, 4.0),
-        Gain("lookahead_gain", 0.2, 2.0),
-        Gain("k_speed", 0.3, 3.0),
-    ),
-    "stanley": (
-        Gain("k_cross", 0.2, 5.0, log=True),
-        Gain("soft_speed", 0.1, 2.0, log=True),
-        Gain("k_speed", 0.3, 3.0),
-    ),
-    "mpc": (
-        Gain("q_position", 2.0, 200.0, log=True),
-        Gain("q_heading", 0.05, 5.0, log=True),
-        Gain("r_torque", 0.005, 0.5, log=True),
-        Gain("r_rate", 0.05, 5.0, log=True),
-    ),
-}
+#: The documented gains of every controller and their ranges (each class's ``GAINS``,
+#: docs/model.md K2-K10).
+SPACES = {name: cls.GAINS for name, cls in CONTROLLERS.items()}
 
 
 def _space(controller: str):
-    if controller not in SPACES:
-        valid = ", ".join(SPACES)
-        raise ValueError(f"unknown controller {controller!r}; valid controllers: {valid}")
-    return SPACES[controller]
+    return SPACES[check_name("controller", controller, SPACES)]
 
 
 def gains_at(controller: str, u) -> dict:
@@ -133,10 +78,6 @@ def gains_at(controller: str, u) -> dict:
 
 def default_point(controller: str) -> np.ndarray:
     """The constructor's defaults in the unit cube (clipped to the ranges)."""
-    import inspect
-
-    from terramj.control import CONTROLLERS
-
     cls = CONTROLLERS[controller]
     defaults = {}
     for klass in reversed(cls.__mro__):
@@ -148,7 +89,7 @@ def default_point(controller: str) -> np.ndarray:
 
 
 def run_objective(run: dict) -> float:
-    """T1 of one training run (a ``compare.run_one`` result)."""
+    """T1 of one training run (a ``conditions.run_one`` result)."""
     if run["status"] != "ok" or run.get("collisions", 0) > 0:
         return FAILED_RUN
     return run["contour_rms_m"] / 0.05 + run["governor_delay_s"] / 5.0 + run["control_effort"] / 1.0
@@ -201,9 +142,7 @@ def tune(
     seeds = tuple(int(s) for s in seeds)
     if not seeds:
         raise ValueError("seeds must name at least one training seed")
-    from terramj.benchmark.compare import _backend, ray_session
-
-    backend = _backend(backend, address)
+    backend = choose_backend(backend, address)
     history = []
     started = time.perf_counter()
     generations = budget // POPULATION - 1
@@ -212,10 +151,10 @@ def tune(
         points = [np.asarray(p, dtype=np.float64) for p in points]
         gains = [gains_at(controller, p) for p in points]
 
-        def report(done, total, t0):
+        def report(done, total):
             if progress is not None:
                 runs = len(seeds)
-                progress(len(history) * runs + done, budget * runs, started)
+                progress(len(history) * runs + done, budget * runs)
 
         values = objective(
             controller,
@@ -250,9 +189,7 @@ def tune(
         )
 
     if backend == "ray" and ((workers or 2) > 1 or address):
-        import os
-
-        with ray_session(max(1, int(workers or os.cpu_count() or 1)), address):
+        with ray_session(worker_count(workers), address):
             result = run_de()
     else:
         result = run_de()

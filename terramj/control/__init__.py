@@ -12,6 +12,7 @@ from terramj.control.kanayama import Kanayama
 from terramj.control.mpc import MPCFollower
 from terramj.control.sliding import EISMCRBF, GWNNController, Type2FuzzySMC
 from terramj.planning.trajectory import Reference
+from terramj.util.names import check_name
 from terramj.vehicle.sensing import Measurement
 
 __all__ = ["make", "CONTROLLERS", "Controller", "Measurement", "Reference"]
@@ -29,8 +30,4 @@ CONTROLLERS = {
 
 def make(name: str, **params) -> Controller:
     """A controller by name (a key of :data:`CONTROLLERS`)."""
-    if name not in CONTROLLERS:
-        raise ValueError(
-            f"unknown controller {name!r}; valid controllers: {', '.join(CONTROLLERS)}"
-        )
-    return CONTROLLERS[name](**params)
+    return CONTROLLERS[check_name("controller", name, CONTROLLERS)](**params)

@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from terramj.control.gains import Gain
 from terramj.planning.trajectory import Reference
 from terramj.vehicle.rover import ROVER, RoverParams
 from terramj.vehicle.sensing import Measurement, wheel_centre_velocity
@@ -63,6 +64,11 @@ class TractionLimit:
 
 class Controller:
     """Base class: outer tracking-point loop, motor conversion, shared state."""
+
+    #: The documented gains ``terramj tune`` searches, with their ranges (docs/model.md T2).
+    GAINS: tuple[Gain, ...] = ()
+    #: K2's position gain (1/s) of the shared outer loop.
+    POSITION_GAIN = Gain("k_position", 0.4, 3.0)
 
     def __init__(
         self,

@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from terramj.control.base import KinematicPI
+from terramj.control.gains import Gain
 
 __all__ = ["PurePursuit", "Stanley"]
 
@@ -59,6 +60,12 @@ class _PathFollower(KinematicPI):
 class PurePursuit(_PathFollower):
     """Pure pursuit from the rear axle (module doc): L_d = max(L_min, k_L v)."""
 
+    GAINS = (
+        Gain("lookahead_min", 0.5, 4.0),
+        Gain("lookahead_gain", 0.2, 2.0),
+        Gain("k_speed", 0.3, 3.0),
+    )
+
     def __init__(self, lookahead_min=1.5, lookahead_gain=0.8, **kwargs):
         super().__init__(**kwargs)
         self.lookahead_min = float(lookahead_min)
@@ -83,6 +90,12 @@ class PurePursuit(_PathFollower):
 
 class Stanley(_PathFollower):
     """Stanley's law at the front axle (module doc)."""
+
+    GAINS = (
+        Gain("k_cross", 0.2, 5.0, log=True),
+        Gain("soft_speed", 0.1, 2.0, log=True),
+        Gain("k_speed", 0.3, 3.0),
+    )
 
     def __init__(self, k_cross=1.0, soft_speed=0.5, max_steer=1.2, **kwargs):
         super().__init__(**kwargs)

@@ -14,12 +14,15 @@ import math
 import numpy as np
 
 from terramj.control.base import KinematicPI
+from terramj.control.gains import Gain
 
 __all__ = ["Kanayama"]
 
 
 class Kanayama(KinematicPI):
     """Kanayama et al. (1990) pose-tracking law with PI speed and yaw-rate loops (module doc)."""
+
+    GAINS = (Gain("kx", 0.2, 4.0), Gain("ky", 0.05, 2.0, log=True), Gain("ktheta", 0.5, 6.0))
 
     def __init__(self, kx=1.0, ky=0.3, ktheta=2.0, **kwargs):
         super().__init__(**kwargs)

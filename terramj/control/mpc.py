@@ -40,6 +40,7 @@ import osqp
 import scipy.sparse as sp
 
 from terramj.control.base import Controller
+from terramj.control.gains import Gain
 from terramj.vehicle.sensing import wheel_centre_velocity
 
 __all__ = ["MPCFollower"]
@@ -49,6 +50,13 @@ NZ, NU = 5, 2  # state and input sizes
 
 class MPCFollower(Controller):
     """K10: LTV-MPC over (P, psi, v_x, r) with motor and traction constraints (module doc)."""
+
+    GAINS = (
+        Gain("q_position", 2.0, 200.0, log=True),
+        Gain("q_heading", 0.05, 5.0, log=True),
+        Gain("r_torque", 0.005, 0.5, log=True),
+        Gain("r_rate", 0.05, 5.0, log=True),
+    )
 
     def __init__(
         self,

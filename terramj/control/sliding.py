@@ -38,6 +38,7 @@ from terramj.control.approximators import (
     MexicanHatWavelets,
 )
 from terramj.control.base import Controller
+from terramj.control.gains import Gain
 from terramj.vehicle.sensing import Measurement
 
 __all__ = ["AdaptiveSlidingMode", "EISMCRBF", "Type2FuzzySMC", "GWNNController"]
@@ -53,6 +54,13 @@ def _sat(x):
 
 class AdaptiveSlidingMode(Controller):
     """Integral sliding-mode inner loop with an adaptive approximator (subclasses: law, basis)."""
+
+    GAINS = (
+        Controller.POSITION_GAIN,
+        Gain("lam", 0.5, 6.0, pair=True),
+        Gain("k", 0.5, 8.0, pair=True),
+        Gain("theta", 0.1, 10.0, log=True),
+    )
 
     def __init__(
         self,
@@ -108,6 +116,8 @@ class AdaptiveSlidingMode(Controller):
 class EISMCRBF(AdaptiveSlidingMode):
     """Exponential integral sliding mode (E32, E33, E41) with an adaptive RBF network (E34-E40)."""
 
+    GAINS = (*AdaptiveSlidingMode.GAINS, Gain("sigma1", 0.3, 3.0))
+
     def __init__(
         self,
         sigma1=1.3,
@@ -141,6 +151,8 @@ class Type2FuzzySMC(AdaptiveSlidingMode):
     25 rules, Nie-Tan type reduction, consequents adapted by the Lyapunov law.
     """
 
+    GAINS = (*AdaptiveSlidingMode.GAINS, Gain("gain", 0.1, 2.0, pair=True))
+
     def __init__(self, gain=(0.5, 0.5), theta=1.0, sets=5, **kwargs):
         self.gain = np.asarray(gain, dtype=np.float64)
         super().__init__(AdaptiveWeights(IntervalType2Fuzzy(2, sets), theta=theta), **kwargs)
@@ -154,6 +166,8 @@ class Type2FuzzySMC(AdaptiveSlidingMode):
 
 class GWNNController(AdaptiveSlidingMode):
     """Adaptive Gaussian-wavelet neural network with a robust term (Nguyen et al. 2019 family)."""
+
+    GAINS = (*AdaptiveSlidingMode.GAINS, Gain("gain", 0.1, 2.0, pair=True))
 
     def __init__(self, gain=(0.5, 0.5), theta=1.0, levels=3, **kwargs):
         self.gain = np.asarray(gain, dtype=np.float64)

@@ -15,43 +15,7 @@ import pathlib
 import sys
 import time
 
-__all__ = ["run_job", "Progress"]
-
-
-class Progress:
-    """A progress bar on stderr that never goes backward.
-
-    On a terminal it redraws one line; elsewhere (a log file, CI) it writes a line at each
-    tenth, so that logs are not flooded with carriage returns.
-    """
-
-    def __init__(self, label: str, stream=None, width: int = 30):
-        self.label, self.stream, self.width = label, stream or sys.stderr, width
-        self.start = time.perf_counter()
-        self.fraction = 0.0
-        self._shown = -1
-        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
-
-    def __call__(self, done: float, total: float) -> None:
-        fraction = min(max(done / total, 0.0), 1.0) if total > 0 else 1.0
-        self.fraction = max(self.fraction, fraction)
-        step = int(100 * self.fraction) if self._tty else 10 * int(10 * self.fraction)
-        if step == self._shown:
-            return
-        self._shown = step
-        filled = int(self.width * self.fraction)
-        elapsed = time.perf_counter() - self.start
-        line = (
-            f"{self.label:<10} [{'#' * filled}{'.' * (self.width - filled)}] "
-            f"{int(100 * self.fraction):3d}% {elapsed:5.1f} s"
-        )
-        self.stream.write(f"\r{line}" if self._tty else f"{line}\n")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self._tty:
-            self.stream.write("\n")
-            self.stream.flush()
+__all__ = ["run_job", "OUTPUTS"]
 
 
 #: What ``terramj run`` writes into its folder (``outdir.claim`` refuses or, with --force,
@@ -65,30 +29,16 @@ def _write_failed(what, exc) -> RuntimeError:
     return RuntimeError(f"writing {what} failed: {write_error_reason(exc)}")
 
 
-def run_job(
-    out_dir,
-    controller="eismc_rbf",
-    soil="seed_sand",
-    seed=0,
-    layout="reference",
-    video=True,
-    duration=None,
-    video_speed=2.0,
-    stream=None,
-    disturbance="default",
-    speed=None,
-    governor=True,
-    terrain=None,
-) -> dict:
-    """Run the job into ``out_dir`` (claimed by the caller, see ``outdir.claim``).
+def run_job(out_dir, config, video=True, video_speed=2.0, stream=None, progress=None) -> dict:
+    """Run ``config`` (an ExperimentConfig) into ``out_dir`` (claimed by the caller, see
+    ``outdir.claim``); ``progress(done, total)`` as the run goes.
 
     ``RuntimeError`` for a failure the user can act on (rendering, a full disk); an
     interruption (KeyboardInterrupt) propagates after the video is closed, playable, as
     ``run.interrupted.mp4``. metrics.json is written last and only on success.
     """
-    from terramj.experiment import ExperimentConfig, run_experiment
+    from terramj.experiment import run_experiment
     from terramj.util.outdir import atomic_path, write_atomic
-    from terramj.vehicle.rover import NOMINAL_SPEED
     from terramj.viz.figures import save_figures
     from terramj.viz.video import rendering_unavailable
 
@@ -100,19 +50,8 @@ def run_job(
     metrics_path = out / "metrics.json"
     if metrics_path.exists():
         metrics_path.unlink()  # never leave an old success next to a new attempt
-    config = ExperimentConfig(
-        controller=controller,
-        soil=soil,
-        seed=seed,
-        layout=layout,
-        duration=duration,
-        disturbance=disturbance,
-        speed=NOMINAL_SPEED if speed is None else speed,
-        governor=governor,
-        terrain=terrain,
-    )
     video_path, video_part = out / "run.mp4", atomic_path(out / "run.mp4")
-    recorder, progress = None, Progress("simulate")
+    recorder = None
     wall0 = time.perf_counter()
 
     def frames(physics):
@@ -129,8 +68,9 @@ def run_job(
         except OSError as exc:  # ffmpeg stopped: a full disk, found at the frame
             raise _write_failed("run.mp4", exc) from None
 
+    duration = config.duration
     stream.write(
-        f"plan       CAPSO on the {layout} layout (seed {seed}), then simulate "
+        f"plan       CAPSO on the {config.layout} layout (seed {config.seed}), then simulate "
         f"{'until the goal' if duration is None else f'{duration:g} s'}\n"
     )
     stream.flush()
@@ -139,7 +79,8 @@ def run_job(
         result = run_experiment(config, frame_callback=frames if video else None, progress=progress)
         finished = True
     finally:
-        progress.close()
+        if hasattr(progress, "close"):  # a bar ends its line before anything else is said
+            progress.close()
         if recorder is not None:
             try:
                 recorder.close()

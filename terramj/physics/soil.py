@@ -90,6 +90,8 @@ import math
 
 import numpy as np
 
+from terramj.util.names import unknown_name
+
 __all__ = ["Soil", "SoilMap", "PRESETS", "get"]
 
 #: Order of the soil parameters in the row that the terramechanics kernel reads.
@@ -275,7 +277,7 @@ def get(soil) -> Soil:
         return soil
     if isinstance(soil, str) and soil in PRESETS:
         return PRESETS[soil]
-    raise ValueError(f"unknown soil {soil!r}; valid presets: {', '.join(PRESETS)}")
+    raise ValueError(unknown_name("soil", soil, PRESETS, "presets"))
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

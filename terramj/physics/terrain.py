@@ -20,6 +20,8 @@ import math
 import numba
 import numpy as np
 
+from terramj.util.names import unknown_name
+
 __all__ = ["Heightfield", "KINDS", "ground_at"]
 
 #: Procedural terrains.
@@ -148,7 +150,7 @@ class Heightfield:
         up to 0.6 ``relief`` m deep), flat within 4 m of the navigation tasks' start (5, 5)
         and goal (100, 100) and faded in smoothly from 4 to 10 m."""
         if kind not in KINDS:
-            raise ValueError(f"unknown kind {kind!r}; valid kinds: {', '.join(KINDS)}")
+            raise ValueError(unknown_name("kind", kind, KINDS))
         if not (math.isfinite(relief) and relief >= 0):
             raise ValueError(f"relief must be >= 0 m, got {relief!r}")
         from terramj.util.seeds import check_seed

@@ -13,6 +13,8 @@ import math
 
 import numpy as np
 
+from terramj.util.names import unknown_name
+
 __all__ = ["MAPS", "ChaoticSequence"]
 
 
@@ -65,7 +67,7 @@ class ChaoticSequence:
 
     def __init__(self, name: str = "logistic", x0: float = 0.7, eps: float = 1e-9):
         if name not in MAPS:
-            raise ValueError(f"unknown chaotic map {name!r}; valid maps: {', '.join(MAPS)}")
+            raise ValueError(unknown_name("chaotic map", name, MAPS, "maps"))
         if not 0.0 < x0 < 1.0:
             raise ValueError(f"x0 must be in (0, 1), got {x0!r}")
         self.name, self.map, self.eps = name, MAPS[name], eps

@@ -21,6 +21,7 @@ import numpy as np
 from terramj.planning import swarm
 from terramj.planning.cost import PlanningProblem
 from terramj.planning.trajectory import Reference, arc_length
+from terramj.util.names import unknown_name
 from terramj.world.obstacles import FIELD, surface_distance
 
 __all__ = ["plan", "replan", "PlanResult", "PlanningError", "METHODS"]
@@ -225,7 +226,7 @@ def plan(
     (unless ``raise_on_failure`` is False, then ``.feasible`` says it).
     """
     if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}; valid methods: {', '.join(METHODS)}")
+        raise ValueError(unknown_name("method", method, METHODS))
     if int(waypoints) != waypoints or waypoints < 1:
         raise ValueError(f"waypoints must be an integer >= 1, got {waypoints!r}")
     tic = time.perf_counter()

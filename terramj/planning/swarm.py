@@ -22,6 +22,7 @@ import dataclasses
 import numpy as np
 
 from terramj.planning.chaos import ChaoticSequence
+from terramj.util.names import unknown_name
 
 __all__ = ["RULES", "SwarmResult", "minimize"]
 
@@ -60,7 +61,7 @@ def minimize(
     best cost has improved by less than ``tol`` (relative) over ``patience`` iterations.
     """
     if rule not in RULES:
-        raise ValueError(f"unknown swarm rule {rule!r}; valid rules: {', '.join(RULES)}")
+        raise ValueError(unknown_name("swarm rule", rule, RULES, "rules"))
     lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
     if lo.shape != hi.shape or np.any(hi <= lo):
         raise ValueError("bounds must satisfy lo < hi in every dimension")

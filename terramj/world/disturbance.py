@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from terramj.util.names import check_name
 from terramj.vehicle.rover import ROVER
 
 __all__ = [
@@ -141,8 +142,4 @@ def get(disturbance) -> Disturbance:
     """A :class:`Disturbance` from a name of :data:`DISTURBANCES` or a Disturbance."""
     if isinstance(disturbance, Disturbance):
         return disturbance
-    if disturbance not in DISTURBANCES:
-        raise ValueError(
-            f"unknown disturbance {disturbance!r}; valid disturbances: {', '.join(DISTURBANCES)}"
-        )
-    return DISTURBANCES[disturbance]
+    return DISTURBANCES[check_name("disturbance", disturbance, DISTURBANCES)]

@@ -22,6 +22,7 @@ import numba
 import numpy as np
 
 from terramj.physics import soil as soil_lib
+from terramj.util.names import unknown_name
 
 __all__ = [
     "Obstacle",
@@ -319,7 +320,7 @@ def make_world(
     speed: (min, max) of the moving obstacles' speeds, m/s.
     """
     if layout not in LAYOUTS:
-        raise ValueError(f"unknown layout {layout!r}; valid layouts: {', '.join(LAYOUTS)}")
+        raise ValueError(unknown_name("layout", layout, LAYOUTS))
     for name, value in (
         ("n_static", n_static),
         ("n_moving", n_moving),

@@ -1,0 +1,151 @@
+"""One executor for many independent runs: a local process pool, a local Ray instance over
+the machine's cores (the ``ray`` extra) or a Ray cluster by address; ``terramj compare`` and
+``terramj tune`` both go through :func:`run_tasks`.
+
+A task is a tuple of arguments of a module-level function (it travels to the workers by
+name). The results come back in the tasks' order whatever order they finish in, so they do
+not depend on the backend or the number of workers. An interruption (Ctrl-C, SIGTERM)
+stops every worker before it propagates.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import contextlib
+import os
+import signal
+
+from terramj.util.names import check_name
+
+__all__ = ["BACKENDS", "choose_backend", "ray_session", "run_tasks", "worker_count"]
+
+#: Where the runs go.
+BACKENDS = ("ray", "processes")
+
+
+def choose_backend(backend: str | None, address: str | None = None) -> str:
+    """``"ray"`` or ``"processes"``: the one asked for, else Ray where it is installed."""
+    if backend is not None:
+        check_name("backend", backend, BACKENDS)
+    else:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            backend = "processes"
+        else:
+            backend = "ray"
+    if address is not None and backend != "ray":
+        raise ValueError("address (a Ray cluster) needs the ray backend")
+    return backend
+
+
+def worker_count(workers: int | None, tasks: int | None = None) -> int:
+    """``workers`` (default: the machine's cores), at least 1 and at most ``tasks``."""
+    n = max(1, int(workers or os.cpu_count() or 1))
+    return min(n, tasks) if tasks else n
+
+
+def _worker_signals():
+    """In a worker: Ctrl-C is the parent's to handle (it stops the workers), SIGTERM ends the
+    worker at once (the default action, not the command line's interruption handler)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _call(function, task):
+    return function(*task)
+
+
+def _on_processes(function, tasks, workers, report):
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, initializer=_worker_signals)
+    try:
+        futures = {pool.submit(function, *task): i for i, task in enumerate(tasks)}
+        for future in concurrent.futures.as_completed(futures):
+            report(futures[future], future.result())
+    except BaseException:  # interrupted (Ctrl-C, SIGTERM): no worker outlives the call
+        workers_left = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in workers_left:
+            process.terminate()
+        for process in workers_left:
+            process.join(timeout=5.0)
+        raise
+    pool.shutdown()
+
+
+def _remembered(handler, received):
+    """``handler`` for SIGTERM, noting in ``received`` that the signal came."""
+
+    def on_signal(signum, frame):
+        received.append(signum)
+        return handler(signum, frame)
+
+    return on_signal
+
+
+@contextlib.contextmanager
+def ray_session(workers: int, address: str | None = None):
+    """A Ray instance for the calls inside: a local one over ``workers`` cores, or the
+    cluster at ``address``; one already initialized is used as it is (and left running).
+    Yields the SIGTERMs received meanwhile and the caller's handler of them."""
+    import ray
+
+    own = not ray.is_initialized()
+    handler, terminated = signal.getsignal(signal.SIGTERM), []
+    if own:
+        options = {"address": address} if address else {"num_cpus": workers}
+        ray.init(include_dashboard=False, log_to_driver=False, **options)
+        if callable(handler):  # Ray's core aborts on SIGTERM: the caller's handler instead
+            signal.signal(signal.SIGTERM, _remembered(handler, terminated))
+    try:
+        yield terminated, handler
+    finally:
+        if own:
+            ray.shutdown()
+            if callable(handler):
+                signal.signal(signal.SIGTERM, handler)
+
+
+def _on_ray(function, tasks, workers, address, report):
+    import ray
+
+    with ray_session(workers, address) as (terminated, handler):
+        remote = ray.remote(num_cpus=1)(_call)
+        refs = {remote.remote(function, task): i for i, task in enumerate(tasks)}
+        pending = list(refs)
+        try:
+            while pending:
+                done, pending = ray.wait(pending, num_returns=1)
+                for ref in done:
+                    report(refs[ref], ray.get(ref))
+        except BaseException as exc:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            if terminated and type(exc) is KeyboardInterrupt:  # Ray re-raised our SIGTERM
+                terminated.clear()  # as a plain interrupt: the caller's handler says what
+                handler(signal.SIGTERM, None)  # it means
+            raise
+
+
+def run_tasks(function, tasks, workers=None, backend=None, address=None, progress=None) -> list:
+    """``function(*task)`` of every task, in the tasks' order: on Ray (a local instance over
+    ``workers`` cores, or the cluster at ``address``), a local process pool, or in this
+    process (one worker). ``progress(done, total)`` after each task."""
+    tasks = list(tasks)  # each reported by its index: two tasks may be equal
+    workers = worker_count(workers, len(tasks))
+    backend = choose_backend(backend, address)
+    results = {}
+
+    def report(key, result):
+        results[key] = result
+        if progress is not None:
+            progress(len(results), len(tasks))
+
+    if backend == "ray" and (workers > 1 or address):
+        _on_ray(function, tasks, workers, address, report)
+    elif workers > 1:
+        _on_processes(function, tasks, workers, report)
+    else:
+        for i, task in enumerate(tasks):
+            report(i, function(*task))
+    return [results[i] for i in range(len(tasks))]

@@ -1,0 +1,201 @@
+"""``terramj compare`` (the controller benchmark) and ``terramj tune`` (equal-effort tuning),
+both on the benchmark's executor."""
+
+from __future__ import annotations
+
+import json
+
+from terramj.cli import args as types
+from terramj.cli.outcomes import (
+    DONE,
+    REFUSED,
+    in_folder,
+    interrupted_status,
+    interruption,
+    output_file,
+    say,
+)
+from terramj.cli.progress import Progress
+
+__all__ = ["add_parsers"]
+
+
+def add_parsers(sub) -> None:
+    from terramj.benchmark.conditions import CONDITIONS, GROUPS, resolve
+    from terramj.benchmark.tuning import SPACES, TRAINING_DURATION, TRAINING_SEEDS
+    from terramj.control import CONTROLLERS
+    from terramj.world.obstacles import LAYOUTS
+
+    cmp_ = sub.add_parser(
+        "compare",
+        help="every controller on the same scenario and seeds; "
+        "writes comparison.json and comparison.md",
+    )
+    cmp_.add_argument("--out", required=True, type=types.folder, help="output folder")
+    cmp_.add_argument(
+        "--force", action="store_true", help="replace the results of an earlier comparison in --out"
+    )
+    cmp_.add_argument(
+        "--conditions",
+        type=types.names(None, "condition", resolve),
+        default=tuple(CONDITIONS),
+        help="comma-separated conditions (default all): " + ", ".join([*CONDITIONS, *GROUPS]),
+    )
+    cmp_.add_argument(
+        "--controllers",
+        type=types.names(list(CONTROLLERS), "controller"),
+        default=tuple(CONTROLLERS),
+        help="comma-separated controllers (default all): " + ", ".join(CONTROLLERS),
+    )
+    cmp_.add_argument(
+        "--seeds",
+        type=types.seed_list,
+        default=tuple(range(10)),
+        help='seeds, e.g. "0-9" (the default) or "0,3,5"',
+    )
+    types.backend_options(cmp_)
+    cmp_.add_argument("--layout", type=types.choice(list(LAYOUTS), "layout"), default="reference")
+    cmp_.add_argument(
+        "--gains",
+        type=types.choice(["tuned", "default"], "gains"),
+        default="tuned",
+        help="tuned (each controller's shipped terramj tune result; the default) or default "
+        "(the constructors' gains)",
+    )
+    cmp_.set_defaults(func=_cmd_compare)
+
+    tun = sub.add_parser(
+        "tune",
+        help="tune a controller's gains on the training seeds (differential evolution, a "
+        "fixed budget of objective evaluations); writes the gains as JSON",
+    )
+    tun.add_argument(
+        "controller",
+        type=types.choice(list(SPACES), "controller"),
+        help="one of " + ", ".join(SPACES),
+    )
+    tun.add_argument(
+        "--budget",
+        type=types.positive_int,
+        default=16,
+        help="objective evaluations (a multiple of 8, >= 16; default 16: the shipped tunings)",
+    )
+    tun.add_argument(
+        "--seeds",
+        type=types.seed_list,
+        default=TRAINING_SEEDS,
+        help="training seeds of the nominal condition (default 100-119, the shipped "
+        "tunings'; compare evaluates 0-9)",
+    )
+    tun.add_argument(
+        "--duration",
+        type=types.positive_float,
+        default=TRAINING_DURATION,
+        help=f"simulated seconds of each training run (default {TRAINING_DURATION:g})",
+    )
+    tun.add_argument("--out", required=True, help="JSON file to write")
+    tun.add_argument("--force", action="store_true", help="replace --out if it exists")
+    types.backend_options(tun, "the training runs")
+    tun.set_defaults(func=_cmd_tune)
+
+
+def _ray_available(args, command) -> bool:
+    """False (after a message) where --backend ray or --address asks for a Ray that is not
+    installed, or --address comes with --backend processes."""
+    if args.address and args.backend == "processes":
+        say(command, "--address (a Ray cluster) needs --backend ray", REFUSED)
+        return False
+    if args.backend == "ray" or args.address:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            say(command, "the ray backend needs Ray: pip install 'terramj[ray]'", REFUSED)
+            return False
+    return True
+
+
+def _cmd_compare(args) -> int:
+    from terramj.benchmark.compare import run_comparison
+    from terramj.benchmark.report import markdown, write_comparison
+
+    if not _ray_available(args, "compare"):
+        return REFUSED
+
+    def job(out):
+        comparison = run_comparison(
+            conditions=args.conditions,
+            controllers=args.controllers,
+            seeds=args.seeds,
+            workers=args.workers,
+            extra={"layout": args.layout},
+            backend=args.backend,
+            address=args.address,
+            gains=args.gains,
+            progress=Progress("compare", unit="runs"),
+        )
+        write_comparison(out, comparison)
+        print(markdown(comparison))
+        print(f"wrote {out / 'comparison.json'}, {out / 'comparison.md'} and the box plots")
+        return DONE
+
+    return in_folder(args, "compare", ("comparison.json", "comparison.md", "box_*.png"), job)
+
+
+def _tune_command(args) -> str:
+    """The command line that reproduces the tuning (recorded in its file)."""
+    from terramj.benchmark.tuning import TRAINING_DURATION, TRAINING_SEEDS
+
+    command = f"terramj tune {args.controller} --budget {args.budget} --out {args.out}"
+    if tuple(args.seeds) != TRAINING_SEEDS:
+        command += " --seeds " + ",".join(map(str, args.seeds))
+    if args.duration != TRAINING_DURATION:
+        command += f" --duration {args.duration:g}"
+    return command
+
+
+def _cmd_tune(args) -> int:
+    out = output_file(args.out, "tune")
+    if out is None:
+        return REFUSED
+    if out.exists() and not args.force:
+        return say(
+            "tune", f"{out} exists; pass --force to replace it, or choose another --out", REFUSED
+        )
+    if not _ray_available(args, "tune"):
+        return REFUSED
+    from terramj.benchmark.tuning import check_budget, tune
+    from terramj.util.outdir import write_atomic
+
+    try:
+        check_budget(args.budget)
+    except ValueError as exc:
+        return say("tune", f"argument --budget: {exc}", REFUSED)
+    progress = Progress("tune", unit="runs")
+    try:
+        result = tune(
+            args.controller,
+            args.budget,
+            seeds=args.seeds,
+            duration=args.duration,
+            workers=args.workers,
+            backend=args.backend,
+            address=args.address,
+            progress=progress,
+            command=_tune_command(args),
+        )
+    except (KeyboardInterrupt, SystemError) as exc:
+        signal = interruption(exc)
+        if signal is None:
+            raise
+        return say("tune", f"interrupted; {out} not written", interrupted_status(signal))
+    finally:
+        progress.close()
+    write_atomic(out, lambda p: p.write_text(json.dumps(result, indent=1, allow_nan=False)))
+    print(
+        f"{args.controller}: training objective {result['default_objective']:.4f} (default "
+        f"gains) -> {result['objective']:.4f} (tuned) in {result['evaluations']} evaluations"
+    )
+    for name, value in result["gains"].items():
+        print(f"  {name} = {value}")
+    print(f"wrote {out}")
+    return DONE

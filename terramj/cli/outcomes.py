@@ -1,0 +1,91 @@
+"""How a command ends: its exit status and its one line on stderr (README, "When something
+goes wrong").
+
+  * 0: done, the outputs complete;
+  * 1 (``FAILED``): the job ran and failed (a RuntimeError the user can act on, a failed
+    write); nothing claims success;
+  * 2 (``REFUSED``): refused before any work (bad arguments, an output it may not use);
+  * 130 / 143: interrupted by Ctrl-C / SIGTERM (handled as an interruption).
+"""
+
+from __future__ import annotations
+
+import pathlib
+import sys
+
+__all__ = [
+    "DONE",
+    "FAILED",
+    "REFUSED",
+    "Terminated",
+    "on_sigterm",
+    "interruption",
+    "interrupted_status",
+    "say",
+    "in_folder",
+    "output_file",
+]
+
+DONE, FAILED, REFUSED = 0, 1, 2
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as an interruption (exit status 143 instead of 130)."""
+
+
+def on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def interruption(exc: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl-C or SIGTERM behind ``exc``: a signal handler's exception raised while a
+    numba dispatcher was returning reaches Python as a SystemError caused by it."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def interrupted_status(exc: KeyboardInterrupt) -> int:
+    return 143 if isinstance(exc, Terminated) else 130
+
+
+def say(command: str, message: str, status: int) -> int:
+    """``terramj COMMAND: message`` on stderr; returns ``status``."""
+    print(f"terramj {command}: {message}", file=sys.stderr)
+    return status
+
+
+def in_folder(args, command, outputs, job, interrupted="its results were not written") -> int:
+    """Run ``job(folder)`` in the claimed --out folder; the exit status of every outcome:
+    2 for a folder it may not use, 1 for a failure (RuntimeError, a failed write), 130 / 143
+    for an interruption."""
+    from terramj.util.outdir import FolderError, claim, write_error_reason
+
+    try:
+        with claim(args.out, outputs, force=getattr(args, "force", False)) as out:
+            return job(out)
+    except FolderError as exc:
+        return say(command, str(exc), REFUSED)
+    except RuntimeError as exc:
+        return say(command, str(exc), FAILED)
+    except (KeyboardInterrupt, SystemError) as exc:  # SystemError: inside a compiled kernel
+        signal = interruption(exc)
+        if signal is None:
+            raise
+        print(file=sys.stderr)
+        return say(command, f"interrupted; {interrupted}", interrupted_status(signal))
+    except OSError as exc:
+        return say(command, f"writing into {args.out} failed: {write_error_reason(exc)}", FAILED)
+
+
+def output_file(path, command):
+    """``path`` as a Path if a file can be written there, else None after a message."""
+    out = pathlib.Path(path)
+    if not out.parent.exists() or out.is_dir():
+        say(command, f"cannot write {out} (no such folder, or it is a folder)", REFUSED)
+        return None
+    return out

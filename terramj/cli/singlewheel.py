@@ -1,0 +1,126 @@
+"""``terramj calibrate`` (fit a soil to single-wheel trials) and ``terramj validate``
+(predict them with a fixed soil; never fits)."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+
+from terramj.cli import args as types
+from terramj.cli.outcomes import DONE, REFUSED, in_folder, output_file, say
+
+__all__ = ["add_parsers"]
+
+
+def add_parsers(sub) -> None:
+    from terramj.physics.soil import PRESETS
+
+    cal = sub.add_parser(
+        "calibrate",
+        help="fit the soil's free parameters to single-wheel "
+        "trials; writes the fit, residuals, uncertainty",
+    )
+    types.data_options(cal)
+    cal.add_argument("--out", required=True, help="JSON file to write")
+    cal.add_argument(
+        "--generations",
+        type=types.nonnegative_int,
+        default=100,
+        help="generations of the global stage (differential evolution; "
+        "0: least squares from the start soil only; default 100)",
+    )
+    cal.add_argument(
+        "--max-evaluations",
+        type=types.positive_int,
+        default=500,
+        help="evaluations of the least-squares refinement (default 500)",
+    )
+    cal.add_argument(
+        "--seed", type=types.seed, default=0, help="seed of the global stage (default 0)"
+    )
+    cal.set_defaults(func=_cmd_calibrate)
+    val = sub.add_parser(
+        "validate",
+        help="predict every row of a single-wheel CSV with a "
+        "fixed soil (never fits); validation.json, figures",
+    )
+    types.data_options(val)
+    val.add_argument("--soil", type=types.choice(list(PRESETS), "soil"), default="cmu_sand")
+    val.add_argument(
+        "--out", required=True, type=types.folder, help="output folder (created if missing)"
+    )
+    val.add_argument(
+        "--force", action="store_true", help="replace the results of an earlier validation in --out"
+    )
+    val.set_defaults(func=_cmd_validate)
+
+
+def _data_and_wheel(args, command):
+    """(trials, wheel) from --data, --wheel-radius, --wheel-width; None after a message."""
+    from terramj.physics.terramechanics import Wheel
+    from terramj.singlewheel import trials as sw
+
+    try:
+        trials = sw.load_trials(args.data)
+        wheel = Wheel(args.wheel_radius, args.wheel_width)
+    except ValueError as exc:
+        say(command, str(exc), REFUSED)
+        return None
+    return trials, wheel
+
+
+def _cmd_calibrate(args) -> int:
+    out = output_file(args.out, "calibrate")
+    if out is None:
+        return REFUSED
+    loaded = _data_and_wheel(args, "calibrate")
+    if loaded is None:
+        return REFUSED
+    from terramj.singlewheel.calibration import FREE_PARAMETERS, START, calibrate
+    from terramj.singlewheel.trials import CALIBRATION_CSV
+    from terramj.util.outdir import write_atomic
+
+    trials, wheel = loaded
+    result = calibrate(
+        trials,
+        wheel,
+        START,
+        FREE_PARAMETERS,
+        generations=args.generations,
+        max_evaluations=args.max_evaluations,
+        seed=args.seed,
+    )
+    document = result.as_dict()
+    shipped = pathlib.Path(args.data).resolve() == CALIBRATION_CSV
+    document["data"] = "terramj/data/single_wheel/calibration.csv" if shipped else str(args.data)
+    document["wheel"] = {"radius_m": wheel.radius, "width_m": wheel.width}
+    write_atomic(out, lambda p: p.write_text(json.dumps(document, indent=1, allow_nan=False)))
+    print(f"{'parameter':<12} {'value':>14} {'std':>12}")
+    for name in result.free:
+        print(f"{name:<12} {result.values[name]:14.6g} {result.std[name]:12.3g}")
+    print(
+        "mean |error|: longitudinal {longitudinal_force_N:.3f} x load, lateral "
+        "{lateral_force_N:.3f} x load, sinkage {sinkage_mm:.3f} x R".format(**result.mean_abs_error)
+    )
+    print(f"wrote {out}")
+    return DONE
+
+
+def _cmd_validate(args) -> int:
+    loaded = _data_and_wheel(args, "validate")
+    if loaded is None:
+        return REFUSED
+    from terramj.physics.soil import PRESETS
+    from terramj.singlewheel.validation import format_summary, validate, write_validation
+
+    trials, wheel = loaded
+    soil = PRESETS[args.soil]
+
+    def job(out):
+        document = validate(trials, soil, wheel)
+        written = write_validation(out, document, soil, wheel, trials)
+        print(format_summary(document["summary"]))
+        print("wrote " + ", ".join(str(p) for p in written))
+        return DONE
+
+    return in_folder(args, "validate", ("validation.json", "validation_*.png"), job)
