@@ -6,10 +6,14 @@ env = tasks.load("rover", "drive", task_kwargs={"soil": "seed_sand", "random": 0
 
 from __future__ import annotations
 
-from dm_control.rl import control
+from terramj.viz import rendering
 
-from terramj.tasks import rover
-from terramj.util.names import check_name
+rendering.defer()  # before dm_control's first import: the backend is loaded at the first frame
+
+from dm_control.rl import control  # noqa: E402
+
+from terramj.tasks import rover  # noqa: E402
+from terramj.util.names import check_name  # noqa: E402
 
 _DOMAINS = {"rover": rover}
 

@@ -23,6 +23,7 @@ from terramj.tasks.constants import (
     WHEELS,
 )
 from terramj.vehicle.rover import ROVER
+from terramj.viz.rendering import backend_problem
 from terramj.world import obstacles as obstacles_lib
 
 __all__ = ["Physics", "WheelState", "resting_pose", "RUT_PATCH_LIFT"]
@@ -111,7 +112,11 @@ class Physics(mujoco.Physics):
 
     def render(self, *args, **kwargs):
         """dm_control's render, with the ruts around the rover drawn first (a deformable
-        heightfield: the patch of the surface under and behind the rover, re-uploaded)."""
+        heightfield: the patch of the surface under and behind the rover, re-uploaded). The
+        rendering backend is loaded at the first frame (``terramj.viz.rendering``)."""
+        problem = backend_problem()
+        if problem:
+            raise RuntimeError(f"offscreen rendering is unavailable: {problem}")
         self.draw_ruts()
         return super().render(*args, **kwargs)
 

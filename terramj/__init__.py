@@ -5,7 +5,6 @@ Bekker / Wong-Reece terramechanics (:mod:`terramj.physics.terramechanics`), soil
 """
 
 import os
-import sys
 
 __version__ = "0.1.0"
 
@@ -25,27 +24,11 @@ def _find_top_level_packages() -> None:
 
 _find_top_level_packages()
 
-#: Why offscreen rendering is unavailable (None if it is): dm_control chooses its OpenGL
-#: backend when it is first imported and fails there, for every command, on a MUJOCO_GL
-#: it cannot use. terramj tries the backend once, here; if it fails, it records why and
-#: imports dm_control with rendering disabled, so that everything but drawing a frame works
-#: and the first frame raises with this message (``terramj.viz.video.check_rendering``).
-RENDERING_PROBLEM = None
+
+def _check_rendering_name() -> None:
+    from terramj.viz.rendering import check_name  # loads nothing (os and sys only)
+
+    check_name()
 
 
-def _choose_rendering() -> None:
-    global RENDERING_PROBLEM
-    # Headless rendering by default: EGL works with Mesa's software renderer and on GPUs.
-    requested = os.environ.setdefault("MUJOCO_GL", "egl")
-    if "dm_control._render" in sys.modules:
-        return
-    try:
-        import dm_control._render  # noqa: F401  (chooses and loads the backend)
-    except Exception as exc:  # an unknown name, or a backend whose library is missing
-        RENDERING_PROBLEM = f"MUJOCO_GL={requested!r} cannot be used ({type(exc).__name__}: {exc})"
-        for name in [m for m in sys.modules if m.startswith("dm_control._render")]:
-            del sys.modules[name]
-        os.environ["MUJOCO_GL"] = "disable"
-
-
-_choose_rendering()
+_check_rendering_name()

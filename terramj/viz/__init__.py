@@ -1,1 +1,2 @@
-"""Figures (``figures``) and offscreen video (``video``) of terramj runs."""
+"""Figures (``figures``), offscreen video (``video``) and the rendering backend, loaded at the
+first frame (``rendering``)."""

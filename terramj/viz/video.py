@@ -27,13 +27,13 @@ FIX = (
 
 
 def rendering_unavailable() -> str | None:
-    """The message for a MUJOCO_GL that failed when terramj was imported, else None (asks
-    nothing of OpenGL: safe before any work)."""
-    import terramj
+    """The message for a MUJOCO_GL whose backend cannot be loaded, else None (loads the
+    backend but draws nothing: safe before any work)."""
+    from terramj import tasks  # noqa: F401  (dm_control imported, its backend deferred)
+    from terramj.viz.rendering import backend_problem
 
-    if terramj.RENDERING_PROBLEM:
-        return f"offscreen rendering is unavailable: {terramj.RENDERING_PROBLEM}. {FIX}"
-    return None
+    problem = backend_problem()
+    return f"offscreen rendering is unavailable: {problem}. {FIX}" if problem else None
 
 
 def check_rendering(physics) -> str | None:
