@@ -33,7 +33,8 @@ import numpy as np
 from scipy import optimize
 from scipy.stats import qmc
 
-from terramj.benchmark.executor import choose_backend, ray_session, worker_count
+from terramj.benchmark.conditions import run_one
+from terramj.benchmark.executor import choose_backend, ray_session, run_tasks, worker_count
 from terramj.control import CONTROLLERS
 from terramj.util.names import check_name
 
@@ -112,10 +113,8 @@ def objective(
     **runner,
 ) -> list[float]:
     """The training objective (mean of T1 over the training seeds) of each gains dict, the
-    runs spread over ``runner``'s workers (``compare.run_tasks`` keywords)."""
-    from terramj.benchmark.compare import run_tasks
-
-    runs = run_tasks(_tasks(controller, gains_list, seeds, duration), **runner)
+    runs spread over ``runner``'s workers (``executor.run_tasks`` keywords)."""
+    runs = run_tasks(run_one, _tasks(controller, gains_list, seeds, duration), **runner)
     n = len(seeds)
     return [
         float(np.mean([run_objective(r) for r in runs[i * n : (i + 1) * n]]))
