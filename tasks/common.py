@@ -10,9 +10,9 @@ import numpy as np
 from dm_control.rl import control
 from dm_control.suite import base
 
-from terramj.tasks.constants import CONTROL_TIMESTEP
 from terramj.tasks.physics import resting_pose
 from terramj.util.seeds import check_seed
+from terramj.vehicle.rover import CONTROL_PERIOD
 
 __all__ = ["RoverTask", "environment", "seeded"]
 
@@ -80,7 +80,7 @@ def _time_limit(time_limit) -> float:
 def environment(physics, task, time_limit, environment_kwargs):
     time_limit = _time_limit(time_limit)
     environment_kwargs = dict(environment_kwargs or {})
-    environment_kwargs.setdefault("control_timestep", CONTROL_TIMESTEP)
+    environment_kwargs.setdefault("control_timestep", CONTROL_PERIOD)
     return control.Environment(physics, task, time_limit=time_limit, **environment_kwargs)
 
 

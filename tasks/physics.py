@@ -12,13 +12,15 @@ from dm_control import mujoco
 
 from terramj.physics import coupling as coupling_lib
 from terramj.physics import soil as soil_lib
-from terramj.physics.terrain import ground_at
+from terramj.physics import stepping
+from terramj.physics.coupling import SINKAGE_COLUMN, SLIP_COLUMN
+from terramj.physics.terrain import FLAT, ground_at
 from terramj.physics.terramechanics import static_sinkage
 from terramj.tasks.constants import (
     CHASSIS,
-    SINKAGE_COLUMN,
-    SLIP_COLUMN,
+    IMU_SENSOR,
     SPIN_JOINTS,
+    STEER_JOINTS,
     TRACKING_SITE,
     WHEELS,
 )
@@ -46,10 +48,12 @@ class Physics(mujoco.Physics):
 
     wheel = ROVER.wheel
     world = None
-    #: The ground: the flat plane (``coupling.Terrain``) or a ``terrain.Heightfield``
-    #: (``set_terrain``); ``terrain.height(x, y)`` is what the wheels meet.
-    terrain = coupling_lib.Terrain()
-    _ground = None  # the terrain as given to set_terrain (None: the flat plane)
+    #: The ground as the wheels leave it (a ``terrain.Ground``: the flat plane by default,
+    #: or a heightfield with its ruts; ``set_terrain``): ``terrain.height(x, y)`` is what
+    #: the wheels meet.
+    terrain = FLAT
+    #: The ground as given to ``set_terrain`` (undeformed): what a reload starts from.
+    ground = FLAT
 
     def _reload_from_data(self, data):
         model = data.model.ptr
@@ -61,11 +65,12 @@ class Physics(mujoco.Physics):
         self._touching = np.zeros(0, dtype=bool)
         self._any_touching = False
         self._chassis = rover_root
+        self._sensors = _SensorAddresses(model)
         # moving obstacles: none until a world is attached (attach_world)
         self._looping, self._mocap = [], {}
         self._lin = tuple(np.zeros((0, 2)) for _ in range(4))
         self._lin_mocap = np.zeros(0, dtype=np.int64)
-        self.set_terrain(self._ground)  # undeformed: a reload starts from the heightfield
+        self.set_terrain(self.ground)  # undeformed: a reload starts from the heightfield
         super()._reload_from_data(data)
 
     def attach_world(self, world) -> None:
@@ -95,20 +100,13 @@ class Physics(mujoco.Physics):
         self._lin_mocap = np.array([self._mocap[index[k]] for k in rows], dtype=np.int64)
 
     def set_terrain(self, terrain) -> None:
-        """The ground under the soil: a ``terrain.Heightfield`` (the scene's hfield must be
-        built from it: ``scene.make_physics(terrain=...)``) or None for the flat plane."""
-        self._ground = terrain  # as given: what a reload starts from
-        terrain = coupling_lib.Terrain() if terrain is None else terrain
-        self.coupling.set_terrain(terrain)
-        if isinstance(terrain, coupling_lib.Terrain):
-            self.terrain = terrain
-        else:  # the heightfield as the wheels leave it: a view of the coupling's surface
-            self.terrain = terrain.over(self.coupling.surface)
-        self._drape = self._draped()
-
-    def _draped(self):
-        """The grid the moving obstacles ride (None on the flat plane)."""
-        return None if isinstance(self.terrain, coupling_lib.Terrain) else self.coupling._grid
+        """The ground under the soil: a ``terrain.Ground`` (a heightfield's scene hfield must
+        be built from it: ``scene.make_physics(terrain=...)``), or None for the flat plane."""
+        self.ground = FLAT if terrain is None else terrain
+        self.coupling.set_terrain(self.ground)
+        self.terrain = self.ground.over(self.coupling.surface)  # a view that follows the ruts
+        # the moving obstacles ride the ground where the scene draws it (a heightfield)
+        self._drape = self.coupling._grid if self.ground.hfield() is not None else None
 
     def render(self, *args, **kwargs):
         """dm_control's render, with the ruts around the rover drawn first (a deformable
@@ -215,10 +213,16 @@ class Physics(mujoco.Physics):
         self._any_touching = bool(touching.any())
 
     def step(self, nstep: int = 1) -> None:
-        """``nstep`` physics steps; at each: obstacles moved, soil forces recomputed."""
+        """``nstep`` physics steps; at each: obstacles moved, soil forces recomputed, contacts
+        counted (``terramj.physics.stepping``)."""
         with self.check_invalid_state():
-            self.coupling.step(
-                self.data.ptr, nstep, before=self._move_obstacles, after=self._count_contacts
+            stepping.step(
+                self.model.ptr,
+                self.data.ptr,
+                self.coupling,
+                nstep,
+                before=self._move_obstacles,
+                after=self._count_contacts,
             )
 
     # --- accessors -----------------------------------------------------------------------
@@ -235,26 +239,46 @@ class Physics(mujoco.Physics):
         return self.coupling.state[:, SLIP_COLUMN].copy()
 
     def chassis_position(self) -> np.ndarray:
-        return self.named.data.xpos[CHASSIS].copy()
+        """The chassis's origin (its C.G.) in the world, m."""
+        return self.data.ptr.xpos[self._chassis].copy()
+
+    def _chassis_frame(self) -> np.ndarray:
+        return self.data.ptr.xmat[self._chassis].reshape(3, 3)
 
     def heading(self) -> float:
         """psi (rad), counter-clockwise from +x."""
-        xmat = self.named.data.xmat[CHASSIS]
-        return float(np.arctan2(xmat[3], xmat[0]))
+        xmat = self._chassis_frame()
+        return float(np.arctan2(xmat[1, 0], xmat[0, 0]))
 
     def body_velocity(self) -> np.ndarray:
         """(forward, lateral) velocity of the C.G. in the chassis frame, m/s."""
-        xmat = self.named.data.xmat[CHASSIS].reshape(3, 3)
-        return (xmat.T @ self.data.qvel[:3])[:2].copy()
+        return (self._chassis_frame().T @ self.data.ptr.qvel[:3])[:2].copy()
 
     def yaw_rate(self) -> float:
         """r = dpsi/dt (rad/s), from the world angular velocity of the chassis."""
-        xmat = self.named.data.xmat[CHASSIS].reshape(3, 3)
-        return float((xmat @ self.data.qvel[3:6])[2])  # free joint angular velocity is local
+        # the free joint's angular velocity is in the chassis frame
+        return float((self._chassis_frame() @ self.data.ptr.qvel[3:6])[2])
 
     def wheel_spin_rates(self) -> np.ndarray:
         """Spin joint velocities (rad/s), order of ``SPIN_JOINTS``."""
-        return self.named.data.qvel[list(SPIN_JOINTS)].copy()
+        return self.data.ptr.qvel[self._sensors.spin].copy()
+
+    def steer_angles(self) -> np.ndarray:
+        """The front casters' steering angles (rad), left then right."""
+        return self.data.ptr.qpos[self._sensors.steer].copy()
+
+    def motor_torques(self) -> np.ndarray:
+        """The rear motors' torques over the last step (N m), left then right."""
+        return self.data.ptr.actuator_force.copy()
+
+    def imu_acceleration(self) -> np.ndarray:
+        """The IMU's horizontal acceleration in the heading frame (m/s^2): its specific
+        force (chassis frame) rotated to the world, plus gravity."""
+        xmat = self._chassis_frame()
+        a = xmat @ self.data.ptr.sensordata[self._sensors.imu] + _GRAVITY
+        heading = float(np.arctan2(xmat[1, 0], xmat[0, 0]))
+        c, s = math.cos(heading), math.sin(heading)
+        return np.array([c * a[0] + s * a[1], -s * a[0] + c * a[1]])
 
     def tracking_point(self) -> np.ndarray:
         return self.named.data.site_xpos[TRACKING_SITE][:2].copy()
@@ -272,6 +296,25 @@ class Physics(mujoco.Physics):
     def touching(self) -> bool:
         """True if the rover is in contact with an obstacle now."""
         return self._any_touching
+
+
+_GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+class _SensorAddresses:
+    """Where the sensors' values sit in MjData, looked up once per model (at reload)."""
+
+    def __init__(self, model):
+        sensor = mj.mj_name2id(model, mj.mjtObj.mjOBJ_SENSOR, IMU_SENSOR)
+        adr, dim = int(model.sensor_adr[sensor]), int(model.sensor_dim[sensor])
+        self.imu = slice(adr, adr + dim)
+
+        def joints(names, table):
+            ids = [mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, n) for n in names]
+            return np.array([table[i] for i in ids], dtype=np.int64)
+
+        self.spin = joints(SPIN_JOINTS, model.jnt_dofadr)
+        self.steer = joints(STEER_JOINTS, model.jnt_qposadr)
 
 
 def resting_pose(soil, x: float, y: float, yaw: float, terrain=None) -> np.ndarray:

@@ -25,7 +25,6 @@ from __future__ import annotations
 from dm_control.utils import containers
 
 from terramj.tasks.constants import (
-    CONTROL_TIMESTEP,
     GOAL_RADIUS,
     OBSTACLE_MASS,
     PLACEMENT_HORIZON,
@@ -37,6 +36,7 @@ from terramj.tasks.follow_path import FollowPath, default_reference_path, follow
 from terramj.tasks.navigate import Navigate, navigate_dynamic, navigate_static, navigate_terrain
 from terramj.tasks.physics import Physics, WheelState, resting_pose
 from terramj.tasks.scene import build_model_xml, build_spec, make_physics
+from terramj.vehicle.rover import CONTROL_PERIOD as CONTROL_TIMESTEP  # s, the agent's step
 
 __all__ = [
     "SUITE",

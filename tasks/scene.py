@@ -57,14 +57,14 @@ def _marker(parent, name, center, radius, rgba, z=0.004, height=0.004):
 
 
 def _terrain(terrain):
-    """None (the flat plane) or a checked ``terrain.Heightfield``."""
-    from terramj.physics.terrain import Heightfield
+    """The checked ground: a ``terrain.Ground`` (None: the flat plane)."""
+    from terramj.physics.terrain import FLAT, Ground
 
-    if terrain is None or isinstance(terrain, Heightfield):
+    if terrain is None:
+        return FLAT
+    if isinstance(terrain, Ground):
         return terrain
-    raise ValueError(
-        f"terrain must be a terramj.physics.terrain.Heightfield, got {type(terrain).__name__}"
-    )
+    raise ValueError(f"terrain must be a terramj.terrain.Ground, got {type(terrain).__name__}")
 
 
 def build_model_xml(world=None, path=None, terrain=None) -> str:
@@ -73,18 +73,19 @@ def build_model_xml(world=None, path=None, terrain=None) -> str:
 
 
 def build_spec(world=None, path=None, terrain=None) -> mj.MjSpec:
-    """The scene with the world's obstacles, entrapment regions, markers and path; on a
-    ``terrain`` (a Heightfield) the ground is an hfield of its grid and everything placed
-    stands on its surface."""
+    """The scene with the world's obstacles, entrapment regions, markers and path on
+    ``terrain`` (a ``terrain.Ground``; None: the flat field): where the ground has an hfield
+    (a heightfield) the scene's ground is that hfield, and everything placed stands on it."""
     terrain = _terrain(terrain)
     spec = mj.MjSpec.from_file(str(SCENE_XML))
     wb = spec.worldbody
 
     def z_at(x, y):
-        return 0.0 if terrain is None else float(terrain.height(x, y))
+        return float(terrain.height(x, y))
 
-    if terrain is not None:
-        data, size, offset = terrain.hfield()
+    hfield = terrain.hfield()
+    if hfield is not None:  # a heightfield: the ground is an hfield of its grid
+        data, size, offset = hfield
         ny, nx = data.shape
         field = spec.add_hfield(name="terrain", size=list(size), nrow=ny, ncol=nx)
         field.userdata = data.ravel().astype(np.float32)
@@ -148,14 +149,13 @@ def make_physics(world=None, path=None, terrain=None) -> Physics:
     the grid the hfield is made of (compiled from the spec: its elevation data is not
     written out as text)."""
     terrain = _terrain(terrain)
-    if terrain is None:
-        physics = Physics.from_xml_string(build_model_xml(world, path))
-    else:
+    if terrain.hfield() is None:  # the flat field: the model from its MJCF text
+        physics = Physics.from_xml_string(build_model_xml(world, path, terrain))
+    else:  # the heightfield's elevations are not written out as text: compiled from the spec
         from dm_control.mujoco import wrapper
 
-        model = wrapper.MjModel(build_spec(world, path, terrain).compile())
-        physics = Physics.from_model(model)
-        physics.set_terrain(terrain)
+        physics = Physics.from_model(wrapper.MjModel(build_spec(world, path, terrain).compile()))
+    physics.set_terrain(terrain)
     if world is not None:
         physics.attach_world(world)
     return physics

@@ -8,6 +8,7 @@ import pytest
 
 from terramj import tasks
 from terramj.assets import ASSETS_DIR
+from terramj.physics import stepping
 from terramj.physics.coupling import SoilCoupling, SoilMap
 from terramj.physics.soil import PRESETS
 from terramj.physics.terramechanics import Wheel, drawbar_pull
@@ -26,7 +27,7 @@ def soil_bin(speed, slip, seconds):
     data.qvel[:] = [speed, 0.0, data.ctrl[1]]
     coupling = SoilCoupling(model, ["wheel"], wheel, SoilMap(soil))
     mujoco.mj_forward(model, data)
-    coupling.step(data, int(seconds / model.opt.timestep))
+    stepping.step(model, data, coupling, int(seconds / model.opt.timestep))
     rig_slip = 1 - data.qvel[0] / (wheel.radius * data.qvel[2])
     pull = -data.actuator("carriage_speed").force[0]
     return rig_slip, coupling.state[0, 1], pull, drawbar_pull(soil, wheel, load, rig_slip)

@@ -8,6 +8,7 @@ import pytest
 
 from terramj import tasks
 from terramj.assets import ASSETS_DIR, ROVER_XML, SCENE_XML
+from terramj.physics import stepping
 from terramj.physics.coupling import SoilCoupling, SoilMap
 from terramj.physics.soil import PRESETS
 from terramj.physics.terramechanics import Wheel, drawbar_pull, static_sinkage
@@ -205,7 +206,7 @@ def test_soil_bin_drawbar_pull_matches_wheel_forces(slip):
     data.qvel[:] = [speed, 0.0, data.ctrl[1]]
     coupling = SoilCoupling(model, ["wheel"], wheel, SoilMap(soil))
     mujoco.mj_forward(model, data)
-    coupling.step(data, 3000)
+    stepping.step(model, data, coupling, 3000)
     measured_slip = 1 - data.qvel[0] / (wheel.radius * data.qvel[2])
     assert measured_slip == pytest.approx(slip, abs=0.01)
     pull = -data.actuator("carriage_speed").force[0]

@@ -7,8 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from terramj.physics.coupling import Terrain
+from terramj.physics import stepping
 from terramj.physics.terrain import Heightfield
+from terramj.physics.terrain import Plane as Terrain
 
 
 @pytest.mark.parametrize("slope,heading", [(0.0, 0.0), (10.0, 30.0), (25.0, -120.0)])
@@ -309,7 +310,7 @@ def _bin_passes(passes=2, speed=0.5, slip=0.1):
         mujoco.mj_forward(model, data)
         sinkage = []
         for _ in range(200):
-            coupling.step(data, 20)
+            stepping.step(model, data, coupling, 20)
             if 0.6 < data.qpos[0] < 1.4:
                 sinkage.append(coupling.state[0, 0])
         out.append((float(np.mean(sinkage)), coupling.surface.copy()))

@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 
+from terramj.physics import stepping
 from terramj.physics import terramechanics as tm
 from terramj.physics.soil import PRESETS
 from terramj.vehicle.rover import ROVER
@@ -80,7 +81,7 @@ def bench_physics(steps: int = 2000) -> dict:
     restore()
     bare = _median_seconds(lambda: mujoco.mj_step(model, data, steps), 1) / steps
     restore()
-    coupled = _median_seconds(lambda: coupling.step(data, steps), 1) / steps
+    coupled = _median_seconds(lambda: stepping.step(model, data, coupling, steps), 1) / steps
     restore()
     kernel = _median_seconds(lambda: coupling.apply(data), 2000)
 

@@ -3,9 +3,8 @@
 At every physics step, for each wheel body (whose frame origin is the axle centre and whose
 local y axis is the spin axle):
 
-1. Contact geometry against a ground *height function* (:class:`Terrain`, a plane
-   z = z0 + gx x + gy y now; the kernel reads height and normal through ``_ground`` so a
-   heightfield can replace it). With n the ground normal and a the axle, the wheel's forward
+1. Contact geometry against the ground (a ``terrain.Ground``: a plane or a heightfield, read
+   by the kernel as its grid, G1-G2). With n the ground normal and a the axle, the wheel's forward
    direction is t = a x n / |a x n|, its lateral direction l = n x t, and its in-plane
    "down" direction -u with u = (n - (n.a) a)/|...|. Sinkage h = R - (n.(c - g))/(n.u), with c
    the axle centre and g the ground point under it.
@@ -46,7 +45,6 @@ The kernel is compiled with numba and called between ``mj_step1`` and ``mj_step2
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import mujoco
@@ -56,10 +54,9 @@ import numpy as np
 from terramj.physics import soil as soil_lib
 from terramj.physics import terramechanics as tm
 from terramj.physics.soil import SoilMap  # re-exported: SoilCoupling takes one
-from terramj.physics.terrain import ground_at
+from terramj.physics.terrain import FLAT, Ground, ground_at
 
 __all__ = [
-    "Terrain",
     "SoilMap",
     "SoilCoupling",
     "STATE_FIELDS",
@@ -80,6 +77,8 @@ STATE_FIELDS = (
     "vy",
     "rim_speed",
 )
+#: The sinkage and slip columns of the state.
+SINKAGE_COLUMN, SLIP_COLUMN = STATE_FIELDS.index("sinkage"), STATE_FIELDS.index("slip")
 #: Columns of :attr:`SoilCoupling.memory` (per wheel): the shear-displacement states (C3).
 MEMORY_FIELDS = ("slip_state", "sin_slip_angle_state", "travel_state", "direction")
 DEFAULT_VERTICAL_DAMPING = 800.0  # c_d, N s/m per wheel
@@ -93,47 +92,6 @@ _K_COLUMN = soil_lib.PARAM_FIELDS.index("K")
 #: Columns of G4's precompaction and reload modulus in a soil row.
 _PRECOMPACTION_COLUMN = soil_lib.PARAM_FIELDS.index("precompaction")
 _RELOAD_COLUMN = soil_lib.PARAM_FIELDS.index("reload_modulus")
-
-
-@dataclasses.dataclass(frozen=True)
-class Terrain:
-    """Ground height z = z0 + gx*x + gy*y (m): a plane, the flat field by default."""
-
-    z0: float = 0.0
-    gx: float = 0.0
-    gy: float = 0.0
-
-    def height(self, x, y):
-        """The plane's height (m) at (x, y)."""
-        return self.z0 + self.gx * np.asarray(x, dtype=np.float64) + self.gy * np.asarray(y)
-
-    def normal(self, x, y) -> np.ndarray:
-        """The plane's unit normal (..., 3) at (x, y)."""
-        n = np.array([-self.gx, -self.gy, 1.0]) / math.sqrt(self.gx**2 + self.gy**2 + 1.0)
-        shape = np.broadcast(np.asarray(x), np.asarray(y)).shape
-        return np.broadcast_to(n, (*shape, 3)).copy()
-
-    def grid(self) -> tuple[np.ndarray, float, float]:
-        """The plane as the kernel's grid (heights, dx, dy): one 1 m cell whose bilinear
-        surface, continued beyond it (G1), is the plane everywhere."""
-        z0, gx, gy = self.z0, self.gx, self.gy
-        heights = np.array([[z0, z0 + gx], [z0 + gy, z0 + gx + gy]], dtype=np.float64)
-        return heights, 1.0, 1.0
-
-
-def _grid(terrain) -> tuple[np.ndarray, float, float]:
-    """(heights, dx, dy) the kernel reads for a :class:`Terrain` or a Heightfield."""
-    from terramj.physics.terrain import Heightfield
-
-    if isinstance(terrain, Terrain):
-        return terrain.grid()
-    if isinstance(terrain, Heightfield):
-        dx, dy = terrain.spacing
-        # a writable copy: the kernel is compiled for one array type (the plane's grid)
-        return terrain.heights.copy(), float(dx), float(dy)
-    raise ValueError(
-        f"terrain must be a coupling.Terrain or a terrain.Heightfield, got {type(terrain).__name__}"
-    )
 
 
 @numba.njit(cache=True, nogil=True)
@@ -346,8 +304,10 @@ class SoilCoupling:
     """Soil forces for the named wheel bodies of a MuJoCo model, applied every physics step.
 
     ``apply(data)`` must run after ``mj_step1`` (kinematics and velocities of the current
-    state) and before ``mj_step2``; :meth:`step` does the three. ``state`` holds the last
-    computed wheel states (columns ``STATE_FIELDS``); ``steps`` counts the applications.
+    state) and before ``mj_step2`` (``terramj.physics.stepping.step`` does the three); it
+    computes forces and advances the soil's memory, and never steps the simulation. ``state``
+    holds the last computed wheel states (columns ``STATE_FIELDS``); ``steps`` counts the
+    applications.
     """
 
     def __init__(
@@ -356,7 +316,7 @@ class SoilCoupling:
         wheel_bodies,
         wheel: tm.Wheel,
         soil_map: SoilMap | None = None,
-        terrain: Terrain | None = None,
+        terrain: Ground | None = None,
         relaxation_length: float | None = None,
         vertical_damping: float = DEFAULT_VERTICAL_DAMPING,
         points: int = tm.DEFAULT_POINTS,
@@ -377,7 +337,7 @@ class SoilCoupling:
         #: L of C3 (m); None: RELAXATION_OVER_K x the K of the soil under each wheel
         self.relaxation_length = relaxation_length
         self.vertical_damping = float(vertical_damping)
-        self.set_terrain(terrain or Terrain())
+        self.set_terrain(terrain or FLAT)
         self.x, self.w = tm.gauss_legendre(points)
         self.state = np.zeros((len(ids), len(STATE_FIELDS)))
         self.memory = np.zeros((len(ids), len(MEMORY_FIELDS)))
@@ -385,13 +345,13 @@ class SoilCoupling:
         self._views = None
         self.set_soil_map(soil_map or SoilMap())
 
-    def set_terrain(self, terrain) -> None:
-        """The ground the wheels meet: a :class:`Terrain` plane or a ``terrain.Heightfield``;
-        a deformable heightfield keeps its ruts in ``surface`` (G3), the original heights
-        give the ground's normal and the precompaction (G4)."""
-        self._grid = _grid(terrain)
+    def set_terrain(self, terrain: Ground) -> None:
+        """The ground the wheels meet (a ``terrain.Ground``); a deformable one keeps its ruts
+        in ``surface`` (G3), the original heights give the ground's normal and the
+        precompaction (G4)."""
+        self._grid = terrain.grid()
         self.terrain = terrain
-        self.deformable = bool(getattr(terrain, "deformable", False))
+        self.deformable = terrain.deformable
         self.surface = self._grid[0].copy()  # the ruts: written only when deformable
 
     def set_soil_map(self, soil_map: SoilMap) -> None:
@@ -414,6 +374,17 @@ class SoilCoupling:
         """
         _couple(*self._arguments(data, self.model.opt.timestep if dt is None else dt))
         self.steps += 1
+
+    def bound(self, data: mujoco.MjData):
+        """``apply(data)`` as a function of no arguments, its arguments built once: what a
+        stepping loop calls at every physics step of ``data`` (``terramj.physics.stepping``)."""
+        args = self._arguments(data, self.model.opt.timestep)  # the same arrays at every step
+
+        def apply() -> None:
+            _couple(*args)
+            self.steps += 1
+
+        return apply
 
     def _arguments(self, data: mujoco.MjData, dt: float) -> tuple:
         """``_couple``'s arguments for ``data`` and a step of ``dt`` s."""
@@ -444,23 +415,3 @@ class SoilCoupling:
             self.x,
             self.w,
         )
-
-    def step(self, data: mujoco.MjData, nstep: int = 1, before=None, after=None) -> None:
-        """``nstep`` physics steps with the soil forces recomputed at each one.
-
-        Assumes the position/velocity stages of the current state are computed (mj_forward
-        or mj_step1 ran), and leaves them computed for the new state, as dm_control does.
-        ``before()`` and ``after()``, if given, run at each step before the soil forces and
-        after the new state's kinematics (moving obstacles, contact counting).
-        """
-        m = self.model
-        args = self._arguments(data, m.opt.timestep)  # the same arrays at every step
-        for _ in range(nstep):
-            if before is not None:
-                before()
-            _couple(*args)
-            mujoco.mj_step2(m, data)
-            mujoco.mj_step1(m, data)
-            if after is not None:
-                after()
-        self.steps += nstep

@@ -1,5 +1,8 @@
-"""Terrain heights over the field: :class:`Heightfield`, a regular grid of heights (m) with
-bilinear interpolation of height and normal (docs/model.md G1-G2).
+"""The ground: one interface (:class:`Ground`: height, normal, the grid the coupling reads,
+deformation) with two kinds, the :class:`Plane` (the flat field by default) and the
+:class:`Heightfield`, a regular grid of heights (m) with bilinear interpolation of height and
+normal (docs/model.md G1-G2). The coupling, the scene and the planner see only the interface;
+:func:`resolve` turns what a user names (None, a procedural kind, a Ground) into a Ground.
 
 The grid covers the field [0, L_x] x [0, L_y] (the scene's origin at a corner, x east, y
 north): node (j, i) at (i dx, j dy) with dx = L_x / (n_x - 1), dy = L_y / (n_y - 1), rows
@@ -22,7 +25,7 @@ import numpy as np
 
 from terramj.util.names import unknown_name
 
-__all__ = ["Heightfield", "KINDS", "ground_at"]
+__all__ = ["Ground", "Plane", "FLAT", "Heightfield", "KINDS", "ground_at", "resolve"]
 
 #: Procedural terrains.
 KINDS = ("hills", "craters")
@@ -79,8 +82,71 @@ def _nodes(length: float, resolution: float) -> int:
     return max(int(round(length / resolution)), 1) + 1
 
 
+class Ground:
+    """The ground the wheels meet (the interface of every kind): ``height`` (m) and unit
+    ``normal`` at points (x, y), broadcasting; ``grid()``, the (heights, dx, dy) the
+    coupling's kernel reads (G1 continued beyond the grid); ``deformable``, whether wheels
+    leave ruts in it (G3-G4); ``over(surface)``, the ground as the wheels leave it;
+    ``hfield()``, the scene's heightfield (None: the scene's flat plane)."""
+
+    deformable: bool = False
+
+    def height(self, x, y):
+        raise NotImplementedError
+
+    def normal(self, x, y) -> np.ndarray:
+        raise NotImplementedError
+
+    def grid(self) -> tuple[np.ndarray, float, float]:
+        raise NotImplementedError
+
+    def over(self, surface: np.ndarray) -> Ground:
+        """The ground with ``surface`` (the coupling's deformed grid) as its heights."""
+        return self
+
+    def hfield(self, max_nodes: int = 128):
+        return None
+
+
+@dataclasses.dataclass(frozen=True)
+class Plane(Ground):
+    """Ground height z = z0 + gx*x + gy*y (m): a plane, rigid; the flat field by default."""
+
+    z0: float = 0.0
+    gx: float = 0.0
+    gy: float = 0.0
+
+    def height(self, x, y):
+        """The plane's height (m) at (x, y)."""
+        return self.z0 + self.gx * np.asarray(x, dtype=np.float64) + self.gy * np.asarray(y)
+
+    def normal(self, x, y) -> np.ndarray:
+        """The plane's unit normal (..., 3) at (x, y)."""
+        n = np.array([-self.gx, -self.gy, 1.0]) / math.sqrt(self.gx**2 + self.gy**2 + 1.0)
+        shape = np.broadcast(np.asarray(x), np.asarray(y)).shape
+        return np.broadcast_to(n, (*shape, 3)).copy()
+
+    def grid(self) -> tuple[np.ndarray, float, float]:
+        """The plane as the kernel's grid (heights, dx, dy): one 1 m cell whose bilinear
+        surface, continued beyond it (G1), is the plane everywhere."""
+        z0, gx, gy = self.z0, self.gx, self.gy
+        heights = np.array([[z0, z0 + gx], [z0 + gy, z0 + gx + gy]], dtype=np.float64)
+        return heights, 1.0, 1.0
+
+    def hfield(self, max_nodes: int = 128):
+        """None: the scene's own flat plane is this ground (a tilted plane has no scene:
+        ``Heightfield.plane`` draws a slope)."""
+        if (self.z0, self.gx, self.gy) != (0.0, 0.0, 0.0):
+            raise ValueError("a tilted Plane has no scene; use Heightfield.plane(slope_deg=...)")
+        return None
+
+
+#: The flat field.
+FLAT = Plane()
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
-class Heightfield:
+class Heightfield(Ground):
     """Heights (m) on a regular grid over the field (module doc); ``heights[j, i]`` at
     (i dx, j dy). Read-only once built."""
 
@@ -221,6 +287,12 @@ class Heightfield:
         _ground_many(self.heights, dx, dy, xa.ravel().copy(), ya.ravel().copy(), out)
         return out.reshape(*xa.shape, 4)
 
+    def grid(self) -> tuple[np.ndarray, float, float]:
+        """(heights, dx, dy) for the coupling's kernel: a writable copy (the kernel is
+        compiled for one array type, the plane's grid's)."""
+        dx, dy = self.spacing
+        return self.heights.copy(), float(dx), float(dy)
+
     def height(self, x, y):
         """G1's height (m) at (x, y), broadcasting."""
         return self.ground(x, y)[..., 0]
@@ -258,3 +330,18 @@ class Heightfield:
 
         ny, nx = self.heights.shape
         return stride(ny), stride(nx)
+
+
+def resolve(terrain, seed: int = 0, relief: float = 1.0) -> Ground:
+    """The Ground a user names: None (the flat field), a procedural kind of :data:`KINDS`
+    (from ``seed``, up to ``relief`` m) or a Ground itself."""
+    if terrain is None:
+        return FLAT
+    if isinstance(terrain, Ground):
+        return terrain
+    if isinstance(terrain, str) and terrain in KINDS:
+        return Heightfield.procedural(seed, terrain, relief=relief)
+    raise ValueError(
+        f"terrain must be None, one of {', '.join(KINDS)} or a terramj.terrain.Ground "
+        f"(a Heightfield or a Plane), got {terrain!r}"
+    )

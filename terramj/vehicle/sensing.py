@@ -23,58 +23,21 @@ __all__ = ["Measurement", "measure", "wheel_kinematics", "wheel_centre_velocity"
 #: (linear in the slip velocity), as a sensor-side estimate must be at rest.
 DEFAULT_SLIP_SPEED = 0.1
 
-_GRAVITY = np.array([0.0, 0.0, -9.81])
-
 
 def measure(physics) -> Measurement:
-    """What the sensors report now (the rover domain's Physics), read from MjData directly
-    at addresses looked up once per physics (``_addresses``)."""
-    data = physics.data
-    chassis, imu, spin, steer = _addresses(physics)
-    xmat = data.xmat[chassis].reshape(3, 3)
-    specific = data.sensordata[imu]  # site frame = chassis frame
-    accel_world = xmat @ specific + _GRAVITY
-    heading = float(np.arctan2(xmat[1, 0], xmat[0, 0]))
-    qvel = data.qvel
-    c, s = math.cos(heading), math.sin(heading)
-    ax, ay = accel_world[0], accel_world[1]
+    """What the sensors report now: the rover Physics's accessors (``terramj.tasks``)."""
     return Measurement(
-        t=float(data.time),
-        position=data.xpos[chassis, :2].copy(),
-        heading=heading,
-        velocity=(xmat.T @ qvel[:3])[:2].copy(),
-        yaw_rate=float((xmat @ qvel[3:6])[2]),  # free joint angular velocity is local
-        wheel_speed=qvel[spin].copy(),
-        motor_torque=data.actuator_force.copy(),
+        t=float(physics.data.ptr.time),
+        position=physics.chassis_position()[:2],
+        heading=physics.heading(),
+        velocity=physics.body_velocity(),
+        yaw_rate=physics.yaw_rate(),
+        wheel_speed=physics.wheel_spin_rates(),
+        motor_torque=physics.motor_torques(),
         sinkage=physics.wheel_sinkage(),
-        acceleration=np.array([c * ax + s * ay, -s * ax + c * ay]),
-        steer=data.qpos[steer].copy(),
+        acceleration=physics.imu_acceleration(),
+        steer=physics.steer_angles(),
     )
-
-
-def _addresses(physics):
-    """(chassis body id, IMU sensor slice, spin joints' qvel and steering joints' qpos
-    addresses) of ``physics``, cached on it."""
-    cached = getattr(physics, "_sensor_addresses", None)
-    if cached is None or cached[0] is not physics.model.ptr:
-        import mujoco
-
-        from terramj.tasks.constants import CHASSIS, SPIN_JOINTS
-
-        model = physics.model.ptr
-        chassis = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, CHASSIS)
-        sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "imu_accel")
-        adr, dim = int(model.sensor_adr[sensor]), int(model.sensor_dim[sensor])
-
-        def joints(names, table):
-            ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names]
-            return np.array([table[i] for i in ids], dtype=np.int64)
-
-        spin = joints(SPIN_JOINTS, model.jnt_dofadr)
-        steer = joints(("front_left_steer", "front_right_steer"), model.jnt_qposadr)
-        cached = (model, (chassis, slice(adr, adr + dim), spin, steer))
-        physics._sensor_addresses = cached
-    return cached[1]
 
 
 @dataclasses.dataclass
