@@ -14,7 +14,7 @@ from terramj.tasks.physics import resting_pose
 from terramj.util.seeds import check_seed
 from terramj.vehicle.rover import CONTROL_PERIOD
 
-__all__ = ["RoverTask", "environment", "seeded"]
+__all__ = ["RoverTask", "environment", "seeded", "advance"]
 
 
 class RoverTask(base.Task):
@@ -24,7 +24,12 @@ class RoverTask(base.Task):
         self.soil_map = soil_map
         self.start = tuple(float(v) for v in start)
         self.start_heading = float(heading)
+        self.heading_spread = 0.2  # rad: the start heading is drawn within +- this
         super().__init__(random=random)
+
+    def face(self, heading: float) -> None:
+        """Start every episode at exactly ``heading`` (rad), e.g. along a planned path."""
+        self.start_heading, self.heading_spread = float(heading), 0.0
 
     def before_step(self, action, physics):
         action = np.asarray(action, dtype=np.float64)
@@ -39,7 +44,9 @@ class RoverTask(base.Task):
     def initialize_episode(self, physics):
         physics.set_soil(self.soil_map)
         mj.mj_resetDataKeyframe(physics.model.ptr, physics.data.ptr, 0)
-        yaw = self.start_heading + self.random.uniform(-0.2, 0.2)
+        yaw = self.start_heading
+        if self.heading_spread:
+            yaw += self.random.uniform(-self.heading_spread, self.heading_spread)
         physics.data.qpos[:7] = resting_pose(
             self.soil_map.soil_at(*self.start), *self.start, yaw, terrain=physics.terrain
         )
@@ -89,3 +96,13 @@ def seeded(random):
     if random is None or isinstance(random, np.random.RandomState):
         return random if random is not None else np.random.RandomState()
     return np.random.RandomState(check_seed(random, "random"))
+
+
+def advance(env, action) -> None:
+    """``env.step(action)`` without its observation, reward and termination: the task's
+    ``before_step``, the physics's sub-steps and ``after_step``, for a loop that measures the
+    rover itself and ends by its own rules (the closed loop)."""
+    physics, task = env.physics, env.task
+    task.before_step(action, physics)
+    physics.step(int(round(env.control_timestep() / physics.timestep())))
+    task.after_step(physics)

@@ -8,9 +8,12 @@ import math
 import numpy as np
 from dm_control.utils import rewards
 
+from terramj.physics.terrain import KINDS, Heightfield, resolve
 from terramj.tasks.common import RoverTask, environment, seeded
 from terramj.tasks.constants import GOAL_RADIUS, PLACEMENT_HORIZON
 from terramj.tasks.scene import make_physics
+from terramj.util.names import check_name
+from terramj.util.seeds import derive
 from terramj.world import obstacles as obstacles_lib
 
 __all__ = ["Navigate", "navigate_static", "navigate_dynamic", "navigate_terrain"]
@@ -76,25 +79,42 @@ class Navigate(RoverTask):
 
 
 def _navigate(
-    time_limit, random, soil, max_obstacles, world, environment_kwargs, terrain=None, **layout
+    time_limit,
+    random,
+    soil,
+    max_obstacles,
+    world,
+    environment_kwargs,
+    terrain=None,
+    relief=1.0,
+    resolution=0.1,
+    **layout,
 ):
     """The navigate environment: ``world``, or one made by ``obstacles.make_world`` from
     ``layout`` (its layout, n_static, n_moving, n_entrapment, speed, entrapment_soil and
-    placement_horizon) seeded from ``random``."""
+    placement_horizon) seeded from ``random``; on ``terrain``: a ``terrain.Ground``, or a
+    procedural kind built from the same draw (``seeds.derive(seed, "terrain")``), so one seed
+    gives one world and one terrain wherever it is used."""
     random = seeded(random)
+    procedural = isinstance(terrain, str) and terrain in KINDS
+    seed = int(random.randint(2**31)) if world is None or procedural else None
     if world is None:
         horizon = layout.pop("placement_horizon", None)
         world = obstacles_lib.make_world(
-            seed=random.randint(2**31),
+            seed=seed,
             horizon=PLACEMENT_HORIZON if horizon is None else horizon,
             **layout,
         )
     elif not isinstance(world, obstacles_lib.World):
-        raise ValueError(
-            f"world must be a terramj.world.obstacles.World, got {type(world).__name__}"
+        raise ValueError(f"world must be a terramj.obstacles.World, got {type(world).__name__}")
+    if procedural:
+        terrain = Heightfield.procedural(
+            derive(seed, "terrain"), kind=terrain, relief=relief, resolution=resolution
         )
     task = Navigate(world, soil=soil, max_obstacles=max_obstacles, random=random)
-    return environment(make_physics(world, terrain=terrain), task, time_limit, environment_kwargs)
+    return environment(
+        make_physics(world, terrain=resolve(terrain)), task, time_limit, environment_kwargs
+    )
 
 
 def navigate_static(
@@ -109,11 +129,14 @@ def navigate_static(
     world=None,
     environment_kwargs=None,
     terrain=None,
+    relief=1.0,
+    resolution=0.1,
 ):
     """Start (5, 5) to goal (100, 100) among static obstacles and entrapment regions.
 
-    ``world``: a ready :class:`terramj.world.obstacles.World` instead of a seeded layout;
-    ``terrain``: a ``terramj.physics.terrain.Heightfield`` (default the flat field).
+    ``world``: a ready :class:`terramj.obstacles.World` instead of a seeded layout;
+    ``terrain``: a ``terramj.terrain.Ground`` (default the flat field), or "hills" or
+    "craters" built from the seed (up to ``relief`` m, nodes every ``resolution`` m).
     """
     return _navigate(
         time_limit,
@@ -123,6 +146,8 @@ def navigate_static(
         world,
         environment_kwargs,
         terrain,
+        relief,
+        resolution,
         layout=layout,
         n_static=n_static,
         n_moving=0,
@@ -147,6 +172,7 @@ def navigate_dynamic(
     environment_kwargs=None,
     placement_horizon=None,
     terrain=None,
+    relief=1.0,
 ):
     """``navigate_static`` plus moving obstacles (speeds in ``speed`` = (min, max) m/s).
 
@@ -162,6 +188,7 @@ def navigate_dynamic(
         world,
         environment_kwargs,
         terrain,
+        relief,
         layout=layout,
         n_static=n_static,
         n_moving=n_moving,
@@ -190,12 +217,7 @@ def navigate_terrain(
     """``navigate_static`` on seeded procedural terrain (``terrain.Heightfield.procedural``:
     ``kind`` "hills" or "craters", up to ``relief`` m, nodes every ``resolution`` m; flat
     around the start and the goal), its static obstacles standing on the ground."""
-    from terramj.physics.terrain import Heightfield
-
-    random = seeded(random)
-    terrain = Heightfield.procedural(
-        int(random.randint(2**31)), kind=kind, relief=relief, resolution=resolution
-    )
+    check_name("kind", kind, KINDS)
     return navigate_static(
         time_limit,
         random,
@@ -207,5 +229,7 @@ def navigate_terrain(
         max_obstacles,
         world,
         environment_kwargs,
-        terrain=terrain,
+        terrain=kind,
+        relief=relief,
+        resolution=resolution,
     )

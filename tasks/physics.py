@@ -105,8 +105,8 @@ class Physics(mujoco.Physics):
         self.ground = FLAT if terrain is None else terrain
         self.coupling.set_terrain(self.ground)
         self.terrain = self.ground.over(self.coupling.surface)  # a view that follows the ruts
-        # the moving obstacles ride the ground where the scene draws it (a heightfield)
-        self._drape = self.coupling._grid if self.ground.hfield() is not None else None
+        # the moving obstacles ride the ground where it is not flat
+        self._drape = None if self.ground.flat else self.coupling._grid
 
     def render(self, *args, **kwargs):
         """dm_control's render, with the ruts around the rover drawn first (a deformable
@@ -181,6 +181,7 @@ class Physics(mujoco.Physics):
         super().after_reset()
         self.coupling.reset()  # undisturbed soil
         self.coupling.apply(self.data.ptr, dt=0.0)  # wheel states of the initial state
+        mj.mj_forward(self.model.ptr, self.data.ptr)  # its sensors (the IMU) with those forces
 
     def _move_obstacles(self) -> None:
         if self.world is None or not self._mocap:

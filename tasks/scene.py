@@ -74,8 +74,8 @@ def build_model_xml(world=None, path=None, terrain=None) -> str:
 
 def build_spec(world=None, path=None, terrain=None) -> mj.MjSpec:
     """The scene with the world's obstacles, entrapment regions, markers and path on
-    ``terrain`` (a ``terrain.Ground``; None: the flat field): where the ground has an hfield
-    (a heightfield) the scene's ground is that hfield, and everything placed stands on it."""
+    ``terrain`` (a ``terrain.Ground``; None: the flat field): where it is not flat the scene's
+    ground is its hfield, and everything placed stands on it."""
     terrain = _terrain(terrain)
     spec = mj.MjSpec.from_file(str(SCENE_XML))
     wb = spec.worldbody
@@ -83,9 +83,8 @@ def build_spec(world=None, path=None, terrain=None) -> mj.MjSpec:
     def z_at(x, y):
         return float(terrain.height(x, y))
 
-    hfield = terrain.hfield()
-    if hfield is not None:  # a heightfield: the ground is an hfield of its grid
-        data, size, offset = hfield
+    if not terrain.flat:  # the ground is an hfield of the terrain's grid
+        data, size, offset = terrain.hfield()
         ny, nx = data.shape
         field = spec.add_hfield(name="terrain", size=list(size), nrow=ny, ncol=nx)
         field.userdata = data.ravel().astype(np.float32)
@@ -149,7 +148,7 @@ def make_physics(world=None, path=None, terrain=None) -> Physics:
     the grid the hfield is made of (compiled from the spec: its elevation data is not
     written out as text)."""
     terrain = _terrain(terrain)
-    if terrain.hfield() is None:  # the flat field: the model from its MJCF text
+    if terrain.flat:  # the model from its MJCF text
         physics = Physics.from_xml_string(build_model_xml(world, path, terrain))
     else:  # the heightfield's elevations are not written out as text: compiled from the spec
         from dm_control.mujoco import wrapper

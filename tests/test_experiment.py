@@ -46,7 +46,7 @@ def test_bad_experiment_config():
 
 
 def test_recorder_stacks_steps_and_refuses_a_ragged_log():
-    from terramj.experiment.loop import Recorder
+    from terramj.experiment.recorder import Recorder
 
     log = Recorder()
     log.record(t=0.0, position=np.array([1.0, 2.0]))

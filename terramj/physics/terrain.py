@@ -87,9 +87,11 @@ class Ground:
     ``normal`` at points (x, y), broadcasting; ``grid()``, the (heights, dx, dy) the
     coupling's kernel reads (G1 continued beyond the grid); ``deformable``, whether wheels
     leave ruts in it (G3-G4); ``over(surface)``, the ground as the wheels leave it;
-    ``hfield()``, the scene's heightfield (None: the scene's flat plane)."""
+    ``flat``, whether it is the level plane z = 0 (the scene's own ground, nothing to plan
+    around); ``hfield()``, the scene's heightfield of a ground that is not flat."""
 
     deformable: bool = False
+    flat: bool = False
 
     def height(self, x, y):
         raise NotImplementedError
@@ -105,7 +107,7 @@ class Ground:
         return self
 
     def hfield(self, max_nodes: int = 128):
-        return None
+        raise NotImplementedError
 
 
 @dataclasses.dataclass(frozen=True)
@@ -133,12 +135,14 @@ class Plane(Ground):
         heights = np.array([[z0, z0 + gx], [z0 + gy, z0 + gx + gy]], dtype=np.float64)
         return heights, 1.0, 1.0
 
+    @property
+    def flat(self) -> bool:
+        return (self.z0, self.gx, self.gy) == (0.0, 0.0, 0.0)
+
     def hfield(self, max_nodes: int = 128):
-        """None: the scene's own flat plane is this ground (a tilted plane has no scene:
-        ``Heightfield.plane`` draws a slope)."""
-        if (self.z0, self.gx, self.gy) != (0.0, 0.0, 0.0):
-            raise ValueError("a tilted Plane has no scene; use Heightfield.plane(slope_deg=...)")
-        return None
+        """A plane has no hfield: the level one is the scene's own ground, and a tilted one
+        is drawn as ``Heightfield.plane(slope_deg=...)``."""
+        raise ValueError("a Plane has no hfield; use Heightfield.plane(slope_deg=...)")
 
 
 #: The flat field.
