@@ -234,8 +234,9 @@ class MPCFollower(Controller):
         return self._torque.copy()
 
     def _solve(self, m) -> np.ndarray:
+        """One QP (module doc) at measurement ``m``: the torque to apply, and the predicted
+        states over the horizon (world positions) returned."""
         rover, N, h = self.rover, self.horizon, self.step
-        Ts = rover.motor_stall_torque
         z0 = np.array(
             [*m.tracking_point(rover.tracking_offset), m.heading, *m.velocity[:1], m.yaw_rate]
         )
@@ -244,32 +245,8 @@ class MPCFollower(Controller):
         origin = z0[:2].copy()
         z0[:2] = 0.0
         times = m.t + h * np.arange(N + 2)
-        # the reference at the horizon's times: positions, heading and speed
-        p_ref = np.asarray(self.reference.position(times)) - origin
-        d = np.diff(p_ref, axis=0)
-        step_len = np.linalg.norm(d, axis=1)
-        psi_ref = np.empty(N + 1)
-        last = m.heading
-        for k in range(N + 1):
-            if step_len[k] > 1e-6:
-                last = m.heading + math.remainder(
-                    math.atan2(d[k, 1], d[k, 0]) - m.heading, 2 * math.pi
-                )
-            psi_ref[k] = last
-        psi_ref = np.unwrap(psi_ref)
-        v_ref = step_len[: N + 1] / h
-        # linearization points z_bar_0 .. z_bar_N-1: the last prediction, or the state held
-        zbar = np.repeat(z0[None, :], N, axis=0)
-        if self._previous is not None:
-            t_prev, z_prev = self._previous
-            tp = t_prev + h * np.arange(N + 1)
-            for j in range(NZ):
-                zbar[:, j] = np.interp(times[:N], tp, z_prev[:, j])
-            zbar[:, :2] -= origin
-            zbar[0] = z0
-            zbar[:, 2] = m.heading + np.unwrap(
-                np.remainder(zbar[:, 2] - m.heading + math.pi, 2 * math.pi) - math.pi
-            )
+        targets = self._targets(m, origin, times)
+        zbar = self._linearization_points(m, z0, origin, times)
         f = self._drift(zbar)
         J = self._jacobian(zbar)
         fhat = np.array([0.0, 0.0, 0.0, *self.disturbance])
@@ -277,64 +254,12 @@ class MPCFollower(Controller):
         # z_1 = z_0 + h (f(z_0) + B u_0 + f_hat)
         offset = h * (f - np.einsum("kjc,kc->kj", J, zbar) + fhat)
         offset[0] = z0 + h * (f[0] + fhat)
-        # wheel spin rates and slips (the motor line's predicted back EMF)
-        omega0 = m.wheel_speed[:2]
-        v_wheel = wheel_centre_velocity(m, rover)[0, :2]
-        rim = rover.wheel_radius * omega0
-        slip = np.clip(1.0 - v_wheel / np.where(np.abs(rim) > 1e-6, rim, 1e-6), 0.0, 0.8)
-        kemf = rover.motor_back_emf * rover.gear_ratio
-        emf_gain = kemf / (rover.wheel_radius * (1.0 - slip))
         cap, direction = self.traction_cap(m)  # K1 now, held over the horizon
-        # the constraint matrix's values, in the entries' order
-        values = self._fixed.copy()
-        ka, ja, ca = self._a_index.T
-        values[self._a_entries] = -((ja == ca) + h * J[ka, ja, ca])
-        values[self._emf_entries] = emf_gain[self._emf_wheel] * self._emf_factor
-        values[self._dir_entries] = direction[self._dir_wheel]
-        Ax = values[self._perm]
-        lo = np.empty(self._n_rows)
-        hi = np.empty(self._n_rows)
-        lo[: N * NZ] = hi[: N * NZ] = offset.ravel()
-        base = N * NZ
-        for k in range(N):
-            r0 = base + 5 * k
-            if k == 0:
-                lo[r0 : r0 + 2] = -Ts - kemf * omega0
-                hi[r0 : r0 + 2] = Ts - kemf * omega0
-            else:
-                lo[r0 : r0 + 2] = -Ts
-                hi[r0 : r0 + 2] = Ts
-            lo[r0 + 2], hi[r0 + 2] = -Ts, Ts
-            lo[r0 + 3 : r0 + 5] = -np.inf
-            hi[r0 + 3 : r0 + 5] = cap
-        # the linear cost: state targets and the rate term's u_-1
-        target = np.zeros((N, NZ))
-        target[:, :2] = p_ref[1 : N + 1]
-        target[:, 2] = psi_ref[1 : N + 1]
-        target[:, 3] = v_ref[1 : N + 1]
+        values, lo, hi = self._constraints(m, J, offset, cap, direction)
         q = np.zeros(self._nx)
-        q[: N * NZ] = -2.0 * self._w_state * target.ravel()
-        q[N * NZ : N * NZ + NU] = -2.0 * (self.r_rate / Ts**2) * self._last_u
-        if self._solver is None:
-            rows, cols = self._rows_cols
-            A = sp.csc_matrix((values, (rows, cols)), shape=(self._n_rows, self._nx))
-            self._solver = osqp.OSQP()
-            self._solver.setup(
-                self._P,
-                q,
-                A,
-                lo,
-                hi,
-                verbose=False,
-                warm_starting=True,
-                polishing=True,
-                eps_abs=1e-4,
-                eps_rel=1e-5,
-                max_iter=self.max_iterations,
-            )
-        else:
-            self._solver.update(q=q, l=lo, u=hi, Ax=Ax)
-        result = self._solver.solve(raise_error=False)
+        q[: N * NZ] = -2.0 * self._w_state * targets.ravel()
+        q[N * NZ : N * NZ + NU] = -2.0 * (self.r_rate / rover.motor_stall_torque**2) * self._last_u
+        result = self._qp(values, q, lo, hi)
         self.iterations.append(int(result.info.iter))
         self.unsolved += int(result.info.status != "solved")
         x = result.x
@@ -353,6 +278,104 @@ class MPCFollower(Controller):
             self.plan = (z_pred, u.copy())
         self._last_u = self._torque.copy()
         return z_pred
+
+    def _targets(self, m, origin, times) -> np.ndarray:
+        """(N, NZ) state targets at the horizon's times: the reference's positions (relative
+        to ``origin``), its heading (unwrapped about the rover's) and its speed."""
+        N, h = self.horizon, self.step
+        p_ref = np.asarray(self.reference.position(times)) - origin
+        d = np.diff(p_ref, axis=0)
+        step_len = np.linalg.norm(d, axis=1)
+        psi_ref = np.empty(N + 1)
+        last = m.heading
+        for k in range(N + 1):
+            if step_len[k] > 1e-6:
+                last = m.heading + math.remainder(
+                    math.atan2(d[k, 1], d[k, 0]) - m.heading, 2 * math.pi
+                )
+            psi_ref[k] = last
+        psi_ref = np.unwrap(psi_ref)
+        v_ref = step_len[: N + 1] / h
+        target = np.zeros((N, NZ))
+        target[:, :2] = p_ref[1 : N + 1]
+        target[:, 2] = psi_ref[1 : N + 1]
+        target[:, 3] = v_ref[1 : N + 1]
+        return target
+
+    def _linearization_points(self, m, z0, origin, times) -> np.ndarray:
+        """z_bar_0 .. z_bar_N-1: the last prediction at this horizon's times, or the state
+        held."""
+        N, h = self.horizon, self.step
+        zbar = np.repeat(z0[None, :], N, axis=0)
+        if self._previous is not None:
+            t_prev, z_prev = self._previous
+            tp = t_prev + h * np.arange(N + 1)
+            for j in range(NZ):
+                zbar[:, j] = np.interp(times[:N], tp, z_prev[:, j])
+            zbar[:, :2] -= origin
+            zbar[0] = z0
+            zbar[:, 2] = m.heading + np.unwrap(
+                np.remainder(zbar[:, 2] - m.heading + math.pi, 2 * math.pi) - math.pi
+            )
+        return zbar
+
+    def _constraints(self, m, J, offset, cap, direction):
+        """The constraint matrix's values (in the entries' order) and the rows' bounds: the
+        dynamics (equalities), the motor line at the predicted back EMF, the differential's
+        stall torque and K1's traction cap."""
+        rover, N, h = self.rover, self.horizon, self.step
+        Ts = rover.motor_stall_torque
+        # wheel spin rates and slips (the motor line's predicted back EMF)
+        omega0 = m.wheel_speed[:2]
+        v_wheel = wheel_centre_velocity(m, rover)[0, :2]
+        rim = rover.wheel_radius * omega0
+        slip = np.clip(1.0 - v_wheel / np.where(np.abs(rim) > 1e-6, rim, 1e-6), 0.0, 0.8)
+        kemf = rover.motor_back_emf * rover.gear_ratio
+        emf_gain = kemf / (rover.wheel_radius * (1.0 - slip))
+        values = self._fixed.copy()
+        ka, ja, ca = self._a_index.T
+        values[self._a_entries] = -((ja == ca) + h * J[ka, ja, ca])
+        values[self._emf_entries] = emf_gain[self._emf_wheel] * self._emf_factor
+        values[self._dir_entries] = direction[self._dir_wheel]
+        lo = np.empty(self._n_rows)
+        hi = np.empty(self._n_rows)
+        lo[: N * NZ] = hi[: N * NZ] = offset.ravel()
+        base = N * NZ
+        for k in range(N):
+            r0 = base + 5 * k
+            if k == 0:
+                lo[r0 : r0 + 2] = -Ts - kemf * omega0
+                hi[r0 : r0 + 2] = Ts - kemf * omega0
+            else:
+                lo[r0 : r0 + 2] = -Ts
+                hi[r0 : r0 + 2] = Ts
+            lo[r0 + 2], hi[r0 + 2] = -Ts, Ts
+            lo[r0 + 3 : r0 + 5] = -np.inf
+            hi[r0 + 3 : r0 + 5] = cap
+        return values, lo, hi
+
+    def _qp(self, values, q, lo, hi):
+        """OSQP's result for this step: set up at the first step, then updated (warm)."""
+        if self._solver is None:
+            rows, cols = self._rows_cols
+            A = sp.csc_matrix((values, (rows, cols)), shape=(self._n_rows, self._nx))
+            self._solver = osqp.OSQP()
+            self._solver.setup(
+                self._P,
+                q,
+                A,
+                lo,
+                hi,
+                verbose=False,
+                warm_starting=True,
+                polishing=True,
+                eps_abs=1e-4,
+                eps_rel=1e-5,
+                max_iter=self.max_iterations,
+            )
+        else:
+            self._solver.update(q=q, l=lo, u=hi, Ax=values[self._perm])
+        return self._solver.solve(raise_error=False)
 
     def _fallback(self, m, cap) -> np.ndarray:
         """The last command within this step's limits (a QP without a solution)."""

@@ -230,7 +230,14 @@ def plan(
     if int(waypoints) != waypoints or waypoints < 1:
         raise ValueError(f"waypoints must be an integer >= 1, got {waypoints!r}")
     tic = time.perf_counter()
-    kwargs = dict(
+    problem = _problem(
+        start,
+        goal,
+        obstacles,
+        bounds,
+        terrain,
+        soil_map,
+        footprint,
         speed=speed,
         horizon=horizon,
         kappa=kappa,
@@ -242,103 +249,25 @@ def plan(
         start_speed=start_speed,
         accel=accel,
     )
-    if footprint is not None:
-        kwargs["footprint"] = footprint
-    if terrain is not None:
-        from terramj.planning.traversability import Traversability, traversability
-
-        if not isinstance(terrain, Traversability):  # a heightfield: its raster, once
-            terrain = traversability(terrain, soil_map, speed=speed)
-        kwargs["terrain"] = terrain
-    problem = PlanningProblem(start, goal, tuple(obstacles), bounds, **kwargs)
-    rng = np.random.default_rng(seed)
-    n_points = int(waypoints) + 1
-    stage1 = problem.static_only()
-
-    def global_swarm(cost, k, init, swarm_seed):
-        """One global swarm over k free points (stage 1, and stage 2's last resort)."""
-        lo, hi = _box(problem, k)
-        return swarm.minimize(
-            cost,
-            lo,
-            hi,
-            rule=method,
-            n_particles=n_particles,
-            iterations=iterations,
-            seed=swarm_seed,
-            init=init,
-            alpha0=_STEP.get(method, 0.2) if alpha0 is None else alpha0,
-            gamma=gamma,
-            chaos=chaos,
-            tol=tol,
-            patience=patience,
-        )
-
-    runs = []
-    for _ in range(int(restarts)):
-        init = _initial_swarm(problem, n_points, n_particles, rng, init_path)
-        runs.append(global_swarm(stage1.cost, n_points, init, int(rng.integers(2**31))))
-    result = min(runs, key=lambda r: r.cost)
-    path = _finish(problem, problem.paths_from(result.x[None])[0], snap)
-    history = [np.column_stack([result.history_cost, result.history_x[:, -2:]])]
-    iterations_run = sum(r.iterations for r in runs)
-    evaluations = sum(r.evaluations for r in runs)
-    if problem.moving:
-        static_path, tries = path, []
-        for _ in range(int(refine_attempts)):  # stage 2, a fresh swarm until one is safe
-            candidate, refined = _refine(
-                problem,
-                static_path,
-                method,
-                rng,
-                n_particles,
-                refine_iterations,
-                chaos,
-                tol,
-                patience,
-            )
-            if refined is None:  # no conflict with a moving obstacle
-                break
-            end = np.broadcast_to(candidate[-1], (refined.iterations, 2))
-            history.append(np.column_stack([refined.history_cost, end]))
-            iterations_run += refined.iterations
-            evaluations += refined.evaluations
-            tries.append((problem.evaluate(candidate, goal_leg=False)[0], candidate))
-            if tries[-1][0][3] == 0.0:
-                break
-        if tries and tries[-1][0][3] != 0.0:
-            # no local detour: swarms on the full cost, from the static path, with as many
-            # and twice as many free points
-            for k in (n_points, 2 * n_points):
-                swarm_seed = int(rng.integers(2**31))
-                init = _initial_swarm(problem, k, n_particles, rng, static_path, 0.05)
-                run = global_swarm(problem.cost, k, init, swarm_seed)
-                iterations_run += run.iterations
-                evaluations += run.evaluations
-                candidate = _finish(problem, problem.paths_from(run.x[None])[0], snap)
-                tries.append((problem.evaluate(candidate, goal_leg=False)[0], candidate))
-                if tries[-1][0][3] == 0.0:
-                    break
-        if tries:  # the first safe one, else the one that comes least close
-            path = min(tries, key=lambda c: (c[0][3] != 0.0, c[0][3]))[1]
-    cols = problem.evaluate(path, goal_leg=False)[0]
-    arc = arc_length(path)
-    times = problem.arrival_time(arc)
-    feasible = bool(cols[3] == 0.0)
-    out = PlanResult(
-        path,
-        times,
-        float(cols[0]),
-        iterations_run,
-        evaluations,
-        np.vstack(history),
-        float(arc[-1]),
-        float(cols[4]),
-        feasible,
+    search = _Search(
+        problem,
         method,
-        time.perf_counter() - tic,
+        np.random.default_rng(seed),
+        n_particles=n_particles,
+        iterations=iterations,
+        alpha0=_STEP.get(method, 0.2) if alpha0 is None else alpha0,
+        gamma=gamma,
+        chaos=chaos,
+        tol=tol,
+        patience=patience,
+        snap=snap,
     )
-    if not feasible and raise_on_failure:
+    n_points = int(waypoints) + 1
+    path = search.stage1(n_points, int(restarts), init_path)
+    if problem.moving:
+        path = search.stage2(path, n_points, int(refine_attempts), refine_iterations)
+    out = search.result(path, time.perf_counter() - tic)
+    if not out.feasible and raise_on_failure:
         raise PlanningError(
             f"no collision-free path found by {method}: the best path comes within "
             f"{out.min_clearance:.2f} m of an obstacle (required {problem.margin:.2f} m beyond "
@@ -346,6 +275,131 @@ def plan(
             best=out,
         )
     return out
+
+
+def _problem(start, goal, obstacles, bounds, terrain, soil_map, footprint, **kwargs):
+    """The PlanningProblem (E26) of ``plan``'s arguments; a heightfield ``terrain`` becomes
+    its traversability raster (P6), once."""
+    if footprint is not None:
+        kwargs["footprint"] = footprint
+    if terrain is not None:
+        from terramj.planning.traversability import Traversability, traversability
+
+        if not isinstance(terrain, Traversability):  # a heightfield: its raster, once
+            terrain = traversability(terrain, soil_map, speed=kwargs["speed"])
+        kwargs["terrain"] = terrain
+    return PlanningProblem(start, goal, tuple(obstacles), bounds, **kwargs)
+
+
+class _Search:
+    """``plan``'s two stages over one problem and one random stream, with what they cost
+    (iterations, evaluations) and the convergence history."""
+
+    def __init__(self, problem, method, rng, snap, **swarm_options):
+        self.problem, self.method, self.rng, self.snap = problem, method, rng, snap
+        self.options = swarm_options
+        self.history, self.iterations, self.evaluations = [], 0, 0
+
+    def _count(self, run) -> None:
+        self.iterations += run.iterations
+        self.evaluations += run.evaluations
+
+    def global_swarm(self, cost, k, init, swarm_seed):
+        """One global swarm over k free points (stage 1, and stage 2's last resort)."""
+        lo, hi = _box(self.problem, k)
+        o = self.options
+        return swarm.minimize(
+            cost,
+            lo,
+            hi,
+            rule=self.method,
+            n_particles=o["n_particles"],
+            iterations=o["iterations"],
+            seed=swarm_seed,
+            init=init,
+            alpha0=o["alpha0"],
+            gamma=o["gamma"],
+            chaos=o["chaos"],
+            tol=o["tol"],
+            patience=o["patience"],
+        )
+
+    def _finished(self, run) -> np.ndarray:
+        return _finish(self.problem, self.problem.paths_from(run.x[None])[0], self.snap)
+
+    def stage1(self, n_points, restarts, init_path) -> np.ndarray:
+        """The best of ``restarts`` global swarms on the static cost."""
+        problem, rng, n = self.problem, self.rng, self.options["n_particles"]
+        stage1 = problem.static_only()
+        runs = []
+        for _ in range(restarts):
+            init = _initial_swarm(problem, n_points, n, rng, init_path)
+            runs.append(self.global_swarm(stage1.cost, n_points, init, int(rng.integers(2**31))))
+        result = min(runs, key=lambda r: r.cost)
+        self.history.append(np.column_stack([result.history_cost, result.history_x[:, -2:]]))
+        for run in runs:
+            self._count(run)
+        return self._finished(result)
+
+    def _tried(self, tries, candidate) -> bool:
+        """Record ``candidate``; True if it keeps its clearance from every obstacle."""
+        tries.append((self.problem.evaluate(candidate, goal_leg=False)[0], candidate))
+        return tries[-1][0][3] == 0.0
+
+    def stage2(self, static_path, n_points, attempts, refine_iterations) -> np.ndarray:
+        """A detour around the moving obstacles: fresh local swarms until one is safe, else
+        global swarms on the full cost from the static path (K + 1, then 2 (K + 1) free
+        points); the first safe path, else the one that comes least close."""
+        problem, rng, o = self.problem, self.rng, self.options
+        tries = []
+        for _ in range(attempts):
+            candidate, refined = _refine(
+                problem,
+                static_path,
+                self.method,
+                rng,
+                o["n_particles"],
+                refine_iterations,
+                o["chaos"],
+                o["tol"],
+                o["patience"],
+            )
+            if refined is None:  # no conflict with a moving obstacle
+                break
+            end = np.broadcast_to(candidate[-1], (refined.iterations, 2))
+            self.history.append(np.column_stack([refined.history_cost, end]))
+            self._count(refined)
+            if self._tried(tries, candidate):
+                break
+        if tries and tries[-1][0][3] != 0.0:
+            for k in (n_points, 2 * n_points):
+                swarm_seed = int(rng.integers(2**31))
+                init = _initial_swarm(problem, k, o["n_particles"], rng, static_path, 0.05)
+                run = self.global_swarm(problem.cost, k, init, swarm_seed)
+                self._count(run)
+                if self._tried(tries, self._finished(run)):
+                    break
+        if not tries:
+            return static_path
+        return min(tries, key=lambda c: (c[0][3] != 0.0, c[0][3]))[1]
+
+    def result(self, path, seconds) -> PlanResult:
+        problem = self.problem
+        cols = problem.evaluate(path, goal_leg=False)[0]
+        arc = arc_length(path)
+        return PlanResult(
+            path,
+            problem.arrival_time(arc),
+            float(cols[0]),
+            self.iterations,
+            self.evaluations,
+            np.vstack(self.history),
+            float(arc[-1]),
+            float(cols[4]),
+            bool(cols[3] == 0.0),
+            self.method,
+            seconds,
+        )
 
 
 def replan(

@@ -146,6 +146,58 @@ def _decode(x, free, start: Soil) -> Soil:
     return start.replace(**changes)
 
 
+def _search_box(free) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) of the fitted coordinates: each parameter's BOUNDS, log-scaled for those of
+    LOG_PARAMETERS (a lower bound of 0 as log = -50)."""
+    lo = np.array(
+        [
+            math.log(BOUNDS[f][0])
+            if f in LOG_PARAMETERS and BOUNDS[f][0] > 0
+            else (-50.0 if f in LOG_PARAMETERS else BOUNDS[f][0])
+            for f in free
+        ]
+    )
+    hi = np.array([math.log(BOUNDS[f][1]) if f in LOG_PARAMETERS else BOUNDS[f][1] for f in free])
+    return lo, hi
+
+
+def _global_stage(residuals, z0, generations: int, seed: int) -> tuple[np.ndarray, int]:
+    """Differential evolution on the weighted sum of squares in the unit cube, the start in
+    its first population (seeded): the basin's point and the evaluations it took."""
+    popsize, n = 10, len(z0)
+    rng = np.random.default_rng(seed)
+    init = rng.uniform(0.0, 1.0, (popsize * n, n))
+    init[0] = z0
+    best = optimize.differential_evolution(
+        lambda z: 0.5 * float(np.sum(residuals(z) ** 2)),
+        [(0.0, 1.0)] * n,
+        seed=seed,
+        init=init,
+        maxiter=generations,
+        tol=1e-10,
+        polish=False,
+    )
+    return best.x, int(best.nfev)
+
+
+def _values_and_std(fit, free, x_fit, span) -> tuple[dict, dict]:
+    """The fitted parameters and their linearized standard deviations (the covariance in
+    the fitted coordinates, s^2 (J^T J)^+, mapped to the parameters)."""
+    dof = max(fit.fun.size - len(free), 1)
+    s2 = float(fit.fun @ fit.fun) / dof
+    try:
+        cov = s2 * np.linalg.pinv(fit.jac.T @ fit.jac)
+        std_x = np.sqrt(np.clip(np.diag(cov), 0.0, None)) * span
+    except np.linalg.LinAlgError:
+        std_x = np.full(len(free), np.nan)
+    values, std = {}, {}
+    for f, v, s in zip(free, x_fit, std_x):
+        value = math.exp(v) if f in LOG_PARAMETERS else float(v)
+        values[f] = value
+        std[f] = value * s if f in LOG_PARAMETERS else float(s)  # d exp(v) = exp(v) dv
+    return values, std
+
+
 def calibrate(
     trials: sw.Trials,
     wheel: tm.Wheel,
@@ -182,15 +234,7 @@ def calibrate(
     measured = np.concatenate([trials.measured[q] for q in keys])
     scale = np.concatenate([sigma[q] for q in keys])
     use = np.isfinite(measured)
-    lo = np.array(
-        [
-            math.log(BOUNDS[f][0])
-            if f in LOG_PARAMETERS and BOUNDS[f][0] > 0
-            else (-50.0 if f in LOG_PARAMETERS else BOUNDS[f][0])
-            for f in free
-        ]
-    )
-    hi = np.array([math.log(BOUNDS[f][1]) if f in LOG_PARAMETERS else BOUNDS[f][1] for f in free])
+    lo, hi = _search_box(free)
     span = hi - lo
     # the fit runs in z = (x - lo)/span, every parameter on [0, 1]
     z0 = np.clip((_encode(start, free) - lo) / span, 0.0, 1.0)
@@ -206,20 +250,7 @@ def calibrate(
 
     evaluations = 0
     if generations > 0:
-        popsize = 10
-        rng = np.random.default_rng(seed)
-        init = rng.uniform(0.0, 1.0, (popsize * len(free), len(free)))
-        init[0] = z0
-        best = optimize.differential_evolution(
-            lambda z: 0.5 * float(np.sum(residuals(z) ** 2)),
-            [(0.0, 1.0)] * len(free),
-            seed=seed,
-            init=init,
-            maxiter=int(generations),
-            tol=1e-10,
-            polish=False,
-        )
-        z0, evaluations = best.x, int(best.nfev)
+        z0, evaluations = _global_stage(residuals, z0, int(generations), seed)
     fit = optimize.least_squares(
         residuals,
         z0,
@@ -232,19 +263,7 @@ def calibrate(
     evaluations += int(fit.nfev)
     x_fit = lo + fit.x * span
     soil = dataclasses.replace(_decode(x_fit, free, start), name=name)
-    # linearized covariance in the fitted coordinates, mapped to the parameters
-    dof = max(fit.fun.size - len(free), 1)
-    s2 = float(fit.fun @ fit.fun) / dof
-    try:
-        cov = s2 * np.linalg.pinv(fit.jac.T @ fit.jac)
-        std_x = np.sqrt(np.clip(np.diag(cov), 0.0, None)) * span
-    except np.linalg.LinAlgError:
-        std_x = np.full(len(free), np.nan)
-    values, std = {}, {}
-    for f, v, s in zip(free, x_fit, std_x):
-        value = math.exp(v) if f in LOG_PARAMETERS else float(v)
-        values[f] = value
-        std[f] = value * s if f in LOG_PARAMETERS else float(s)  # d exp(v) = exp(v) dv
+    values, std = _values_and_std(fit, free, x_fit, span)
     p = sw.predict(soil, wheel, trials)
     err = sw.errors(p, trials, wheel)
     return Calibration(

@@ -75,86 +75,81 @@ def _draw_world(ax, world, t=0.0):
     ax.set_ylabel("Y (m)")
 
 
-def save_figures(result, out_dir) -> list[pathlib.Path]:
-    """Write every figure of ``result`` (an ExperimentResult) to ``out_dir``; their paths."""
-    out = pathlib.Path(out_dir)
-    world, log, plan = result.world, result.log, result.initial_plan
-    X, Y, j1, risk, combined = _fields(world, traversability=result.traversability)
-    t = log["t"]
-    paths = []
-
-    def save(fig, name):
-        path = out / f"{name}.png"
-        try:  # written aside, then moved into place
-            write_atomic(path, lambda p: fig.savefig(p, dpi=90, bbox_inches="tight", format="png"))
-        finally:
-            plt.close(fig)
-        paths.append(path)
-
+def _goal_cost(result, fields):
+    X, Y, j1, _, _ = fields
     fig, ax = plt.subplots(figsize=(6, 5))
     cs = ax.contourf(X, Y, j1, 30, cmap="viridis")
     fig.colorbar(cs, label="|X - X_g|^2 (m^2)")
     ax.set_title("Fig. 4: goal-distance cost field (J1 integrand)")
-    _draw_world(ax, world)
-    save(fig, FIGURES[0])
+    _draw_world(ax, result.world)
+    return fig
 
+
+def _risk_field(result, fields):
+    X, Y, _, risk, _ = fields
     fig, ax = plt.subplots(figsize=(6, 5))
     cs = ax.contourf(X, Y, risk, 30, cmap="magma")
     fig.colorbar(cs, label="sum exp(-kappa d^2)")
     ax.set_title("Fig. 5: obstacle risk field at t = 0 (J2 integrand)")
     ax.set_aspect("equal")
-    save(fig, FIGURES[1])
+    return fig
 
+
+def _combined_cost(result, fields):
+    X, Y, _, _, combined = fields
     fig, ax = plt.subplots(figsize=(6, 5))
     cs = ax.contour(X, Y, combined, 25, cmap="coolwarm")
     ax.clabel(cs, inline=True, fontsize=6)
     ax.set_title("Fig. 6: combined cost contours (w1 J1 + w2 J2, normalized)")
-    _draw_world(ax, world)
-    save(fig, FIGURES[2])
+    _draw_world(ax, result.world)
+    return fig
 
+
+def _planned_path(result, fields):
+    X, Y, _, risk, _ = fields
+    plan = result.initial_plan
     fig, ax = plt.subplots(figsize=(6, 5))
     ax.contourf(X, Y, risk, 30, cmap="magma", alpha=0.8)
-    _draw_world(ax, world)
+    _draw_world(ax, result.world)
     ax.plot(plan.waypoints[:, 0], plan.waypoints[:, 1], "c-o", lw=2, ms=4, label="CAPSO path")
     ax.legend(loc="upper left", fontsize=7)
     ax.set_title(f"Fig. 7: planned path ({plan.length:.1f} m) over the risk field")
-    save(fig, FIGURES[3])
+    return fig
 
+
+def _convergence(result, fields):
+    plan, goal = result.initial_plan, result.world.goal
     fig, axes = plt.subplots(3, 1, figsize=(6, 6), sharex=True)
     it = np.arange(1, len(plan.history) + 1)
     axes[0].plot(it, plan.history[:, 0])
     axes[0].set_ylabel("best cost")
     axes[1].plot(it, plan.history[:, 1])
-    axes[1].axhline(world.goal[0], color="k", ls="--", lw=0.8)
+    axes[1].axhline(goal[0], color="k", ls="--", lw=0.8)
     axes[1].set_ylabel("end X (m)")
     axes[2].plot(it, plan.history[:, 2])
-    axes[2].axhline(world.goal[1], color="k", ls="--", lw=0.8)
+    axes[2].axhline(goal[1], color="k", ls="--", lw=0.8)
     axes[2].set_ylabel("end Y (m)")
     axes[2].set_xlabel("CAPSO iteration")
     axes[0].set_title("Fig. 8: convergence of the best path's end")
-    save(fig, FIGURES[4])
+    return fig
 
+
+def _followed_path(result, fields):
+    log = result.log
     fig, ax = plt.subplots(figsize=(6, 5))
-    _draw_world(ax, world, t=float(t[-1]))
+    _draw_world(ax, result.world, t=float(log["t"][-1]))
     for k, ref in enumerate(result.references):
-        ax.plot(
-            ref.waypoints[:, 0],
-            ref.waypoints[:, 1],
-            "b--",
-            lw=1,
-            label="planned / re-planned" if k == 0 else None,
-        )
-    ax.plot(
-        log["tracking_point"][:, 0],
-        log["tracking_point"][:, 1],
-        "k-",
-        lw=1.5,
-        label="followed (tracking point)",
-    )
+        label = "planned / re-planned" if k == 0 else None
+        ax.plot(ref.waypoints[:, 0], ref.waypoints[:, 1], "b--", lw=1, label=label)
+    point = log["tracking_point"]
+    ax.plot(point[:, 0], point[:, 1], "k-", lw=1.5, label="followed (tracking point)")
     ax.legend(loc="upper left", fontsize=7)
     ax.set_title("Fig. 9: followed vs planned path")
-    save(fig, FIGURES[5])
+    return fig
 
+
+def _yaw_and_error(result, fields):
+    log, t = result.log, result.log["t"]
     err = log["tracking_point"] - log["reference"]
     fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
     axes[0].plot(t, log["yaw_rate"], label="r")
@@ -167,20 +162,28 @@ def save_figures(result, out_dir) -> list[pathlib.Path]:
     axes[1].set_xlabel("t (s)")
     axes[1].legend(fontsize=7)
     axes[0].set_title(f"Fig. 10: yaw rate and tracking error ({result.config.controller})")
-    save(fig, FIGURES[6])
+    return fig
 
-    soil_true = result.metrics["estimates"]
-    for name, key, label in ((FIGURES[7], "n_hat", "n"), (FIGURES[8], "c_hat", "c (Pa)")):
+
+def _estimate(key, label, number):
+    """The figure of the online estimate of ``key`` ("n" or "c") against the truth."""
+
+    def draw(result, fields):
+        t = result.log["t"]
         fig, ax = plt.subplots(figsize=(7, 3.5))
-        ax.plot(t, log[key], label="estimate")
-        truth = soil_true["n" if key == "n_hat" else "c"]["true"]
-        ax.axhline(truth, color="k", ls="--", label="true")
+        ax.plot(t, result.log[f"{key}_hat"], label="estimate")
+        ax.axhline(result.metrics["estimates"][key]["true"], color="k", ls="--", label="true")
         ax.set_xlabel("t (s)")
         ax.set_ylabel(label)
         ax.legend(fontsize=7)
-        ax.set_title(f"Fig. {11 if key == 'n_hat' else 12}: online estimate of {label.split()[0]}")
-        save(fig, name)
+        ax.set_title(f"Fig. {number}: online estimate of {key}")
+        return fig
 
+    return draw
+
+
+def _disturbance(result, fields):
+    log, t = result.log, result.log["t"]
     fig, ax = plt.subplots(figsize=(7, 3.5))
     band = 0.1 * result.disturbance.amplitude
     ax.fill_between(
@@ -192,8 +195,11 @@ def save_figures(result, out_dir) -> list[pathlib.Path]:
     ax.set_ylabel("lateral force (N)")
     ax.legend(fontsize=7)
     ax.set_title("Fig. 13: external disturbance and its estimate")
-    save(fig, FIGURES[9])
+    return fig
 
+
+def _slip_and_sinkage(result, fields):
+    log, t = result.log, result.log["t"]
     fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
     for k in range(4):
         axes[0].plot(t, log["slip"][:, k], lw=1, label=_WHEELS[k])
@@ -203,5 +209,37 @@ def save_figures(result, out_dir) -> list[pathlib.Path]:
     axes[1].set_xlabel("t (s)")
     axes[0].legend(fontsize=7, ncol=4)
     axes[0].set_title("Per-wheel slip and sinkage")
-    save(fig, FIGURES[10])
+    return fig
+
+
+#: What draws each figure of ``FIGURES``, in its order.
+_DRAWERS = (
+    _goal_cost,
+    _risk_field,
+    _combined_cost,
+    _planned_path,
+    _convergence,
+    _followed_path,
+    _yaw_and_error,
+    _estimate("n", "n", 11),
+    _estimate("c", "c (Pa)", 12),
+    _disturbance,
+    _slip_and_sinkage,
+)
+
+
+def save_figures(result, out_dir) -> list[pathlib.Path]:
+    """Write every figure of ``result`` (an ExperimentResult) to ``out_dir``; their paths.
+    Each is written aside and moved into place when complete."""
+    out = pathlib.Path(out_dir)
+    fields = _fields(result.world, traversability=result.traversability)
+    paths = []
+    for name, draw in zip(FIGURES, _DRAWERS, strict=True):
+        fig = draw(result, fields)
+        path = out / f"{name}.png"
+        try:
+            write_atomic(path, lambda p: fig.savefig(p, dpi=90, bbox_inches="tight", format="png"))
+        finally:
+            plt.close(fig)
+        paths.append(path)
     return paths

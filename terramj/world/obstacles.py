@@ -331,55 +331,74 @@ def make_world(
     lo, hi = (float(v) for v in speed)
     if not 0 <= lo <= hi or not math.isfinite(hi):
         raise ValueError(f"speed must be (min, max) with 0 <= min <= max, got {speed!r}")
-    rng = np.random.default_rng(seed)
     bounds = _pair("bounds", bounds)
-    keep = (tuple(start), tuple(goal))
-    obstacles, entrapments = [], []
+    placer = _Placer(np.random.default_rng(seed), bounds, (tuple(start), tuple(goal)), margin)
+    reference = layout == "reference"
+    field = (0.0, bounds[0], 0.0, bounds[1])
+    if reference:  # a cluster near the start, another midway
+        near = max(n_static // 2, 1) if n_static else 0
+        regions = [(8.0, 20.0, 8.0, 20.0)] * near + [(40.0, 62.0, 40.0, 62.0)] * (n_static - near)
+    else:
+        regions = [field] * n_static
+    obstacles = []
+    for region in regions:
+        c, r = placer.place(region, (1.0, 3.0) if reference else (1.5, 5.0))
+        shape = "cone" if placer.rng.uniform() < 0.3 else "cylinder"
+        obstacles.append(Obstacle(c, r, shape=shape))
+    region = (25.0, 80.0, 25.0, 80.0) if reference else field
+    for _ in range(n_moving):
+        obstacles.append(placer.moving(region, (lo, hi), horizon))
+    region = (20.0, 85.0, 20.0, 85.0) if reference else field
+    entrapments = []
+    for _ in range(n_entrapment):
+        c, r = placer.place(region, (2.5, 5.0))
+        entrapments.append(EntrapmentRegion(c, r, entrapment_soil))
+    return World(tuple(obstacles), tuple(entrapments), bounds, tuple(start), tuple(goal))
 
-    def sample(region, radius_range, placed, extra=1.0):
+
+class _Placer:
+    """Seeded placement of ``make_world``'s obstacles and regions: inside the field, clear
+    of the start and goal (``keep``) by ``margin`` m, and 1 m apart from what was placed."""
+
+    def __init__(self, rng, bounds, keep, margin):
+        self.rng, self.bounds, self.keep, self.margin = rng, bounds, keep, margin
+        self.placed = []
+
+    def sample(self, region, radius_range, extra=1.0):
+        """A centre and radius in ``region`` (x0, x1, y0, y1) that fits (not yet placed)."""
+        rng, bounds = self.rng, self.bounds
         for _ in range(2000):
             r = rng.uniform(*radius_range)
             c = (rng.uniform(region[0], region[1]), rng.uniform(region[2], region[3]))
             if not (r <= c[0] <= bounds[0] - r and r <= c[1] <= bounds[1] - r):
                 continue
-            if not _keeps_clear(keep, c, r, margin):
+            if not _keeps_clear(self.keep, c, r, self.margin):
                 continue
-            if any(math.dist(c, q) < r + qr + extra for q, qr in placed):
+            if any(math.dist(c, q) < r + qr + extra for q, qr in self.placed):
                 continue
             return c, r
         raise ValueError("could not place every obstacle: too many for the field")
 
-    placed = []
-    if layout == "reference":
-        near = max(n_static // 2, 1) if n_static else 0
-        regions = [(8.0, 20.0, 8.0, 20.0)] * near + [(40.0, 62.0, 40.0, 62.0)] * (n_static - near)
-    else:
-        regions = [(0.0, bounds[0], 0.0, bounds[1])] * n_static
-    for region in regions:
-        c, r = sample(region, (1.0, 3.0) if layout == "reference" else (1.5, 5.0), placed)
-        placed.append((c, r))
-        obstacles.append(Obstacle(c, r, shape=("cone" if rng.uniform() < 0.3 else "cylinder")))
-    t = np.linspace(0.0, horizon, int(horizon * 4) + 1)
-    for _ in range(n_moving):
+    def place(self, region, radius_range):
+        """:meth:`sample`, kept clear of by everything placed after it."""
+        c, r = self.sample(region, radius_range)
+        self.placed.append((c, r))
+        return c, r
+
+    def moving(self, region, speeds, horizon) -> Obstacle:
+        """A moving obstacle whose path keeps ``margin`` from the start and goal over
+        ``horizon`` s (speed drawn from ``speeds`` = (min, max) m/s, any heading)."""
+        t = np.linspace(0.0, horizon, int(horizon * 4) + 1)
+        rng = self.rng
         for _ in range(2000):
-            region = (
-                (25.0, 80.0, 25.0, 80.0) if layout == "reference" else (0, bounds[0], 0, bounds[1])
-            )
-            c, r = sample(region, (1.0, 2.0), placed)
+            c, r = self.sample(region, (1.0, 2.0))
             heading = rng.uniform(0, 2 * math.pi)
-            v = rng.uniform(lo, hi)
+            v = rng.uniform(*speeds)
             o = Obstacle(c, r, velocity=(v * math.cos(heading), v * math.sin(heading)))
-            path = o.position(t, bounds)
+            path = o.position(t, self.bounds)
             if all(
-                np.min(np.linalg.norm(path - np.asarray(p), axis=1)) >= r + margin for p in keep
+                np.min(np.linalg.norm(path - np.asarray(p), axis=1)) >= r + self.margin
+                for p in self.keep
             ):
-                obstacles.append(o)
-                break
-        else:
-            raise ValueError("could not place a moving obstacle clear of the start and goal")
-    for _ in range(n_entrapment):
-        region = (20.0, 85.0, 20.0, 85.0) if layout == "reference" else (0, bounds[0], 0, bounds[1])
-        c, r = sample(region, (2.5, 5.0), placed)
-        placed.append((c, r))
-        entrapments.append(EntrapmentRegion(c, r, entrapment_soil))
-    return World(tuple(obstacles), tuple(entrapments), bounds, tuple(start), tuple(goal))
+                return o
+        raise ValueError("could not place a moving obstacle clear of the start and goal")
