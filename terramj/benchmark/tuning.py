@@ -142,65 +142,26 @@ def tune(
     if not seeds:
         raise ValueError("seeds must name at least one training seed")
     backend = choose_backend(backend, address)
-    history = []
     started = time.perf_counter()
-    generations = budget // POPULATION - 1
-
-    def evaluate_population(_func, points):
-        points = [np.asarray(p, dtype=np.float64) for p in points]
-        gains = [gains_at(controller, p) for p in points]
-
-        def report(done, total):
-            if progress is not None:
-                runs = len(seeds)
-                progress(len(history) * runs + done, budget * runs)
-
-        values = objective(
-            controller,
-            gains,
-            seeds,
-            duration,
-            workers=workers,
-            backend=backend,
-            address=address,
-            progress=report,
-        )
-        for p, g, v in zip(points, gains, values, strict=True):
-            history.append({"point": p.tolist(), "gains": g, "objective": v})
-        return values
-
+    runner = dict(workers=workers, backend=backend, address=address)
+    history = _History(controller, budget, seeds, duration, runner, progress)
     init = qmc.LatinHypercube(d=len(space), seed=0).random(POPULATION)
     init[0] = default_point(controller)
-
-    def run_de():
-        return optimize.differential_evolution(
-            lambda u: math.nan,  # never called: the population map below evaluates
-            bounds=[(0.0, 1.0)] * len(space),
-            init=init,
-            maxiter=generations,
-            popsize=POPULATION,  # ignored with an init array; kept for the record
-            tol=0.0,
-            atol=0.0,
-            polish=False,
-            updating="deferred",
-            workers=evaluate_population,
-            seed=0,
-        )
-
+    generations = budget // POPULATION - 1
     if backend == "ray" and ((workers or 2) > 1 or address):
         with ray_session(worker_count(workers), address):
-            result = run_de()
+            result = _differential_evolution(history, init, generations)
     else:
-        result = run_de()
-    best = min(history, key=lambda h: h["objective"])
+        result = _differential_evolution(history, init, generations)
+    best = min(history.rows, key=lambda h: h["objective"])
     return {
         "controller": controller,
         "gains": best["gains"],
         "objective": best["objective"],
-        "default_objective": history[0]["objective"],
-        "default_gains": history[0]["gains"],
+        "default_objective": history.rows[0]["objective"],
+        "default_gains": history.rows[0]["gains"],
         "budget": budget,
-        "evaluations": len(history),
+        "evaluations": len(history.rows),
         "generations": generations,
         "optimizer": "scipy.optimize.differential_evolution (best1bin, deferred updating, "
         f"population {POPULATION}, seed 0, no polish)",
@@ -212,11 +173,59 @@ def tune(
             f"control_effort/(1 N^2 m^2); {FAILED_RUN} for a failed run",
         },
         "space": [dataclasses.asdict(g) for g in space],
-        "history": history,
+        "history": history.rows,
         "wall_time_s": time.perf_counter() - started,
         "scipy_message": str(result.message),
         "command": command,
     }
+
+
+class _History:
+    """Differential evolution's population map: each generation's objectives over the
+    executor, every evaluation recorded (its point, gains and objective) in order."""
+
+    def __init__(self, controller, budget, seeds, duration, runner, progress):
+        self.controller, self.budget, self.seeds, self.duration = (
+            controller,
+            budget,
+            seeds,
+            duration,
+        )
+        self.runner, self.progress = runner, progress
+        self.rows = []
+
+    def __call__(self, _func, points) -> list[float]:
+        points = [np.asarray(p, dtype=np.float64) for p in points]
+        gains = [gains_at(self.controller, p) for p in points]
+        runs, done_before = len(self.seeds), len(self.rows) * len(self.seeds)
+
+        def report(done, total):
+            if self.progress is not None:
+                self.progress(done_before + done, self.budget * runs)
+
+        values = objective(
+            self.controller, gains, self.seeds, self.duration, progress=report, **self.runner
+        )
+        for p, g, v in zip(points, gains, values, strict=True):
+            self.rows.append({"point": p.tolist(), "gains": g, "objective": v})
+        return values
+
+
+def _differential_evolution(history: _History, init, generations: int):
+    """T2: scipy's differential evolution from ``init``, the population map evaluating."""
+    return optimize.differential_evolution(
+        lambda u: math.nan,  # never called: the population map evaluates
+        bounds=[(0.0, 1.0)] * init.shape[1],
+        init=init,
+        maxiter=generations,
+        popsize=POPULATION,  # ignored with an init array; kept for the record
+        tol=0.0,
+        atol=0.0,
+        polish=False,
+        updating="deferred",
+        workers=history,
+        seed=0,
+    )
 
 
 def check_budget(budget) -> None:

@@ -29,6 +29,62 @@ def _write_failed(what, exc) -> RuntimeError:
     return RuntimeError(f"writing {what} failed: {write_error_reason(exc)}")
 
 
+class _Video:
+    """``run.mp4`` of a run, recorded as it goes: the frame callback of ``run_experiment``
+    (the recorder made, and rendering checked, at the first frame), written under a
+    temporary name until :meth:`keep`."""
+
+    def __init__(self, out: pathlib.Path, speed: float):
+        from terramj.util.outdir import atomic_path
+
+        self.out, self.speed, self.recorder = out, speed, None
+        self.part = atomic_path(out / "run.mp4")
+
+    def __call__(self, physics) -> None:
+        if self.recorder is None:
+            from terramj.viz.video import VideoRecorder, check_rendering
+
+            problem = check_rendering(physics)
+            if problem:
+                raise RuntimeError(problem)
+            self.recorder = VideoRecorder(self.part, physics, physics.world, speed=self.speed)
+        try:
+            self.recorder(physics)
+        except OSError as exc:  # ffmpeg stopped: a full disk, found at the frame
+            raise _write_failed("run.mp4", exc) from None
+
+    def close(self, finished: bool) -> None:
+        """Close the file; an unfinished run's video is kept, playable, under a name that
+        claims no success (``run.interrupted.mp4``)."""
+        if self.recorder is not None:
+            try:
+                self.recorder.close()
+            except OSError as exc:
+                self.part.unlink(missing_ok=True)
+                if finished:
+                    raise _write_failed("run.mp4", exc) from None
+        if not finished and self.part.exists():
+            os.replace(self.part, self.out / "run.interrupted.mp4")
+
+    def metrics(self):
+        """metrics.json's ``video`` entry (None: no video)."""
+        if self.recorder is None:
+            return None
+        return {
+            "path": "run.mp4",
+            "frames": self.recorder.frames,
+            "fps": 30,
+            "playback_speed": self.speed,
+        }
+
+    def keep(self) -> None:
+        if self.recorder is not None:
+            os.replace(self.part, self.out / "run.mp4")
+
+    def discard(self) -> None:
+        self.part.unlink(missing_ok=True)
+
+
 def run_job(out_dir, config, video=True, video_speed=2.0, stream=None, progress=None) -> dict:
     """Run ``config`` (an ExperimentConfig) into ``out_dir`` (claimed by the caller, see
     ``outdir.claim``); ``progress(done, total)`` as the run goes.
@@ -38,8 +94,6 @@ def run_job(out_dir, config, video=True, video_speed=2.0, stream=None, progress=
     ``run.interrupted.mp4``. metrics.json is written last and only on success.
     """
     from terramj.experiment import run_experiment
-    from terramj.util.outdir import atomic_path, write_atomic
-    from terramj.viz.figures import save_figures
     from terramj.viz.video import rendering_unavailable
 
     problem = rendering_unavailable() if video else None
@@ -47,27 +101,9 @@ def run_job(out_dir, config, video=True, video_speed=2.0, stream=None, progress=
         raise RuntimeError(problem)
     stream = stream or sys.stdout
     out = pathlib.Path(out_dir)
-    metrics_path = out / "metrics.json"
-    if metrics_path.exists():
-        metrics_path.unlink()  # never leave an old success next to a new attempt
-    video_path, video_part = out / "run.mp4", atomic_path(out / "run.mp4")
-    recorder = None
+    (out / "metrics.json").unlink(missing_ok=True)  # no old success next to a new attempt
+    recording = _Video(out, video_speed) if video else None
     wall0 = time.perf_counter()
-
-    def frames(physics):
-        nonlocal recorder
-        if recorder is None:
-            from terramj.viz.video import VideoRecorder, check_rendering
-
-            problem = check_rendering(physics)
-            if problem:
-                raise RuntimeError(problem)
-            recorder = VideoRecorder(video_part, physics, physics.world, speed=video_speed)
-        try:
-            recorder(physics)
-        except OSError as exc:  # ffmpeg stopped: a full disk, found at the frame
-            raise _write_failed("run.mp4", exc) from None
-
     duration = config.duration
     stream.write(
         f"plan       CAPSO on the {config.layout} layout (seed {config.seed}), then simulate "
@@ -76,47 +112,48 @@ def run_job(out_dir, config, video=True, video_speed=2.0, stream=None, progress=
     stream.flush()
     finished = False
     try:
-        result = run_experiment(config, frame_callback=frames if video else None, progress=progress)
+        result = run_experiment(config, frame_callback=recording, progress=progress)
         finished = True
     finally:
         if hasattr(progress, "close"):  # a bar ends its line before anything else is said
             progress.close()
-        if recorder is not None:
-            try:
-                recorder.close()
-            except OSError as exc:
-                video_part.unlink(missing_ok=True)
-                if finished:
-                    raise _write_failed("run.mp4", exc) from None
-        if not finished and video_part.exists():
-            # keep what was recorded, playable, under a name that claims no success
-            os.replace(video_part, out / "run.interrupted.mp4")
+        if recording is not None:
+            recording.close(finished)
+    metrics = _write_results(out, result, recording, wall0, stream)
+    _summary(stream, out, metrics)
+    return metrics
+
+
+def _write_results(out, result, recording, wall0, stream) -> dict:
+    """The figures, the video moved into place and, last, metrics.json."""
+    from terramj.util.outdir import write_atomic
+    from terramj.viz.figures import save_figures
+
     tic = time.perf_counter()
     try:
         figures = save_figures(result, out)
         metrics = dict(result.metrics)
         metrics["wall_time_s"] = time.perf_counter() - wall0
-        metrics["video"] = (
-            {"path": "run.mp4", "frames": recorder.frames, "fps": 30, "playback_speed": video_speed}
-            if recorder is not None
-            else None
-        )
+        metrics["video"] = recording.metrics() if recording is not None else None
         metrics["figures"] = [p.name for p in figures]
-        if recorder is not None:
-            os.replace(video_part, video_path)
+        if recording is not None:
+            recording.keep()
         text = json.dumps(metrics, indent=2, allow_nan=False)
-        write_atomic(metrics_path, lambda p: p.write_text(text))
+        write_atomic(out / "metrics.json", lambda p: p.write_text(text))
     except OSError as exc:
-        video_part.unlink(missing_ok=True)
+        if recording is not None:
+            recording.discard()
         raise _write_failed(f"the results into {out}", exc) from None
     stream.write(f"figures    {len(figures)} PNG files in {time.perf_counter() - tic:.1f} s\n")
-    m = metrics
+    return metrics
+
+
+def _summary(stream, out, m) -> None:
     stream.write(
         f"summary    {m['controller']} on {m['soil']}, seed {m['seed']}: goal "
         f"{'reached' if m['reached_goal'] else 'NOT reached'} in {m['sim_time_s']:.1f} s, "
         f"rms X {m['rms_x_m']:.3f} m, rms Y {m['rms_y_m']:.3f} m, collisions {m['collisions']}, "
         f"min clearance {m['min_clearance_m']:.2f} m, n {m['estimates']['n']['final']:.3f} "
         f"(true {m['estimates']['n']['true']}), wall {m['wall_time_s']:.1f} s\n"
-        f"wrote      {out}/metrics.json" + (", run.mp4" if recorder else "") + ", figures\n"
+        f"wrote      {out}/metrics.json" + (", run.mp4" if m["video"] else "") + ", figures\n"
     )
-    return metrics

@@ -120,6 +120,57 @@ def _press(surface, dx, dy, cx, cy, cz, thx, thy, travel, half_chord, R, b, rebo
                 surface[j, i] = level
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _soil_index(cx, cy, circles, raster, raster_cell):
+    """The soil row under (cx, cy): the first circular patch that holds it (rows 1...),
+    else the raster's cell, else the base soil (row 0)."""
+    for p in range(circles.shape[0]):
+        dx = cx - circles[p, 0]
+        dy = cy - circles[p, 1]
+        if dx * dx + dy * dy <= circles[p, 2] * circles[p, 2]:
+            return p + 1
+    ri = int(math.floor(cx / raster_cell))
+    rj = int(math.floor(cy / raster_cell))
+    if 0 <= ri < raster.shape[1] and 0 <= rj < raster.shape[0]:
+        return raster[rj, ri]
+    return 0
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _point_velocity(cvel, subtree_com, bid, root, cx, cy, cz):
+    """World velocity of the point (cx, cy, cz) of body ``bid``: cvel = [rot, lin] at its
+    root subtree's centre of mass."""
+    wx, wy, wz = cvel[bid, 0], cvel[bid, 1], cvel[bid, 2]
+    rx = cx - subtree_com[root, 0]
+    ry = cy - subtree_com[root, 1]
+    rz = cz - subtree_com[root, 2]
+    vx = cvel[bid, 3] + wy * rz - wz * ry
+    vy = cvel[bid, 4] + wz * rx - wx * rz
+    vz = cvel[bid, 5] + wx * ry - wy * rx
+    return vx, vy, vz
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _write_wrench(xfrc, bid, xipos, cx, cy, cz, frame, fx, fy, fz, torque, my_lat, mz_lat):
+    """The wheel's wrench at its body's centre of mass (xfrc_applied row ``bid``): fx t +
+    fz n + fy l at the axle centre c, plus the moment that places fy at its centroid,
+    (m_x t + m_z u) x l, and the axle torque (step 5 of the module doc)."""
+    tx, ty, tz, lx, ly, lz, nx, ny, nz, ux, uy, uz, ax, ay, az = frame
+    Fx_ = fx * tx + fz * nx + fy * lx
+    Fy_ = fx * ty + fz * ny + fy * ly
+    Fz_ = fx * tz + fz * nz + fy * lz
+    ox, oy, oz = cx - xipos[bid, 0], cy - xipos[bid, 1], cz - xipos[bid, 2]
+    mx_ = my_lat * tx + mz_lat * ux
+    my_ = my_lat * ty + mz_lat * uy
+    mz_ = my_lat * tz + mz_lat * uz
+    xfrc[bid, 0] = Fx_
+    xfrc[bid, 1] = Fy_
+    xfrc[bid, 2] = Fz_
+    xfrc[bid, 3] = oy * Fz_ - oz * Fy_ + my_ * lz - mz_ * ly - torque * ax
+    xfrc[bid, 4] = oz * Fx_ - ox * Fz_ + mz_ * lx - mx_ * lz - torque * ay
+    xfrc[bid, 5] = ox * Fy_ - oy * Fx_ + mx_ * ly - my_ * lx - torque * az
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _couple(
     bodies,
@@ -193,31 +244,13 @@ def _couple(
         if h > 0.999 * R:
             h = 0.999 * R
         # velocity of the axle centre: cvel = [rot, lin] at the root subtree com
-        root = roots[bid]
         wx, wy, wz = cvel[bid, 0], cvel[bid, 1], cvel[bid, 2]
-        rx = cx - subtree_com[root, 0]
-        ry = cy - subtree_com[root, 1]
-        rz = cz - subtree_com[root, 2]
-        vx = cvel[bid, 3] + wy * rz - wz * ry
-        vy = cvel[bid, 4] + wz * rx - wx * rz
-        vz = cvel[bid, 5] + wx * ry - wy * rx
+        vx, vy, vz = _point_velocity(cvel, subtree_com, bid, roots[bid], cx, cy, cz)
         v_long = vx * tx + vy * ty + vz * tz
         v_lat = vx * lx + vy * ly + vz * lz
         v_norm = vx * nx + vy * ny + vz * nz
         rim = R * (wx * ax + wy * ay + wz * az)
-        # soil under the wheel
-        row = 0
-        for p in range(circles.shape[0]):
-            dx = cx - circles[p, 0]
-            dy = cy - circles[p, 1]
-            if dx * dx + dy * dy <= circles[p, 2] * circles[p, 2]:
-                row = p + 1
-                break
-        if row == 0:  # the raster's soil where no patch holds the wheel
-            ri = int(math.floor(cx / raster_cell))
-            rj = int(math.floor(cy / raster_cell))
-            if 0 <= ri < raster.shape[1] and 0 <= rj < raster.shape[0]:
-                row = raster[rj, ri]
+        row = _soil_index(cx, cy, circles, raster, raster_cell)  # the soil under the wheel
         # shear-displacement states (C3): slip, sideslip and travel relax toward their
         # kinematic values over the relaxation length L; implicit Euler, stable for any dt
         L = relaxation if relaxation > 0.0 else RELAXATION_OVER_K * soil_rows[row, _K_COLUMN]
@@ -273,21 +306,8 @@ def _couple(
         my_lat *= direction * rolling
         mz_lat *= rolling
         fz = max(fz - damping * v_norm, 0.0)
-        # wrench at the body's centre of mass: fx t + fz n + fy l at the axle centre c, plus
-        # the moment that places fy at its centroid, (m_x t + m_z u) x l, and the torque
-        Fx_ = fx * tx + fz * nx + fy * lx
-        Fy_ = fx * ty + fz * ny + fy * ly
-        Fz_ = fx * tz + fz * nz + fy * lz
-        ox, oy, oz = cx - xipos[bid, 0], cy - xipos[bid, 1], cz - xipos[bid, 2]
-        mx_ = my_lat * tx + mz_lat * ux
-        my_ = my_lat * ty + mz_lat * uy
-        mz_ = my_lat * tz + mz_lat * uz
-        xfrc[bid, 0] = Fx_
-        xfrc[bid, 1] = Fy_
-        xfrc[bid, 2] = Fz_
-        xfrc[bid, 3] = oy * Fz_ - oz * Fy_ + my_ * lz - mz_ * ly - torque * ax
-        xfrc[bid, 4] = oz * Fx_ - ox * Fz_ + mz_ * lx - mx_ * lz - torque * ay
-        xfrc[bid, 5] = ox * Fy_ - oy * Fx_ + mx_ * ly - my_ * lx - torque * az
+        frame = (tx, ty, tz, lx, ly, lz, nx, ny, nz, ux, uy, uz, ax, ay, az)
+        _write_wrench(xfrc, bid, xipos, cx, cy, cz, frame, fx, fy, fz, torque, my_lat, mz_lat)
         state[k, 0] = h
         state[k, 1] = slip
         state[k, 2] = math.asin(sy)

@@ -24,7 +24,7 @@ from terramj.planning.trajectory import Reference, arc_length
 from terramj.util.names import unknown_name
 from terramj.world.obstacles import FIELD, surface_distance
 
-__all__ = ["plan", "replan", "PlanResult", "PlanningError", "METHODS"]
+__all__ = ["plan", "replan", "PlanOptions", "PlanResult", "PlanningError", "METHODS"]
 
 METHODS = ("capso", "apso", "pso", "pso_inertia")
 _STEP = {"capso": 0.1, "apso": 0.1}  # alpha0 of the global stage, per method
@@ -171,6 +171,56 @@ def _refine(problem, path, method, rng, n_particles, iterations, chaos, tol, pat
     return embed(result.x[None])[0], result
 
 
+@dataclasses.dataclass(frozen=True)
+class PlanOptions:
+    """``plan``'s keyword options.
+
+    waypoints: free waypoints K (plus the free end). n_particles, iterations: of each swarm.
+    restarts: independent global swarms (different seeds), the best one is kept.
+    refine_attempts: stage-2 swarms (fresh draws, ``refine_iterations`` each) tried, in turn,
+    until one finds a detour around the moving obstacles that keeps the clearance; if none
+    does, global swarms on the full cost warm-started from the static path (with K + 1, then
+    2 (K + 1) free points). speed: nominal travel speed (m/s) of the time parameterization;
+    start_speed (m/s) and accel (m/s^2): a rover that starts slower reaches it at accel
+    (re-planning on the move; None: at ``speed`` from t0 on). horizon, kappa, w1, w2,
+    w_length, footprint (None: the rover's), margin: E26's cost and clearance. chaos,
+    alpha0 (None: the rule's default), gamma, tol, patience: the swarm's update (E27-E31).
+    t0 (s): the plan's start time; init_path: a path to warm-start from; snap (m): the end
+    snapped onto the goal within it. terrain (a ``terramj.terrain.Heightfield``, or its
+    ``planning.traversability.Traversability`` computed once) and soil_map: the cost adds
+    their traversability (P6: slopes and soft soil add risk, slopes beyond the envelope's
+    climb limit are no-go). raise_on_failure: raise PlanningError for an unsafe best path.
+    """
+
+    waypoints: int = 3
+    n_particles: int = 40
+    iterations: int = 300
+    restarts: int = 6
+    refine_iterations: int = 150
+    refine_attempts: int = 3
+    speed: float = 1.0
+    horizon: float | None = None
+    kappa: float = 0.5
+    w1: float = 0.5
+    w2: float = 0.5
+    w_length: float = 1.0
+    footprint: float | None = None
+    margin: float = 0.5
+    chaos: str = "sinusoidal"
+    alpha0: float | None = None
+    gamma: float = 0.985
+    t0: float = 0.0
+    init_path: object = None
+    tol: float = 1e-7
+    patience: int = 80
+    snap: float = 0.5
+    raise_on_failure: bool = True
+    start_speed: float | None = None
+    accel: float | None = None
+    terrain: object = None
+    soil_map: object = None
+
+
 def plan(
     start: Sequence[float],
     goal: Sequence[float],
@@ -178,96 +228,63 @@ def plan(
     bounds: Sequence[float] = FIELD,
     method: str = "capso",
     seed: int = 0,
-    *,
-    waypoints: int = 3,
-    n_particles: int = 40,
-    iterations: int = 300,
-    restarts: int = 6,
-    refine_iterations: int = 150,
-    refine_attempts: int = 3,
-    speed: float = 1.0,
-    horizon: float | None = None,
-    kappa: float = 0.5,
-    w1: float = 0.5,
-    w2: float = 0.5,
-    w_length: float = 1.0,
-    footprint: float | None = None,
-    margin: float = 0.5,
-    chaos: str = "sinusoidal",
-    alpha0: float | None = None,
-    gamma: float = 0.985,
-    t0: float = 0.0,
-    init_path=None,
-    tol: float = 1e-7,
-    patience: int = 80,
-    snap: float = 0.5,
-    raise_on_failure: bool = True,
-    start_speed: float | None = None,
-    accel: float | None = None,
-    terrain=None,
-    soil_map=None,
+    **options,
 ) -> PlanResult:
     """The shortest safe path from ``start`` to ``goal`` (m) among ``obstacles``.
 
-    obstacles: :class:`terramj.world.obstacles.Obstacle` (static or moving) and
-    :class:`terramj.world.obstacles.EntrapmentRegion`. method: "capso" (default), "apso", "pso"
-    (E27-E28) or "pso_inertia" (E29). waypoints: free waypoints K (plus the free end).
-    restarts: independent global swarms (different seeds), the best one is kept.
-    refine_attempts: stage-2 swarms (fresh draws) tried, in turn, until one finds a detour
-    around the moving obstacles that keeps the clearance; if none does, global swarms on the
-    full cost warm-started from the static path (with K + 1, then 2 (K + 1) free points).
-    speed: nominal travel speed (m/s) of the time parameterization; start_speed (m/s) and
-    accel (m/s^2): a rover that starts slower reaches it at accel (re-planning on the move;
-    None: at ``speed`` from t0 on). terrain (a ``terramj.physics.terrain.Heightfield``, or its
-    ``planning.traversability.Traversability`` computed once) and soil_map:
-    the cost adds their traversability (P6: slopes and soft soil add risk, slopes beyond the
-    envelope's climb limit are no-go). Raises
-    :class:`PlanningError` if no path keeps ``footprint + margin`` m from every obstacle
-    (unless ``raise_on_failure`` is False, then ``.feasible`` says it).
+    obstacles: :class:`terramj.obstacles.Obstacle` (static or moving) and
+    :class:`terramj.obstacles.EntrapmentRegion`. method: "capso" (default), "apso", "pso"
+    (E27-E28) or "pso_inertia" (E29). options: :class:`PlanOptions` (ValueError naming an
+    unknown one). Raises :class:`PlanningError` if no path keeps ``footprint + margin`` m
+    from every obstacle (unless ``raise_on_failure`` is False, then ``.feasible`` says it).
     """
+    unknown = sorted(set(options) - {f.name for f in dataclasses.fields(PlanOptions)})
+    if unknown:
+        raise ValueError(f"unknown plan option(s) {', '.join(unknown)}; see PlanOptions")
+    o = PlanOptions(**options)
     if method not in METHODS:
         raise ValueError(unknown_name("method", method, METHODS))
-    if int(waypoints) != waypoints or waypoints < 1:
-        raise ValueError(f"waypoints must be an integer >= 1, got {waypoints!r}")
+    if int(o.waypoints) != o.waypoints or o.waypoints < 1:
+        raise ValueError(f"waypoints must be an integer >= 1, got {o.waypoints!r}")
     tic = time.perf_counter()
     problem = _problem(
         start,
         goal,
         obstacles,
         bounds,
-        terrain,
-        soil_map,
-        footprint,
-        speed=speed,
-        horizon=horizon,
-        kappa=kappa,
-        w1=w1,
-        w2=w2,
-        w_length=w_length,
-        margin=margin,
-        t0=t0,
-        start_speed=start_speed,
-        accel=accel,
+        o.terrain,
+        o.soil_map,
+        o.footprint,
+        speed=o.speed,
+        horizon=o.horizon,
+        kappa=o.kappa,
+        w1=o.w1,
+        w2=o.w2,
+        w_length=o.w_length,
+        margin=o.margin,
+        t0=o.t0,
+        start_speed=o.start_speed,
+        accel=o.accel,
     )
     search = _Search(
         problem,
         method,
         np.random.default_rng(seed),
-        n_particles=n_particles,
-        iterations=iterations,
-        alpha0=_STEP.get(method, 0.2) if alpha0 is None else alpha0,
-        gamma=gamma,
-        chaos=chaos,
-        tol=tol,
-        patience=patience,
-        snap=snap,
+        n_particles=o.n_particles,
+        iterations=o.iterations,
+        alpha0=_STEP.get(method, 0.2) if o.alpha0 is None else o.alpha0,
+        gamma=o.gamma,
+        chaos=o.chaos,
+        tol=o.tol,
+        patience=o.patience,
+        snap=o.snap,
     )
-    n_points = int(waypoints) + 1
-    path = search.stage1(n_points, int(restarts), init_path)
+    n_points = int(o.waypoints) + 1
+    path = search.stage1(n_points, int(o.restarts), o.init_path)
     if problem.moving:
-        path = search.stage2(path, n_points, int(refine_attempts), refine_iterations)
+        path = search.stage2(path, n_points, int(o.refine_attempts), o.refine_iterations)
     out = search.result(path, time.perf_counter() - tic)
-    if not out.feasible and raise_on_failure:
+    if not out.feasible and o.raise_on_failure:
         raise PlanningError(
             f"no collision-free path found by {method}: the best path comes within "
             f"{out.min_clearance:.2f} m of an obstacle (required {problem.margin:.2f} m beyond "
