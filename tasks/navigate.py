@@ -13,7 +13,7 @@ from terramj.tasks.common import RoverTask, environment, seeded
 from terramj.tasks.constants import GOAL_RADIUS, PLACEMENT_HORIZON
 from terramj.tasks.scene import make_physics
 from terramj.util.names import check_name
-from terramj.util.seeds import derive
+from terramj.util.seeds import terrain_seed
 from terramj.world import obstacles as obstacles_lib
 
 __all__ = ["Navigate", "navigate_static", "navigate_dynamic", "navigate_terrain"]
@@ -93,8 +93,9 @@ def _navigate(
     """The navigate environment: ``world``, or one made by ``obstacles.make_world`` from
     ``layout`` (its layout, n_static, n_moving, n_entrapment, speed, entrapment_soil and
     placement_horizon) seeded from ``random``; on ``terrain``: a ``terrain.Ground``, or a
-    procedural kind built from the same draw (``seeds.derive(seed, "terrain")``), so one seed
-    gives one world and one terrain wherever it is used."""
+    procedural kind from ``seeds.terrain_seed`` (one rule: one seed gives one world and one
+    terrain here and in the closed loop, which builds its scenario through this task)."""
+    given = random
     random = seeded(random)
     procedural = isinstance(terrain, str) and terrain in KINDS
     seed = int(random.randint(2**31)) if world is None or procedural else None
@@ -109,7 +110,7 @@ def _navigate(
         raise ValueError(f"world must be a terramj.obstacles.World, got {type(world).__name__}")
     if procedural:
         terrain = Heightfield.procedural(
-            derive(seed, "terrain"), kind=terrain, relief=relief, resolution=resolution
+            terrain_seed(given, seed), kind=terrain, relief=relief, resolution=resolution
         )
     task = Navigate(world, soil=soil, max_obstacles=max_obstacles, random=random)
     return environment(

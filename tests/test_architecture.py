@@ -164,3 +164,59 @@ def test_importing_the_physics_loads_no_simulator_framework_nor_renderer():
     code = "import sys, terramj.tasks; print('dm_control' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "True"
+
+
+def _sizes():
+    """(long functions, long modules) of terramj: a function over 80 lines (a compiled
+    kernel: 150), a module over 500 lines (a command-line module: 400)."""
+    functions, modules = [], []
+    for name, path in _modules().items():
+        text = path.read_text()
+        lines = text.count("\n")
+        if lines > (400 if name.startswith("terramj.cli") else 500):
+            modules.append((name, lines))
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                length = node.end_lineno - node.lineno + 1
+                compiled = any("jit" in ast.unparse(d) for d in node.decorator_list)
+                if length > (150 if compiled else 80):
+                    functions.append((name, node.name, length))
+    return functions, modules
+
+
+def test_functions_and_modules_stay_within_their_sizes():
+    functions, modules = _sizes()
+    assert functions == []
+    assert modules == []
+
+
+def test_one_seed_gives_one_world_and_terrain_in_the_task_and_the_closed_loop():
+    """The closed loop on procedural hills builds the world and the terrain the task of the
+    same seed builds (one derivation, in the task), and navigate_terrain the same terrain."""
+    import numpy as np
+
+    from terramj import tasks
+    from terramj.experiment import run_experiment
+
+    seed = 5
+    result = run_experiment(seed=seed, terrain="hills", duration=0.1, n_moving=0)
+    env = tasks.load(
+        "rover",
+        "navigate_dynamic",
+        task_kwargs={"random": seed, "layout": "reference", "n_moving": 0, "terrain": "hills"},
+    )
+    assert result.world == env.physics.world
+    terrain = tasks.load(
+        "rover", "navigate_terrain", task_kwargs={"random": seed, "layout": "reference"}
+    ).physics.ground
+    assert np.array_equal(terrain.heights, env.physics.ground.heights)
+    from terramj.experiment import ExperimentConfig
+    from terramj.physics.soil import get
+    from terramj.planning.traversability import traversability
+
+    planned = traversability(terrain, get("seed_sand"), speed=ExperimentConfig().speed)
+    assert np.array_equal(result.traversability.slope_deg, planned.slope_deg)
+    other = tasks.load(
+        "rover", "navigate_terrain", task_kwargs={"random": seed + 1, "layout": "reference"}
+    ).physics.ground
+    assert not np.array_equal(other.heights, terrain.heights)

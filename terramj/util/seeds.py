@@ -1,5 +1,5 @@
 """Seeds: the one check every entry point makes of a seed (numpy's RandomState takes
-integers in [0, 2**32)), and the one derivation of a component's seed from a world's."""
+integers in [0, 2**32)), and the one rule for a scenario's terrain seed."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import zlib
 
 import numpy as np
 
-__all__ = ["SEED_LIMIT", "check_seed", "derive"]
+__all__ = ["SEED_LIMIT", "check_seed", "terrain_seed"]
 
 SEED_LIMIT = 2**32
 
@@ -24,9 +24,11 @@ def check_seed(value, field: str = "seed") -> int:
     return int(value)
 
 
-def derive(seed: int, component: str) -> int:
-    """The seed (in [0, 2**31)) of ``component`` (e.g. "terrain") of the world seeded by
-    ``seed``: a function of the two alone, so every entry point that derives it from the
-    same seed builds the same component, independent of the others."""
-    state = np.random.SeedSequence([check_seed(seed), zlib.crc32(component.encode())])
+def terrain_seed(given, world_seed: int) -> int:
+    """The seed of a scenario's procedural terrain: the scenario's own seed where it was
+    given as an integer (``terramj run --seed N`` builds ``Heightfield.procedural(N)``),
+    else (a RandomState, or None) one derived from its world's seed."""
+    if given is not None and not isinstance(given, np.random.RandomState):
+        return check_seed(given, "random")
+    state = np.random.SeedSequence([check_seed(world_seed), zlib.crc32(b"terrain")])
     return int(state.generate_state(1)[0] >> 1)
