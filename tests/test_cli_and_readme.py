@@ -43,12 +43,12 @@ def test_python_dash_m_runs():
     assert "b = 0.2 m" in out
 
 
-def test_readme_table_is_what_soils_prints(capsys):
+def test_the_documented_table_is_what_soils_prints(capsys):
     main(["soils"])
     printed = capsys.readouterr().out.splitlines()
-    readme = (ROOT / "README.md").read_text()
+    documented = (ROOT / "docs" / "wheel-soil.md").read_text()
     for line in printed[3:]:
-        assert line in readme
+        assert line in documented
 
 
 def test_ci_runs_the_readme_quick_start():
@@ -157,6 +157,15 @@ def test_every_cited_document_is_in_the_repository():
     assert "docs/model.md" in cited
     missing = sorted(c for c in cited if not (ROOT / c).exists())
     assert not missing, missing
+
+
+def test_the_readme_is_a_front_page_that_links_every_manual_page():
+    readme = (ROOT / "README.md").read_text()
+    assert readme.count("\n") < 250
+    pages = sorted(p.name for p in (ROOT / "docs").glob("*.md"))
+    assert len(pages) >= 8
+    for page in pages:
+        assert f"(docs/{page})" in readme, page
 
 
 def test_every_cited_equation_is_defined_in_the_model_document():
