@@ -11,6 +11,7 @@ from terramj.util.seeds import SEED_LIMIT
 
 __all__ = [
     "choice",
+    "name_option",
     "names",
     "positive_int",
     "positive_float",
@@ -33,6 +34,18 @@ def choice(valid, what):
         return text
 
     return parse
+
+
+def name_option(parser, flag: str, valid, default: str) -> None:
+    """``flag`` NAME: one of ``valid`` (the flag's name is what it is: --soil, a soil)."""
+    what = flag.lstrip("-")
+    parser.add_argument(
+        flag,
+        type=choice(list(valid), what),
+        default=default,
+        metavar="NAME",
+        help=f"one of {', '.join(valid)} (default {default})",
+    )
 
 
 def names(valid, what, resolve=None):

@@ -39,28 +39,10 @@ def add_parser(sub) -> None:
     run.add_argument(
         "--force", action="store_true", help="replace the results of an earlier run in --out"
     )
-    run.add_argument(
-        "--soil",
-        type=types.choice(list(PRESETS), "soil"),
-        default="seed_sand",
-        metavar="NAME",
-        help=f"one of {', '.join(PRESETS)} (default seed_sand)",
-    )
-    run.add_argument(
-        "--controller",
-        type=types.choice(list(CONTROLLERS), "controller"),
-        default="eismc_rbf",
-        metavar="NAME",
-        help=f"one of {', '.join(CONTROLLERS)} (default eismc_rbf)",
-    )
+    types.name_option(run, "--soil", PRESETS, "seed_sand")
+    types.name_option(run, "--controller", CONTROLLERS, "eismc_rbf")
     run.add_argument("--seed", type=types.seed, default=0, help="0 to 2**32 - 1 (default 0)")
-    run.add_argument(
-        "--layout",
-        type=types.choice(list(LAYOUTS), "layout"),
-        default="reference",
-        metavar="NAME",
-        help=f"one of {', '.join(LAYOUTS)} (default reference)",
-    )
+    types.name_option(run, "--layout", LAYOUTS, "reference")
     run.add_argument(
         "--duration",
         type=types.duration,

@@ -173,19 +173,17 @@ def _refine(problem, path, method, rng, n_particles, iterations, chaos, tol, pat
 
 @dataclasses.dataclass(frozen=True)
 class PlanOptions:
-    """``plan``'s keyword options.
+    """``plan``'s search options; every other keyword is one of the cost's
+    (:class:`~terramj.planning.cost.PlanningProblem`: speed, horizon, kappa, w1, w2, w_length,
+    footprint, margin, t0, start_speed, accel, ...).
 
     waypoints: free waypoints K (plus the free end). n_particles, iterations: of each swarm.
     restarts: independent global swarms (different seeds), the best one is kept.
     refine_attempts: stage-2 swarms (fresh draws, ``refine_iterations`` each) tried, in turn,
     until one finds a detour around the moving obstacles that keeps the clearance; if none
     does, global swarms on the full cost warm-started from the static path (with K + 1, then
-    2 (K + 1) free points). speed: nominal travel speed (m/s) of the time parameterization;
-    start_speed (m/s) and accel (m/s^2): a rover that starts slower reaches it at accel
-    (re-planning on the move; None: at ``speed`` from t0 on). horizon, kappa, w1, w2,
-    w_length, footprint (None: the rover's), margin: E26's cost and clearance. chaos,
-    alpha0 (None: the rule's default), gamma, tol, patience: the swarm's update (E27-E31).
-    t0 (s): the plan's start time; init_path: a path to warm-start from; snap (m): the end
+    2 (K + 1) free points). chaos, alpha0 (None: the rule's default), gamma, tol, patience:
+    the swarm's update (E27-E31). init_path: a path to warm-start from; snap (m): the end
     snapped onto the goal within it. terrain (a ``terramj.terrain.Heightfield``, or its
     ``planning.traversability.Traversability`` computed once) and soil_map: the cost adds
     their traversability (P6: slopes and soft soil add risk, slopes beyond the envelope's
@@ -198,27 +196,24 @@ class PlanOptions:
     restarts: int = 6
     refine_iterations: int = 150
     refine_attempts: int = 3
-    speed: float = 1.0
-    horizon: float | None = None
-    kappa: float = 0.5
-    w1: float = 0.5
-    w2: float = 0.5
-    w_length: float = 1.0
-    footprint: float | None = None
-    margin: float = 0.5
     chaos: str = "sinusoidal"
     alpha0: float | None = None
     gamma: float = 0.985
-    t0: float = 0.0
     init_path: object = None
     tol: float = 1e-7
     patience: int = 80
     snap: float = 0.5
     raise_on_failure: bool = True
-    start_speed: float | None = None
-    accel: float | None = None
     terrain: object = None
     soil_map: object = None
+
+
+#: The cost's keywords ``plan`` passes on (PlanningProblem's fields but the call's own).
+_COST_OPTIONS = tuple(
+    f.name
+    for f in dataclasses.fields(PlanningProblem)
+    if f.name not in ("start", "goal", "obstacles", "bounds", "terrain")
+)
 
 
 def plan(
@@ -238,34 +233,21 @@ def plan(
     unknown one). Raises :class:`PlanningError` if no path keeps ``footprint + margin`` m
     from every obstacle (unless ``raise_on_failure`` is False, then ``.feasible`` says it).
     """
-    unknown = sorted(set(options) - {f.name for f in dataclasses.fields(PlanOptions)})
+    search_fields = {f.name for f in dataclasses.fields(PlanOptions)}
+    unknown = sorted(set(options) - search_fields - set(_COST_OPTIONS))
     if unknown:
-        raise ValueError(f"unknown plan option(s) {', '.join(unknown)}; see PlanOptions")
-    o = PlanOptions(**options)
+        raise ValueError(
+            f"unknown plan option(s) {', '.join(unknown)}; valid: "
+            f"{', '.join(sorted(search_fields | set(_COST_OPTIONS)))}"
+        )
+    o = PlanOptions(**{k: v for k, v in options.items() if k in search_fields})
+    cost = {k: v for k, v in options.items() if k not in search_fields}
     if method not in METHODS:
         raise ValueError(unknown_name("method", method, METHODS))
     if int(o.waypoints) != o.waypoints or o.waypoints < 1:
         raise ValueError(f"waypoints must be an integer >= 1, got {o.waypoints!r}")
     tic = time.perf_counter()
-    problem = _problem(
-        start,
-        goal,
-        obstacles,
-        bounds,
-        o.terrain,
-        o.soil_map,
-        o.footprint,
-        speed=o.speed,
-        horizon=o.horizon,
-        kappa=o.kappa,
-        w1=o.w1,
-        w2=o.w2,
-        w_length=o.w_length,
-        margin=o.margin,
-        t0=o.t0,
-        start_speed=o.start_speed,
-        accel=o.accel,
-    )
+    problem = _problem(start, goal, obstacles, bounds, o.terrain, o.soil_map, **cost)
     search = _Search(
         problem,
         method,
@@ -294,18 +276,19 @@ def plan(
     return out
 
 
-def _problem(start, goal, obstacles, bounds, terrain, soil_map, footprint, **kwargs):
+def _problem(start, goal, obstacles, bounds, terrain, soil_map, **cost):
     """The PlanningProblem (E26) of ``plan``'s arguments; a heightfield ``terrain`` becomes
     its traversability raster (P6), once."""
-    if footprint is not None:
-        kwargs["footprint"] = footprint
+    if cost.get("footprint", 0.0) is None:  # None: the rover's
+        del cost["footprint"]
     if terrain is not None:
         from terramj.planning.traversability import Traversability, traversability
 
         if not isinstance(terrain, Traversability):  # a heightfield: its raster, once
-            terrain = traversability(terrain, soil_map, speed=kwargs["speed"])
-        kwargs["terrain"] = terrain
-    return PlanningProblem(start, goal, tuple(obstacles), bounds, **kwargs)
+            speed = cost.get("speed", PlanningProblem.speed)
+            terrain = traversability(terrain, soil_map, speed=speed)
+        cost["terrain"] = terrain
+    return PlanningProblem(start, goal, tuple(obstacles), bounds, **cost)
 
 
 class _Search:
