@@ -75,10 +75,11 @@ class RoverTask(base.Task):
 
 def _time_limit(time_limit) -> float:
     """``time_limit`` in s, checked: > 0 (inf: no limit); 0, negatives and nan are refused."""
-    try:
-        limit = float(time_limit)
-    except (TypeError, ValueError):
-        raise ValueError(f"time_limit must be a number of seconds, got {time_limit!r}") from None
+    if isinstance(time_limit, (bool, str, bytes)) or not isinstance(
+        time_limit, (int, float, np.integer, np.floating)
+    ):
+        raise ValueError(f"time_limit must be a number of seconds, got {time_limit!r}")
+    limit = float(time_limit)
     if not limit > 0:  # nan would never end
         raise ValueError(f"time_limit must be > 0 s (or inf), got {time_limit!r}")
     return limit

@@ -209,6 +209,10 @@ def test_an_interrupted_compare_leaves_no_worker_behind(tmp_path, backend):
     err = "".join(chunks)
     assert proc.returncode == 143, err[-1000:]
     assert not (out / "comparison.json").exists()
+    # every run that finished is kept, and the message says how many
+    kept = (out / "runs.jsonl").read_text().splitlines()
+    assert len(kept) >= 1
+    assert re.search(rf"{len(kept)} finished runs kept in .*runs.jsonl; --resume", err), err
     time.sleep(1.0)
     mine = str(out).encode()
     left = []
@@ -220,3 +224,45 @@ def test_an_interrupted_compare_leaves_no_worker_behind(tmp_path, backend):
         except OSError:
             continue
     assert not left, left
+
+
+def _strip_timings(comparison):
+    c = json.loads(json.dumps(comparison))
+    for run in c["runs"]:
+        for field in TIMING_FIELDS:
+            run.pop(field)
+    for block in c["conditions"].values():
+        for entry in block["controllers"].values():
+            for field in TIMING_FIELDS:
+                entry.pop(field, None)
+    return c
+
+
+def test_an_interrupted_then_resumed_comparison_equals_an_uninterrupted_one(tmp_path):
+    """Interrupted after two of four runs, the journal holds those two; resumed, only the
+    other two run and the comparison is the uninterrupted one's (timings aside)."""
+    from terramj.benchmark.journal import Journal
+
+    kwargs = dict(
+        conditions=("nominal",),
+        controllers=("eismc_rbf", "kanayama"),
+        seeds=(0, 1),
+        extra={"duration": 1.0},
+        workers=1,
+    )
+    whole = run_comparison(progress=lambda *a: None, **kwargs)
+
+    def stop_after_two(done, total):
+        if done == 2:
+            raise KeyboardInterrupt
+
+    journal = Journal(tmp_path / "runs.jsonl")
+    with pytest.raises(KeyboardInterrupt):
+        run_comparison(progress=stop_after_two, journal=journal, **kwargs)
+    assert len((tmp_path / "runs.jsonl").read_text().splitlines()) == 2
+    resumed = Journal(tmp_path / "runs.jsonl", resume=True)
+    assert resumed.resumed == 2
+    ran = []
+    again = run_comparison(progress=lambda d, t: ran.append(d), journal=resumed, **kwargs)
+    assert ran == [2, 3, 4]  # the two kept, then only the two missing runs
+    assert _strip_timings(again) == _strip_timings(whole)

@@ -126,3 +126,29 @@ def test_tuned_gains_beat_the_defaults_on_the_training_objective():
     assert math.isclose(tuned, doc["objective"], rel_tol=1e-9)
     assert math.isclose(default, doc["default_objective"], rel_tol=1e-6)
     assert tuned < 0.9 * default
+
+
+@pytest.mark.slow
+def test_an_interrupted_then_resumed_tuning_equals_an_uninterrupted_one(tmp_path):
+    """The journal keeps every training run; a resumed tuning reruns none of them and
+    writes the uninterrupted tuning (its wall time aside)."""
+    from terramj.benchmark.journal import Journal
+
+    kwargs = dict(seeds=(100,), duration=0.3, workers=1)
+    whole = tuning.tune("kanayama", 16, **kwargs)
+    calls = []
+
+    def stop(done, total):
+        calls.append(done)
+        if len(calls) == 5:
+            raise KeyboardInterrupt
+
+    journal = Journal(tmp_path / "t.runs.jsonl")
+    with pytest.raises(KeyboardInterrupt):
+        tuning.tune("kanayama", 16, progress=stop, journal=journal, **kwargs)
+    assert len(journal.done) == 5
+    resumed = tuning.tune(
+        "kanayama", 16, journal=Journal(tmp_path / "t.runs.jsonl", resume=True), **kwargs
+    )
+    whole.pop("wall_time_s"), resumed.pop("wall_time_s")
+    assert json.dumps(resumed) == json.dumps(whole)

@@ -117,6 +117,7 @@ def run_comparison(
     backend: str | None = None,
     address: str | None = None,
     gains: str = "tuned",
+    journal=None,
 ) -> dict:
     """Every (condition, controller, seed) run and the statistics. ``workers``: processes
     (default: the machine's cores; 1: every run in this process); ``backend``: "ray" (a local
@@ -124,10 +125,11 @@ def run_comparison(
     local process pool); default Ray where it is installed. ``extra``: ExperimentConfig fields
     for every run (layout, duration, ...). ``gains``: "tuned" (each controller's shipped
     ``terramj tune`` result, where there is one) or "default". ``progress(done,
-    total)`` after each run."""
+    total)`` after each run. ``journal``: a ``benchmark.journal.Journal`` recording each
+    finished run (and holding those an interrupted comparison finished)."""
     fields = {n: {**(extra or {}), **_gains(n, gains)} for n in controllers}  # read once
     tasks = [(c, n, int(s), fields[n]) for c in conditions for n in controllers for s in seeds]
-    runs = run_tasks(run_one, tasks, workers, backend, address, progress)
+    runs = run_tasks(run_one, tasks, workers, backend, address, progress, journal)
     return summarize(runs, conditions, controllers, seeds)
 
 

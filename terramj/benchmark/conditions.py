@@ -123,5 +123,9 @@ def run_one(condition: str, controller: str, seed: int, extra: dict | None = Non
     try:
         metrics = run_experiment(CONDITIONS[condition].config(controller, seed, **(extra or {})))
     except Exception as exc:  # a failed run is a result: recorded, never dropped
-        return {**head, "status": "error", "error": f"{type(exc).__name__}: {exc}"}
+        from terramj.planning import PlanningError
+
+        failure = "planning" if isinstance(exc, PlanningError) else "error"
+        error = f"{type(exc).__name__}: {exc}"
+        return {**head, "status": "error", "error": error, "failure": failure}
     return {**head, "status": "ok", "error": None, **metrics.metrics}

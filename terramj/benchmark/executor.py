@@ -127,25 +127,41 @@ def _on_ray(function, tasks, workers, address, report):
             raise
 
 
-def run_tasks(function, tasks, workers=None, backend=None, address=None, progress=None) -> list:
+def run_tasks(
+    function, tasks, workers=None, backend=None, address=None, progress=None, journal=None
+) -> list:
     """``function(*task)`` of every task, in the tasks' order: on Ray (a local instance over
     ``workers`` cores, or the cluster at ``address``), a local process pool, or in this
-    process (one worker). ``progress(done, total)`` after each task."""
+    process (one worker). ``progress(done, total)`` after each task. With a ``journal``
+    (:class:`~terramj.benchmark.journal.Journal`) each result is recorded as it comes, and
+    the tasks it holds already are not run again."""
     tasks = list(tasks)  # each reported by its index: two tasks may be equal
-    workers = worker_count(workers, len(tasks))
-    backend = choose_backend(backend, address)
     results = {}
+    if journal is not None:
+        for i, task in enumerate(tasks):
+            key = journal.key(task)
+            if key in journal.done:
+                results[i] = journal.done[key]
+    pending = [i for i in range(len(tasks)) if i not in results]
+    workers = worker_count(workers, len(pending))
+    backend = choose_backend(backend, address)
 
-    def report(key, result):
-        results[key] = result
+    def report(k, result):
+        i = pending[k]
+        results[i] = result
+        if journal is not None:
+            journal.add(tasks[i], result)
         if progress is not None:
             progress(len(results), len(tasks))
 
-    if backend == "ray" and (workers > 1 or address):
-        _on_ray(function, tasks, workers, address, report)
-    elif workers > 1:
-        _on_processes(function, tasks, workers, report)
+    todo = [tasks[i] for i in pending]
+    if results and progress is not None:
+        progress(len(results), len(tasks))
+    if backend == "ray" and (workers > 1 or address) and todo:
+        _on_ray(function, todo, workers, address, report)
+    elif workers > 1 and todo:
+        _on_processes(function, todo, workers, report)
     else:
-        for i, task in enumerate(tasks):
-            report(i, function(*task))
+        for k, task in enumerate(todo):
+            report(k, function(*task))
     return [results[i] for i in range(len(tasks))]

@@ -132,10 +132,12 @@ def tune(
     address=None,
     progress=None,
     command: str = "",
+    journal=None,
 ) -> dict:
     """T2 with ``budget`` objective evaluations (a multiple of POPULATION, >= 2 of them) on
     the nominal condition's ``seeds``, each run for ``duration`` s (default: T1's training
-    set, which the shipped tunings use)."""
+    set, which the shipped tunings use). ``journal``: a ``benchmark.journal.Journal`` that
+    records every training run as it finishes (and holds those an interrupted tuning ran)."""
     space = _space(controller)
     check_budget(budget)
     seeds = tuple(int(s) for s in seeds)
@@ -143,7 +145,7 @@ def tune(
         raise ValueError("seeds must name at least one training seed")
     backend = choose_backend(backend, address)
     started = time.perf_counter()
-    runner = dict(workers=workers, backend=backend, address=address)
+    runner = dict(workers=workers, backend=backend, address=address, journal=journal)
     history = _History(controller, budget, seeds, duration, runner, progress)
     init = qmc.LatinHypercube(d=len(space), seed=0).random(POPULATION)
     init[0] = default_point(controller)

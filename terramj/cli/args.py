@@ -19,6 +19,8 @@ __all__ = [
     "seed",
     "seed_list",
     "duration",
+    "speed",
+    "budget",
     "folder",
     "backend_options",
     "data_options",
@@ -134,6 +136,34 @@ def duration(text: str) -> float:
         raise argparse.ArgumentTypeError(
             f"must be >= {CONTROL_PERIOD} s (one control step): {text!r}"
         )
+    return value
+
+
+def speed(text: str) -> float:
+    """argparse type: a travel speed (m/s) > 0 and below the rover's top speed."""
+    from terramj.vehicle.rover import ROVER
+
+    value = positive_float(text)
+    if not value < ROVER.top_speed:
+        raise argparse.ArgumentTypeError(
+            f"must be below {ROVER.top_speed:g} m/s (the motors' no-load wheel speed at the "
+            f"rim): {text!r}"
+        )
+    return value
+
+
+def budget(text: str) -> int:
+    """argparse type: a tuning budget (``tuning.check_budget``'s one rule)."""
+    from terramj.benchmark.tuning import check_budget
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    try:
+        check_budget(value)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
     return value
 
 

@@ -22,7 +22,6 @@ __all__ = ["add_parsers"]
 
 def add_parsers(sub) -> None:
     from terramj.benchmark.conditions import CONDITIONS, GROUPS, resolve
-    from terramj.benchmark.tuning import SPACES, TRAINING_DURATION, TRAINING_SEEDS
     from terramj.control import CONTROLLERS
     from terramj.world.obstacles import LAYOUTS
 
@@ -62,7 +61,17 @@ def add_parsers(sub) -> None:
         help="tuned (each controller's shipped terramj tune result; the default) or default "
         "(the constructors' gains)",
     )
+    cmp_.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish an interrupted comparison in --out: run only the runs its runs.jsonl lacks",
+    )
     cmp_.set_defaults(func=_cmd_compare)
+    _tune_parser(sub)
+
+
+def _tune_parser(sub) -> None:
+    from terramj.benchmark.tuning import SPACES, TRAINING_DURATION, TRAINING_SEEDS
 
     tun = sub.add_parser(
         "tune",
@@ -76,7 +85,7 @@ def add_parsers(sub) -> None:
     )
     tun.add_argument(
         "--budget",
-        type=types.positive_int,
+        type=types.budget,
         default=16,
         help="objective evaluations (a multiple of 8, >= 16; default 16: the shipped tunings)",
     )
@@ -95,6 +104,12 @@ def add_parsers(sub) -> None:
     )
     tun.add_argument("--out", required=True, help="JSON file to write")
     tun.add_argument("--force", action="store_true", help="replace --out if it exists")
+    tun.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish an interrupted tuning: run only the training runs its --out's "
+        ".runs.jsonl lacks",
+    )
     types.backend_options(tun, "the training runs")
     tun.set_defaults(func=_cmd_tune)
 
@@ -114,14 +129,22 @@ def _ray_available(args, command) -> bool:
     return True
 
 
+#: The journal of a comparison in its folder: each run as it finished.
+RUNS = "runs.jsonl"
+
+
 def _cmd_compare(args) -> int:
     from terramj.benchmark.compare import run_comparison
+    from terramj.benchmark.journal import Journal
     from terramj.benchmark.report import markdown, write_comparison
 
     if not _ray_available(args, "compare"):
         return REFUSED
+    journal = None
 
     def job(out):
+        nonlocal journal
+        journal = Journal(out / RUNS, resume=args.resume)
         comparison = run_comparison(
             conditions=args.conditions,
             controllers=args.controllers,
@@ -132,13 +155,30 @@ def _cmd_compare(args) -> int:
             address=args.address,
             gains=args.gains,
             progress=Progress("compare", unit="runs"),
+            journal=journal,
         )
         write_comparison(out, comparison)
+        journal.remove()
         print(markdown(comparison))
         print(f"wrote {out / 'comparison.json'}, {out / 'comparison.md'} and the box plots")
         return DONE
 
-    return in_folder(args, "compare", ("comparison.json", "comparison.md", "box_*.png"), job)
+    def left():
+        if journal is None or not journal.done:
+            return "no run had finished"
+        return (
+            f"{len(journal.done)} finished runs kept in {journal.path}; --resume runs only the rest"
+        )
+
+    return in_folder(
+        args,
+        "compare",
+        ("comparison.json", "comparison.md", "box_*.png", RUNS),
+        job,
+        interrupted=left,
+        keep=(RUNS,) if args.resume else (),
+        hint="" if args.resume else "pass --resume to finish an interrupted comparison, ",
+    )
 
 
 def _tune_command(args) -> str:
@@ -161,15 +201,21 @@ def _cmd_tune(args) -> int:
         return say(
             "tune", f"{out} exists; pass --force to replace it, or choose another --out", REFUSED
         )
+    runs = out.with_suffix(".runs.jsonl")
+    if runs.exists() and not (args.resume or args.force):
+        return say(
+            "tune",
+            f"{runs} holds the runs of an interrupted tuning; pass --resume to finish it, or "
+            "--force to start over",
+            REFUSED,
+        )
     if not _ray_available(args, "tune"):
         return REFUSED
-    from terramj.benchmark.tuning import check_budget, tune
+    from terramj.benchmark.journal import Journal
+    from terramj.benchmark.tuning import tune
     from terramj.util.outdir import write_atomic
 
-    try:
-        check_budget(args.budget)
-    except ValueError as exc:
-        return say("tune", f"argument --budget: {exc}", REFUSED)
+    journal = Journal(runs, resume=args.resume)
     progress = Progress("tune", unit="runs")
     try:
         result = tune(
@@ -182,15 +228,18 @@ def _cmd_tune(args) -> int:
             address=args.address,
             progress=progress,
             command=_tune_command(args),
+            journal=journal,
         )
     except (KeyboardInterrupt, SystemError) as exc:
         signal = interruption(exc)
         if signal is None:
             raise
-        return say("tune", f"interrupted; {out} not written", interrupted_status(signal))
+        kept = f"{len(journal.done)} finished training runs kept in {runs}; --resume runs the rest"
+        return say("tune", f"interrupted; {out} not written; {kept}", interrupted_status(signal))
     finally:
         progress.close()
     write_atomic(out, lambda p: p.write_text(json.dumps(result, indent=1, allow_nan=False)))
+    journal.remove()
     print(
         f"{args.controller}: training objective {result['default_objective']:.4f} (default "
         f"gains) -> {result['objective']:.4f} (tuned) in {result['evaluations']} evaluations"

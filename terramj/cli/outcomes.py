@@ -59,14 +59,18 @@ def say(command: str, message: str, status: int) -> int:
     return status
 
 
-def in_folder(args, command, outputs, job, interrupted="its results were not written") -> int:
+def in_folder(
+    args, command, outputs, job, interrupted="its results were not written", keep=(), hint=""
+) -> int:
     """Run ``job(folder)`` in the claimed --out folder; the exit status of every outcome:
     2 for a folder it may not use, 1 for a failure (RuntimeError, a failed write), 130 / 143
-    for an interruption."""
+    for an interruption (``interrupted``: what it left, a text or a function giving one).
+    ``keep`` and ``hint``: as ``outdir.claim``'s."""
     from terramj.util.outdir import FolderError, claim, write_error_reason
 
     try:
-        with claim(args.out, outputs, force=getattr(args, "force", False)) as out:
+        force = getattr(args, "force", False)
+        with claim(args.out, outputs, force=force, keep=keep, hint=hint) as out:
             return job(out)
     except FolderError as exc:
         return say(command, str(exc), REFUSED)
@@ -77,7 +81,8 @@ def in_folder(args, command, outputs, job, interrupted="its results were not wri
         if signal is None:
             raise
         print(file=sys.stderr)
-        return say(command, f"interrupted; {interrupted}", interrupted_status(signal))
+        left = interrupted() if callable(interrupted) else interrupted
+        return say(command, f"interrupted; {left}", interrupted_status(signal))
     except OSError as exc:
         return say(command, f"writing into {args.out} failed: {write_error_reason(exc)}", FAILED)
 

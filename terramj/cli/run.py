@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 
 from terramj.cli import args as types
-from terramj.cli.outcomes import DONE, in_folder
+from terramj.cli.outcomes import DONE, FAILED, REFUSED, in_folder, say
 
 __all__ = ["add_parser", "config_from"]
 
@@ -53,7 +53,7 @@ def add_parser(sub) -> None:
     disturbance_option(run, DISTURBANCES)
     run.add_argument(
         "--speed",
-        type=types.positive_float,
+        type=types.speed,
         default=NOMINAL_SPEED,
         help=f"nominal speed, m/s (default {NOMINAL_SPEED:g})",
     )
@@ -102,8 +102,19 @@ def config_from(args):
 def _cmd_run(args) -> int:
     from terramj.cli.progress import Progress
     from terramj.experiment.job import OUTPUTS, run_job
+    from terramj.experiment.loop import traction_envelope
 
-    config = config_from(args)
+    try:  # refused before any work: a configuration the closed loop cannot run
+        config = config_from(args)
+        traction_envelope(config)
+    except ValueError as exc:
+        return say("run", str(exc), REFUSED)
+    if not args.no_video:  # a renderer that cannot draw: said before any work
+        from terramj.viz.video import rendering_unavailable
+
+        problem = rendering_unavailable()
+        if problem:
+            return say("run", problem, FAILED)
 
     def job(out):
         progress = Progress("simulate")

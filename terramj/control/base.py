@@ -131,8 +131,14 @@ class Controller:
 
     def set_soil(self, soil) -> None:
         """The soil the traction control assumes (the survey soil, then the online estimate):
-        its useful peak slip and the wheel torque that holds it (docs/model.md, K1)."""
-        self.traction = TractionLimit.for_soil(soil, self.rover)
+        its useful peak slip and the wheel torque that holds it (docs/model.md, K1). A soil
+        the wheel model cannot balance at the wheel's load (an estimate on which it sinks to
+        the axle) leaves the limit in force (or, at the first call, raises ValueError)."""
+        try:
+            self.traction = TractionLimit.for_soil(soil, self.rover)
+        except ValueError:
+            if getattr(self, "traction", None) is None:
+                raise
 
     def limit_slip(self, torque: np.ndarray, m: Measurement) -> np.ndarray:
         """Traction control: a driving wheel's torque is capped so its slip stays at the peak.

@@ -12,7 +12,7 @@ from terramj.physics.soil import get as get_soil
 from terramj.physics.terrain import KINDS, Ground
 from terramj.util.names import check_name
 from terramj.util.seeds import check_seed
-from terramj.vehicle.rover import CONTROL_PERIOD, NOMINAL_SPEED
+from terramj.vehicle.rover import CONTROL_PERIOD, NOMINAL_SPEED, ROVER
 from terramj.world import disturbance as disturbance_lib
 from terramj.world.obstacles import LAYOUTS
 
@@ -60,8 +60,14 @@ class ExperimentConfig:
             get_soil(self.assumed_soil)
         SoilMap(self.soil, patches=self.soil_patches)  # ValueError naming a bad patch
         check_name("layout", self.layout, LAYOUTS)
-        if not (self.speed > 0 and self.accel > 0):
-            raise ValueError("speed and accel must be > 0")
+        top = ROVER.top_speed
+        if not 0 < self.speed < top:
+            raise ValueError(
+                f"speed must be in (0, {top:g}) m/s (the motors' no-load wheel speed at the "
+                f"rim), got {self.speed!r}"
+            )
+        if not self.accel > 0:
+            raise ValueError(f"accel must be > 0 m/s^2, got {self.accel!r}")
         if self.duration is not None and not (
             math.isfinite(self.duration) and self.duration >= CONTROL_PERIOD
         ):

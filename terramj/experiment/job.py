@@ -39,6 +39,7 @@ class _Video:
 
         self.out, self.speed, self.recorder = out, speed, None
         self.part = atomic_path(out / "run.mp4")
+        self.failed = False  # the file could not be written: nothing of it is kept
 
     def __call__(self, physics) -> None:
         if self.recorder is None:
@@ -51,19 +52,24 @@ class _Video:
         try:
             self.recorder(physics)
         except OSError as exc:  # ffmpeg stopped: a full disk, found at the frame
+            self.failed = True
             raise _write_failed("run.mp4", exc) from None
 
     def close(self, finished: bool) -> None:
-        """Close the file; an unfinished run's video is kept, playable, under a name that
-        claims no success (``run.interrupted.mp4``)."""
+        """Close the file; an interrupted run's video is kept, playable, under a name that
+        claims no success (``run.interrupted.mp4``); a file that could not be written (a full
+        disk) is removed, so that nothing unplayable is left and the folder stays usable."""
         if self.recorder is not None:
             try:
                 self.recorder.close()
             except OSError as exc:
-                self.part.unlink(missing_ok=True)
+                self.failed = True
                 if finished:
+                    self.discard()
                     raise _write_failed("run.mp4", exc) from None
-        if not finished and self.part.exists():
+        if self.failed:
+            self.discard()
+        elif not finished and self.part.exists():
             os.replace(self.part, self.out / "run.interrupted.mp4")
 
     def metrics(self):

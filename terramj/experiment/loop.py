@@ -41,7 +41,13 @@ from terramj.vehicle.rover import ROVER
 from terramj.vehicle.sensing import measure
 from terramj.world import disturbance as disturbance_lib
 
-__all__ = ["ExperimentConfig", "ExperimentResult", "run_experiment", "metrics"]
+__all__ = [
+    "ExperimentConfig",
+    "ExperimentResult",
+    "run_experiment",
+    "metrics",
+    "traction_envelope",
+]
 
 
 @dataclasses.dataclass
@@ -69,6 +75,16 @@ def _limits(config, limits_of) -> tuple[float, float, float]:
     )
 
 
+def traction_envelope(config: ExperimentConfig):
+    """The envelope of the survey soil at the nominal speed (M1-M4), which times the
+    schedule; ValueError naming the soil where the rover cannot drive on it at all."""
+    soil = get_soil(config.assumed_soil or config.soil)
+    try:
+        return envelope(soil, speed=config.speed)
+    except ValueError as exc:
+        raise ValueError(f"the rover cannot drive on soil {soil.name!r}: {exc}") from None
+
+
 def scenario(config: ExperimentConfig) -> Scenario:
     """The task, the first plan, the rover placed facing along it, and the schedule."""
     soil = get_soil(config.soil)
@@ -88,7 +104,7 @@ def scenario(config: ExperimentConfig) -> Scenario:
     )
     physics = env.physics
     world = physics.world
-    limits_of = envelope(assumed, speed=config.speed)
+    limits_of = traction_envelope(config)
     tic = time.perf_counter()
     planning = {}  # the planner's terrain (P6): the ground and the survey soil, once
     if not physics.ground.flat:

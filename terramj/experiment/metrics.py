@@ -21,6 +21,30 @@ def _band_fraction(log, disturbance, settle=1.0):
     return float(np.mean(err <= 0.1 * disturbance.amplitude))
 
 
+#: s at the end of a run over which a rover that moved less than STALL_DISTANCE stalled
+STALL_WINDOW = 10.0
+STALL_DISTANCE = 0.5  # m
+
+
+def _failure(reached, collisions, log) -> str | None:
+    """Q6's outcome in a word: None (at the goal, no contact), "collision", "stall" (not at
+    the goal, and the C.G. moved less than STALL_DISTANCE over the run's last STALL_WINDOW
+    s: the soil or the slope holds the rover) or "timeout" (not at the goal by the give-up
+    time, or by the end of the run's ``duration``, still moving)."""
+    if collisions:
+        return "collision"
+    if reached:
+        return None
+    t, position = log["t"], log["position"]
+    recent = t >= t[-1] - STALL_WINDOW
+    if (
+        t[-1] >= STALL_WINDOW
+        and np.linalg.norm(position[recent][0] - position[-1]) < STALL_DISTANCE
+    ):
+        return "stall"
+    return "timeout"
+
+
 def _ms(statistic, seconds) -> float | None:
     return 1e3 * float(statistic(seconds)) if len(seconds) else None
 
@@ -54,6 +78,7 @@ def metrics(
         "assumed_soil": result.config.assumed_soil or result.config.soil,
         "seed": result.config.seed,
         "reached_goal": bool(reached),
+        "failure": _failure(reached, collisions, log),
         "final_distance_m": final,
         "rms_x_m": float(np.sqrt(np.mean(err[:, 0] ** 2))),  # Q1 (E46)
         "rms_y_m": float(np.sqrt(np.mean(err[:, 1] ** 2))),

@@ -58,10 +58,12 @@ def _take_lock(lock: pathlib.Path) -> None:
 
 
 @contextlib.contextmanager
-def claim(folder, outputs, force: bool = False):
+def claim(folder, outputs, force: bool = False, keep=(), hint: str = ""):
     """Context manager: the claimed folder (a Path) for the duration of a job.
 
-    ``outputs``: glob patterns of the files the job writes (e.g. ``metrics.json``, ``*.png``).
+    ``outputs``: glob patterns of the files the job writes (e.g. ``metrics.json``, ``*.png``);
+    ``keep``: those of them an earlier, interrupted job left for this one to resume (neither
+    refused nor removed); ``hint``: what else the refusal can suggest (e.g. "--resume").
     """
     out = pathlib.Path(folder)
     try:
@@ -76,12 +78,14 @@ def claim(folder, outputs, force: bool = False):
         old = sorted(
             p
             for p in out.iterdir()
-            if p.is_file() and any(fnmatch.fnmatch(p.name, g) for g in outputs)
+            if p.is_file()
+            and any(fnmatch.fnmatch(p.name, g) for g in outputs)
+            and not any(fnmatch.fnmatch(p.name, g) for g in keep)
         )
         if old and not force:
             names = ", ".join(p.name for p in old[:4]) + (" ..." if len(old) > 4 else "")
             raise FolderError(
-                f"{out} holds results of an earlier run ({names}); pass --force "
+                f"{out} holds results of an earlier run ({names}); {hint}pass --force "
                 "to replace them, or choose another --out"
             )
         for p in old:

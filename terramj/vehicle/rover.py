@@ -104,6 +104,12 @@ class RoverParams:
         return (torque + self._back_emf_torque(wheel_speed)) / self.motor_stall_torque
 
     @property
+    def top_speed(self) -> float:
+        """The rim speed (m/s) at the motors' no-load wheel speed: no travel speed beyond it."""
+        no_load = self.motor_stall_torque / (self.motor_back_emf * self.gear_ratio)
+        return self.wheel_radius * no_load
+
+    @property
     def wheel(self) -> Wheel:
         return Wheel(self.wheel_radius, self.wheel_width)
 

@@ -9,7 +9,10 @@ frame time.
 
 from __future__ import annotations
 
+import errno
 import math
+import os
+import tempfile
 
 import numpy as np
 
@@ -75,17 +78,36 @@ class VideoRecorder:
         self._centre = cam.pos[:2].copy()
         self._half = float(cam.pos[2] * math.tan(math.radians(cam.fovy[0] / 2)))
         self._map = self._background.copy()  # the background with the trail drawn in
-        self._writer = imageio_ffmpeg.write_frames(
-            str(path),
-            (width, height),
-            fps=fps,
-            codec="libx264",
-            pix_fmt_out="yuv420p",
-            quality=7,
-            macro_block_size=16,
-            output_params=["-f", "mp4"],
-        )
-        self._writer.send(None)  # starts ffmpeg
+        # ffmpeg's own messages go to a log of ours, not to the terminal: a failure is then
+        # said in one line, by what ffmpeg reported (a full disk, or another reason)
+        self._log = tempfile.TemporaryFile()
+        terminal = os.dup(2)
+        try:
+            os.dup2(self._log.fileno(), 2)  # ffmpeg inherits fd 2 when it starts
+            self._writer = imageio_ffmpeg.write_frames(
+                str(path),
+                (width, height),
+                fps=fps,
+                codec="libx264",
+                pix_fmt_out="yuv420p",
+                quality=7,
+                macro_block_size=16,
+                output_params=["-f", "mp4"],
+                ffmpeg_log_level="error",
+            )
+            self._writer.send(None)  # starts ffmpeg
+        finally:
+            os.dup2(terminal, 2)
+            os.close(terminal)
+
+    def _failure(self, exc: Exception) -> OSError:
+        """ffmpeg stopped: an OSError that says why (ENOSPC where it ran out of disk)."""
+        self._log.seek(0)
+        said = self._log.read().decode(errors="replace").strip().splitlines()
+        if any("No space left on device" in line or "Disk quota" in line for line in said):
+            return OSError(errno.ENOSPC, "No space left on device")
+        reason = said[-1] if said else str(exc).split("\n")[0]
+        return OSError(errno.EPIPE, f"ffmpeg stopped: {reason}")
 
     def _to_pixel(self, xy):
         u = (xy[0] - self._centre[0]) / self._half * (MINIMAP / 2) + MINIMAP / 2
@@ -122,11 +144,19 @@ class VideoRecorder:
         self._mark(physics.chassis_position()[:2])
         frame = physics.render(self.height, self.width, camera_id="chase")
         frame[4 : 4 + MINIMAP, -4 - MINIMAP : -4] = self._minimap()
-        self._writer.send(np.ascontiguousarray(frame))
+        try:
+            self._writer.send(np.ascontiguousarray(frame))
+        except OSError as exc:
+            raise self._failure(exc) from None
         self.frames += 1
 
     def close(self) -> None:
         """Finish the file (ffmpeg writes the index); a second call does nothing."""
         writer, self._writer = self._writer, None
         if writer is not None:
-            writer.close()
+            try:
+                writer.close()
+            except (OSError, RuntimeError) as exc:
+                raise self._failure(exc) from None
+            finally:
+                self._log.close()

@@ -1,0 +1,168 @@
+"""Nothing a user types crashes, nothing finished is lost (docs/cli.md, "When something goes
+wrong"): each probe with its exact exit status and the message's key words."""
+
+import ctypes.util
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+import pytest
+
+from terramj import tasks
+from terramj.cli import main
+
+
+def terramj(*args, env=None, stdout=subprocess.PIPE, timeout=300):
+    """``python -m terramj ARGS`` in a fresh process (PyOpenGL's platform as a user's shell
+    has it: unset, not what this test process's imports chose)."""
+    full = {k: v for k, v in os.environ.items() if k != "PYOPENGL_PLATFORM"}
+    return subprocess.run(
+        [sys.executable, "-m", "terramj", *args],
+        stdout=stdout,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(full, **(env or {})),
+        cwd=tempfile.gettempdir(),
+        timeout=timeout,
+    )
+
+
+# 1. a soil the rover cannot drive on: refused, or a result
+def test_a_soil_the_rover_sinks_into_is_refused_before_any_work(tmp_path, capsys):
+    out = tmp_path / "never"
+    assert main(["run", "--out", str(out), "--soil", "snow", "--no-video"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot drive on soil 'snow'" in err and "bearing capacity" in err
+    assert not out.exists()
+
+
+def test_a_soil_that_holds_the_rover_is_a_stall_in_the_metrics(tmp_path):
+    """On seed_table1 the rover cannot drive away (the mobility table says so): the run
+    ends, the metrics say it stalled."""
+    assert main(["run", "--out", str(tmp_path), "--soil", "seed_table1", "--no-video",
+                 "--duration", "12"]) == 0  # fmt: skip
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["reached_goal"] is False and metrics["failure"] == "stall"
+    assert metrics["path_length_m"] < 1.0
+
+
+def test_a_failed_run_of_a_benchmark_records_its_cause():
+    from terramj.benchmark.conditions import run_one
+
+    run = run_one("nominal", "eismc_rbf", 0, extra={"soil": "snow", "duration": 1.0})
+    assert run["status"] == "error" and run["failure"] == "error"
+    assert "cannot drive on soil 'snow'" in run["error"]
+
+
+# 2. a renderer that cannot draw: one line, exit 1, before any work
+@pytest.mark.slow
+@pytest.mark.skipif(bool(ctypes.util.find_library("OSMesa")), reason="OSMesa is installed")
+def test_a_missing_renderer_library_is_one_line_before_any_work(tmp_path):
+    out = tmp_path / "never"
+    proc = terramj("run", "--out", str(out), "--duration", "0.5", env={"MUJOCO_GL": "osmesa"})
+    assert proc.returncode == 1
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "MUJOCO_GL='osmesa' cannot be used" in lines[0] and "--no-video" in lines[0]
+    assert not out.exists()
+
+
+# 3. a full disk and a full standard output
+def test_a_full_disk_under_the_video_leaves_nothing_and_the_folder_usable(
+    tmp_path, monkeypatch, capsys
+):
+    """ffmpeg itself writes onto a full device (/dev/full behind the video's temporary
+    name): the run says the disk is full, leaves no file, and a re-run needs no --force."""
+    from terramj.util import outdir
+
+    real = outdir.atomic_path
+
+    def onto_a_full_disk(path):
+        part = real(path)
+        if part.suffix == ".mp4" and not part.is_symlink():
+            part.symlink_to("/dev/full")
+        return part
+
+    monkeypatch.setattr(outdir, "atomic_path", onto_a_full_disk)
+    assert main(["run", "--out", str(tmp_path), "--duration", "3"]) == 1
+    err = capsys.readouterr().err
+    assert "writing run.mp4 failed: the disk is full" in err and "FFMPEG" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # nothing unplayable left
+    monkeypatch.setattr(outdir, "atomic_path", real)
+    assert main(["run", "--out", str(tmp_path), "--duration", "0.1", "--no-video"]) == 0
+
+
+@pytest.mark.slow
+def test_a_full_standard_output_is_one_line_and_exit_1():
+    with open("/dev/full", "w") as full:
+        proc = terramj("soils", stdout=full)
+    assert proc.returncode == 1
+    assert (
+        proc.stderr.strip() == "terramj soils: writing to standard output failed: the disk is full"
+    )
+
+
+# 5. options within physics, one rule each
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["run", "--speed", "100"], "below 15 m/s"),
+        (["run", "--speed", "0"], "must be > 0"),
+        (["tune", "kanayama", "--budget", "0"], "multiple of 8 and >= 16"),
+        (["tune", "kanayama", "--budget", "17"], "multiple of 8 and >= 16"),
+    ],
+)
+def test_options_beyond_physics_are_refused_with_their_limit(args, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([*args, "--out", str(tmp_path / "never")])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "never").exists()
+
+
+def test_the_speed_limit_is_the_motors_no_load_speed():
+    from terramj.experiment import ExperimentConfig
+    from terramj.vehicle.rover import ROVER
+
+    no_load = ROVER.motor_stall_torque / (ROVER.motor_back_emf * ROVER.gear_ratio)  # rad/s
+    assert ROVER.top_speed == pytest.approx(ROVER.wheel_radius * no_load)
+    assert ROVER.top_speed == pytest.approx(15.0, rel=1e-6)  # 60 rad/s x 0.25 m
+    with pytest.raises(ValueError, match="speed"):
+        ExperimentConfig(speed=ROVER.top_speed)
+
+
+@pytest.mark.parametrize("value", ["10", True, None, [10]])
+def test_a_time_limit_must_be_a_number(value):
+    with pytest.raises(ValueError, match="time_limit"):
+        tasks.load("rover", "drive", task_kwargs={"time_limit": value})
+
+
+# 6. nothing finished is lost
+def test_a_journal_keeps_what_finished_and_ignores_a_cut_line(tmp_path):
+    from terramj.benchmark.journal import Journal
+
+    journal = Journal(tmp_path / "j.jsonl")
+    journal.add(("nominal", "kanayama", 0, {}), {"status": "ok", "x": 0.1})
+    journal.add(("nominal", "kanayama", 1, {}), {"status": "ok", "x": 0.2})
+    with open(tmp_path / "j.jsonl", "a") as f:
+        f.write('{"key": "cut sh')  # the interruption mid-line
+    again = Journal(tmp_path / "j.jsonl", resume=True)
+    assert again.resumed == 2
+    assert again.done[Journal.key(("nominal", "kanayama", 1, {}))] == {"status": "ok", "x": 0.2}
+    assert Journal(tmp_path / "j.jsonl").resumed == 0  # not resuming: a fresh journal
+
+
+def test_an_interrupted_tuning_is_not_restarted_by_accident(tmp_path, capsys):
+    out = tmp_path / "k.json"
+    out.with_suffix(".runs.jsonl").write_text("")
+    assert main(["tune", "kanayama", "--out", str(out)]) == 2
+    assert "--resume" in capsys.readouterr().err
+
+
+def test_a_folder_with_an_interrupted_comparison_suggests_resume(tmp_path, capsys):
+    (tmp_path / "runs.jsonl").write_text("")
+    assert main(["compare", "--out", str(tmp_path), "--seeds", "0", "--backend", "processes"]) == 2
+    err = capsys.readouterr().err
+    assert "--resume" in err and "--force" in err
