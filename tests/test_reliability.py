@@ -4,6 +4,7 @@ wrong"): each probe with its exact exit status and the message's key words."""
 import ctypes.util
 import json
 import os
+import pathlib
 import subprocess
 import sys
 import tempfile
@@ -166,3 +167,78 @@ def test_a_folder_with_an_interrupted_comparison_suggests_resume(tmp_path, capsy
     assert main(["compare", "--out", str(tmp_path), "--seeds", "0", "--backend", "processes"]) == 2
     err = capsys.readouterr().err
     assert "--resume" in err and "--force" in err
+
+
+# 4. data: refused with the file, row and column
+def _csv(tmp_path, edit, name="trials.csv"):
+    import csv
+
+    from terramj.singlewheel.trials import CALIBRATION_CSV
+
+    rows = list(csv.DictReader(CALIBRATION_CSV.open()))
+    fields = list(rows[0])
+    rows, fields = edit(rows, fields)
+    path = tmp_path / name
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def _without_the_pull(rows, fields):
+    return rows, [f for f in fields if f != "longitudinal_force_N"]
+
+
+def _a_blank_sinkage(rows, fields):
+    rows[1]["sinkage_mm"] = ""
+    return rows, fields
+
+
+@pytest.mark.parametrize("command", ["validate", "calibrate"])
+@pytest.mark.parametrize(
+    "edit,words",
+    [
+        (_without_the_pull, "lacks the columns longitudinal_force_N"),
+        (_a_blank_sinkage, "row 3: column sinkage_mm is empty"),
+    ],  # fmt: skip
+)
+def test_bad_data_is_refused_naming_file_row_and_column(command, edit, words, tmp_path, capsys):
+    data = _csv(tmp_path, edit)
+    out = tmp_path / ("v" if command == "validate" else "fit.json")
+    assert main([command, "--data", str(data), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert words in err and "trials.csv" in err
+    assert not out.exists()
+
+
+def test_a_binary_file_is_refused_by_name(tmp_path, capsys):
+    png = pathlib.Path(__file__).resolve().parents[1] / "docs" / "run_frame.png"
+    assert main(["validate", "--data", str(png), "--out", str(tmp_path / "v")]) == 2
+    err = capsys.readouterr().err
+    assert "run_frame.png" in err and "not a CSV text file" in err
+
+
+def test_calibrate_refuses_a_set_too_small_for_its_parameters(tmp_path, capsys):
+    data = _csv(tmp_path, lambda rows, fields: (rows[:3], fields))
+    assert main(["calibrate", "--data", str(data), "--out", str(tmp_path / "f.json")]) == 2
+    err = capsys.readouterr().err
+    assert "9 measurements cannot identify 11 free parameters" in err
+    assert not (tmp_path / "f.json").exists()
+
+
+def test_calibrate_names_the_parameters_a_narrow_set_cannot_identify(tmp_path, capsys):
+    """Trials that never brake (slip >= 0.05) carry no information on the braking peak
+    shift a1_brake (W8b): its column of the Jacobian is zero."""
+
+    def driving_only(rows, fields):
+        keep = [r for r in rows if r["slip_angle_deg"] in ("0", "30") and float(r["slip"]) >= 0.05]
+        return keep, fields
+
+    data = _csv(tmp_path, driving_only)
+    out = tmp_path / "f.json"
+    args = ["calibrate", "--data", str(data), "--out", str(out), "--generations", "0"]
+    assert main([*args, "--max-evaluations", "30"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot identify a1_brake" in err
+    assert not out.exists()

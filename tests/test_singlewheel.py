@@ -40,12 +40,13 @@ def test_row_kinematics_reproduce_the_sources_slip(trials):
 
 
 def test_validate_never_reads_the_measurements(trials, tmp_path):
-    """Same predictions whatever the measured columns hold (blank, scrambled, absent)."""
+    """Same predictions whatever the measured columns hold (scrambled, absurd; a blank cell
+    is refused by load_trials, tests/test_reliability.py)."""
     rows = list(csv.DictReader(sw.CALIBRATION_CSV.open()))
     rng = np.random.default_rng(0)
     for row in rows:
         row["longitudinal_force_N"] = f"{rng.normal(0, 100):.3f}"
-        row["lateral_force_N"] = ""
+        row["lateral_force_N"] = f"{rng.normal(0, 100):.3f}"
         row["sinkage_mm"] = "1e6"
     path = tmp_path / "scrambled.csv"
     with path.open("w", newline="") as f:
@@ -56,7 +57,7 @@ def test_validate_never_reads_the_measurements(trials, tmp_path):
     a = validate(trials, soil, WHEEL)["rows"]
     b = validate(sw.load_trials(path), soil, WHEEL)["rows"]
     assert [r["predicted"] for r in a] == [r["predicted"] for r in b]
-    assert all(r["measured"]["lateral_force_N"] is None for r in b)
+    assert all(r["measured"]["sinkage_mm"] == 1e6 for r in b)
 
 
 def test_repeatability_is_the_spread_of_repeats(trials):

@@ -81,15 +81,18 @@ def _cmd_calibrate(args) -> int:
     from terramj.util.outdir import write_atomic
 
     trials, wheel = loaded
-    result = calibrate(
-        trials,
-        wheel,
-        START,
-        FREE_PARAMETERS,
-        generations=args.generations,
-        max_evaluations=args.max_evaluations,
-        seed=args.seed,
-    )
+    try:
+        result = calibrate(
+            trials,
+            wheel,
+            START,
+            FREE_PARAMETERS,
+            generations=args.generations,
+            max_evaluations=args.max_evaluations,
+            seed=args.seed,
+        )
+    except ValueError as exc:  # a set that cannot identify the free parameters
+        return say("calibrate", f"{args.data}: {exc}", REFUSED)
     document = result.as_dict()
     shipped = pathlib.Path(args.data).resolve() == CALIBRATION_CSV
     document["data"] = "terramj/data/single_wheel/calibration.csv" if shipped else str(args.data)

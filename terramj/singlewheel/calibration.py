@@ -180,6 +180,19 @@ def _global_stage(residuals, z0, generations: int, seed: int) -> tuple[np.ndarra
     return best.x, int(best.nfev)
 
 
+def _unidentified(jac, free, rtol: float = 1e-8) -> list[str]:
+    """The parameters the data cannot identify: the largest components of the Jacobian's
+    null space (its right singular vectors whose singular value is below ``rtol`` x the
+    largest), in the order of ``free``."""
+    _, sv, vt = np.linalg.svd(np.asarray(jac, dtype=np.float64), full_matrices=True)
+    sv = np.concatenate([sv, np.zeros(vt.shape[0] - sv.size)])
+    null = vt[sv <= rtol * max(float(sv.max()), 1e-300)]
+    if not len(null):
+        return []
+    weight = np.sqrt(np.sum(null**2, axis=0))  # how much of each parameter lies in it
+    return [f for f, w in zip(free, weight) if w > 0.3]
+
+
 def _values_and_std(fit, free, x_fit, span) -> tuple[dict, dict]:
     """The fitted parameters and their linearized standard deviations (the covariance in
     the fitted coordinates, s^2 (J^T J)^+, mapped to the parameters)."""
@@ -234,6 +247,11 @@ def calibrate(
     measured = np.concatenate([trials.measured[q] for q in keys])
     scale = np.concatenate([sigma[q] for q in keys])
     use = np.isfinite(measured)
+    if int(use.sum()) <= len(free):
+        raise ValueError(
+            f"{int(use.sum())} measurements cannot identify {len(free)} free parameters "
+            f"({', '.join(free)}): the data set is too small"
+        )
     lo, hi = _search_box(free)
     span = hi - lo
     # the fit runs in z = (x - lo)/span, every parameter on [0, 1]
@@ -261,6 +279,12 @@ def calibrate(
         max_nfev=max_evaluations,
     )
     evaluations += int(fit.nfev)
+    blind = _unidentified(fit.jac, free)
+    if blind:
+        raise ValueError(
+            f"the data cannot identify {', '.join(blind)}: the fit's Jacobian is rank-deficient "
+            "in them (a set too narrow in slip, slip angle or load); fix them or add trials"
+        )
     x_fit = lo + fit.x * span
     soil = dataclasses.replace(_decode(x_fit, free, start), name=name)
     values, std = _values_and_std(fit, free, x_fit, span)

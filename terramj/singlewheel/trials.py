@@ -86,16 +86,22 @@ class Trials:
 
 
 def load_trials(path=CALIBRATION_CSV) -> Trials:
-    """Read a CSV in the calibration set's columns; ``ValueError`` names a bad column or row."""
+    """Read a CSV in the calibration set's columns; ``ValueError`` names the file and a
+    missing column, or the row and column of an empty or non-numeric cell (the measured
+    forces and sinkage included: a trial is all its measurements)."""
     path = Path(path)
     try:
-        with path.open(newline="") as f:
+        with path.open(newline="", encoding="utf-8") as f:
             rows = list(csv.DictReader(f))
     except OSError as exc:
         raise ValueError(f"cannot read data file {str(path)!r}: {exc.strerror or exc}") from None
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise ValueError(
+            f"data file {str(path)!r} is not a CSV text file ({type(exc).__name__}: {exc})"
+        ) from None
     if not rows:
         raise ValueError(f"data file {str(path)!r} has no rows")
-    missing = [c for c in REQUIRED_COLUMNS if c not in rows[0]]
+    missing = [c for c in (*REQUIRED_COLUMNS, *QUANTITIES.values()) if c not in rows[0]]
     if missing:
         raise ValueError(f"data file {str(path)!r} lacks the columns {', '.join(missing)}")
 
@@ -126,7 +132,7 @@ def load_trials(path=CALIBRATION_CSV) -> Trials:
         raise ValueError(f"{path.name}: a row with neither carriage nor rim speed has no slip")
     if np.any(np.abs(cols["slip_angle_deg"]) > 90):
         raise ValueError(f"{path.name}: slip_angle_deg must be in [-90, 90]")
-    measured = {q: column(col, False) for q, col in QUANTITIES.items()}
+    measured = {q: column(col, True) for q, col in QUANTITIES.items()}  # every cell measured
     keys = [(a, round(s, 1)) for a, s in zip(cols["slip_angle_deg"], cols["slip"])]
     index = {k: i for i, k in enumerate(dict.fromkeys(keys))}
     group = np.array([index[k] for k in keys], dtype=np.int64)
