@@ -159,6 +159,35 @@ def test_every_cited_document_is_in_the_repository():
     assert not missing, missing
 
 
+def test_every_option_of_every_command_is_documented():
+    import argparse
+
+    from terramj.cli import build_parser
+
+    documented = (ROOT / "docs" / "cli.md").read_text()
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    assert len(sub.choices) == 8
+    for name, parser in sub.choices.items():
+        section = documented.split(f"### terramj {name}\n", 1)[1].split("\n### ", 1)[0]
+        for action in parser._actions:
+            for flag in action.option_strings:
+                if flag not in ("-h", "--help"):
+                    assert f"`{flag}" in section, (name, flag)
+
+
+def test_every_promised_test_exists():
+    """Every test docs/cli.md names for a promise is a test of the suite."""
+    documented = (ROOT / "docs" / "cli.md").read_text()
+    named = set(re.findall(r"`(test_\w+)`", documented))
+    defined = {
+        m
+        for path in (ROOT / "tests").glob("test_*.py")
+        for m in re.findall(r"^def (test_\w+)", path.read_text(), re.M)
+    }
+    assert len(named) >= 20
+    assert named <= defined, sorted(named - defined)
+
+
 def test_the_readme_is_a_front_page_that_links_every_manual_page():
     readme = (ROOT / "README.md").read_text()
     assert readme.count("\n") < 250
