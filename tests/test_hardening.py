@@ -12,7 +12,6 @@ import tempfile
 import textwrap
 import time
 
-import imageio_ffmpeg
 import numpy as np
 import pytest
 
@@ -81,8 +80,9 @@ def test_interruption_exits_and_keeps_a_playable_video(tmp_path, signum, status)
     assert proc.returncode == status, err[-2000:]
     assert "interrupted" in err and "Traceback" not in err
     assert not (tmp_path / "metrics.json").exists() and not (tmp_path / "run.mp4").exists()
-    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "run.interrupted.mp4"))
-    assert frames > 0
+    from terramj.viz.video import read
+
+    assert len(read(tmp_path / "run.interrupted.mp4")) > 0  # playable: it reads back
     assert not (tmp_path / ".terramj.lock").exists()
 
 

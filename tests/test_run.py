@@ -4,7 +4,6 @@ import json
 import subprocess
 import sys
 
-import imageio_ffmpeg
 import numpy as np
 import pytest
 from PIL import Image
@@ -42,13 +41,17 @@ def test_run_writes_metrics_figures_and_video(short_run):
     for name in FIGURES:
         img = np.asarray(Image.open(short_run / f"{name}.png").convert("L"), dtype=float)
         assert img.shape[0] > 200 and img.std() > 10.0, name  # not blank
-    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(short_run / "run.mp4"))
+    from terramj.viz.video import read, show
+
+    video = read(short_run / "run.mp4")  # read back with mediapy
+    frames = len(video)
     period = 2.0 / 30.0  # playback twice real time
     expected = int(metrics["sim_time_s"] / period + 1e-6) + 1
     assert abs(frames - expected) <= 1 and metrics["video"]["frames"] == frames
-    reader = imageio_ffmpeg.read_frames(str(short_run / "run.mp4"))
-    meta = next(reader)
-    assert tuple(meta["size"]) == (640, 480) and meta["fps"] == 30.0
+    assert video.shape[1:] == (480, 640, 3) and video.metadata.fps == 30.0
+    assert video[-1].std() > 10.0  # the last frame is a picture, not a blank
+    html = show(short_run / "run.mp4", return_html=True)  # what a notebook shows
+    assert "<video" in html
 
 
 @pytest.mark.parametrize(

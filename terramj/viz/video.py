@@ -20,7 +20,16 @@ WIDTH, HEIGHT, FPS = 640, 480, 30
 MINIMAP = 160
 TRAIL_COLOUR = (255, 220, 0)
 
-__all__ = ["VideoRecorder", "check_rendering", "rendering_unavailable", "WIDTH", "HEIGHT", "FPS"]
+__all__ = [
+    "VideoRecorder",
+    "check_rendering",
+    "rendering_unavailable",
+    "read",
+    "show",
+    "WIDTH",
+    "HEIGHT",
+    "FPS",
+]
 
 
 FIX = (
@@ -56,6 +65,25 @@ def check_rendering(physics) -> str | None:
             f"({type(exc).__name__}: {exc}). {FIX}"
         )
     return None
+
+
+def read(path) -> np.ndarray:
+    """A video's frames, (frames, height, width, 3) uint8, its ``metadata.fps`` beside them
+    (mediapy, on imageio-ffmpeg's ffmpeg)."""
+    import imageio_ffmpeg
+    import mediapy
+
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+    return mediapy.read_video(str(path))
+
+
+def show(path, **kwargs):
+    """Show a run's video (``run.mp4``) in a notebook, at its own frame rate
+    (``mediapy.show_video``; ``return_html=True`` gives the HTML instead)."""
+    import mediapy
+
+    video = read(path)
+    return mediapy.show_video(video, fps=video.metadata.fps, **kwargs)
 
 
 class VideoRecorder:
