@@ -146,6 +146,34 @@ def _decode(x, free, start: Soil) -> Soil:
     return start.replace(**changes)
 
 
+def _start(start: Soil, free) -> Soil:
+    """The start soil with a value for every free parameter (checked by name)."""
+    unknown = [f for f in free if f not in BOUNDS]
+    if unknown:
+        raise ValueError(f"cannot fit {unknown}; fittable parameters: {', '.join(BOUNDS)}")
+    if start.a1_brake is None and "a1_brake" in free:
+        start = start.replace(a1_brake=start.a1)
+    if start.phi_rim is None and "phi_rim" in free:
+        start = start.replace(phi_rim=start.phi)
+    return start
+
+
+def _weighted_measurements(trials, keys, free):
+    """(measured, scale, use): every measurement of ``keys`` in one vector, each residual's
+    scale (its condition's repeatability) and the finite ones; ValueError where they are
+    not more than the free parameters."""
+    sigma = repeatability(trials)
+    measured = np.concatenate([trials.measured[q] for q in keys])
+    scale = np.concatenate([sigma[q] for q in keys])
+    use = np.isfinite(measured)
+    if int(use.sum()) <= len(free):
+        raise ValueError(
+            f"{int(use.sum())} measurements cannot identify {len(free)} free parameters "
+            f"({', '.join(free)}): the data set is too small"
+        )
+    return measured, scale, use
+
+
 def _search_box(free) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) of the fitted coordinates: each parameter's BOUNDS, log-scaled for those of
     LOG_PARAMETERS (a lower bound of 0 as log = -50)."""
@@ -235,23 +263,9 @@ def calibrate(
     if int(generations) != generations or generations < 0:
         raise ValueError(f"generations must be an integer >= 0, got {generations!r}")
     free = tuple(free)
-    unknown = [f for f in free if f not in BOUNDS]
-    if unknown:
-        raise ValueError(f"cannot fit {unknown}; fittable parameters: {', '.join(BOUNDS)}")
-    if start.a1_brake is None and "a1_brake" in free:
-        start = start.replace(a1_brake=start.a1)
-    if start.phi_rim is None and "phi_rim" in free:
-        start = start.replace(phi_rim=start.phi)
-    sigma = repeatability(trials)
+    start = _start(start, free)
     keys = list(sw.QUANTITIES)
-    measured = np.concatenate([trials.measured[q] for q in keys])
-    scale = np.concatenate([sigma[q] for q in keys])
-    use = np.isfinite(measured)
-    if int(use.sum()) <= len(free):
-        raise ValueError(
-            f"{int(use.sum())} measurements cannot identify {len(free)} free parameters "
-            f"({', '.join(free)}): the data set is too small"
-        )
+    measured, scale, use = _weighted_measurements(trials, keys, free)
     lo, hi = _search_box(free)
     span = hi - lo
     # the fit runs in z = (x - lo)/span, every parameter on [0, 1]
