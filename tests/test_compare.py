@@ -71,6 +71,18 @@ def test_wilcoxon_matches_the_exact_signed_rank_distribution():
     assert paired_test([1.0, 2.0], [1.0, 2.0])["p_value"] is None  # no difference to test
 
 
+def _strip_timings(comparison):
+    c = json.loads(json.dumps(comparison))
+    for run in c["runs"]:
+        for field in TIMING_FIELDS:
+            run.pop(field)
+    for block in c["conditions"].values():
+        for entry in block["controllers"].values():
+            for field in TIMING_FIELDS:
+                entry.pop(field, None)
+    return c
+
+
 def test_one_and_two_workers_give_the_same_comparison():
     kwargs = dict(
         conditions=("nominal", "no_disturbance"),
@@ -82,18 +94,7 @@ def test_one_and_two_workers_give_the_same_comparison():
     one = run_comparison(workers=1, **kwargs)
     two = run_comparison(workers=2, backend="processes", **kwargs)
 
-    def strip(comparison):
-        c = json.loads(json.dumps(comparison))
-        for run in c["runs"]:
-            for field in TIMING_FIELDS:
-                run.pop(field)
-        for block in c["conditions"].values():
-            for entry in block["controllers"].values():
-                for field in TIMING_FIELDS:
-                    entry.pop(field, None)
-        return c
-
-    assert strip(one) == strip(two)
+    assert _strip_timings(one) == _strip_timings(two)
     assert [(r["condition"], r["controller"], r["seed"]) for r in one["runs"]] == [
         (c, n, s) for c in kwargs["conditions"] for n in kwargs["controllers"] for s in (0, 1)
     ]
@@ -224,18 +225,6 @@ def test_an_interrupted_compare_leaves_no_worker_behind(tmp_path, backend):
         except OSError:
             continue
     assert not left, left
-
-
-def _strip_timings(comparison):
-    c = json.loads(json.dumps(comparison))
-    for run in c["runs"]:
-        for field in TIMING_FIELDS:
-            run.pop(field)
-    for block in c["conditions"].values():
-        for entry in block["controllers"].values():
-            for field in TIMING_FIELDS:
-                entry.pop(field, None)
-    return c
 
 
 def test_an_interrupted_then_resumed_comparison_equals_an_uninterrupted_one(tmp_path):
