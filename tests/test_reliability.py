@@ -242,3 +242,11 @@ def test_calibrate_names_the_parameters_a_narrow_set_cannot_identify(tmp_path, c
     err = capsys.readouterr().err
     assert "cannot identify a1_brake" in err
     assert not out.exists()
+
+
+def test_an_out_that_is_a_file_is_refused_as_not_a_folder(tmp_path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("mine")
+    assert main(["run", "--out", str(afile), "--no-video", "--duration", "0.1"]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
+    assert afile.read_text() == "mine"

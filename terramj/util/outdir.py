@@ -66,6 +66,8 @@ def claim(folder, outputs, force: bool = False, keep=(), hint: str = ""):
     refused nor removed); ``hint``: what else the refusal can suggest (e.g. "--resume").
     """
     out = pathlib.Path(folder)
+    if out.exists() and not out.is_dir():
+        raise FolderError(f"{out} is a file, not a folder; choose another --out")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
