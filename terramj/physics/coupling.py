@@ -395,16 +395,11 @@ class SoilCoupling:
         _couple(*self._arguments(data, self.model.opt.timestep if dt is None else dt))
         self.steps += 1
 
-    def bound(self, data: mujoco.MjData):
-        """``apply(data)`` as a function of no arguments, its arguments built once: what a
-        stepping loop calls at every physics step of ``data`` (``terramj.physics.stepping``)."""
-        args = self._arguments(data, self.model.opt.timestep)  # the same arrays at every step
-
-        def apply() -> None:
-            _couple(*args)
-            self.steps += 1
-
-        return apply
+    def bound(self, data: mujoco.MjData) -> tuple:
+        """``(kernel, arguments)``: ``kernel(*arguments)`` is ``apply(data)`` with the arguments
+        built once, what a stepping loop calls at every physics step of ``data``
+        (``terramj.physics.stepping``, which counts the steps in ``steps``)."""
+        return _couple, self._arguments(data, self.model.opt.timestep)
 
     def _arguments(self, data: mujoco.MjData, dt: float) -> tuple:
         """``_couple``'s arguments for ``data`` and a step of ``dt`` s."""

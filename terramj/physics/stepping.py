@@ -18,12 +18,13 @@ __all__ = ["step"]
 
 def step(model, data, coupling, nstep: int = 1, before=None, after=None) -> None:
     """``nstep`` physics steps of ``data`` with ``coupling``'s soil forces at every one."""
-    apply = coupling.bound(data)
+    kernel, arguments = coupling.bound(data)  # the same arrays at every step
     for _ in range(nstep):
         if before is not None:
             before()
-        apply()
+        kernel(*arguments)
         mujoco.mj_step2(model, data)
         mujoco.mj_step1(model, data)
         if after is not None:
             after()
+    coupling.steps += nstep
