@@ -151,24 +151,23 @@ def _point_velocity(cvel, subtree_com, bid, root, cx, cy, cz):
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _write_wrench(xfrc, bid, xipos, cx, cy, cz, frame, fx, fy, fz, torque, my_lat, mz_lat):
-    """The wheel's wrench at its body's centre of mass (xfrc_applied row ``bid``): fx t +
-    fz n + fy l at the axle centre c, plus the moment that places fy at its centroid,
-    (m_x t + m_z u) x l, and the axle torque (step 5 of the module doc)."""
-    tx, ty, tz, lx, ly, lz, nx, ny, nz, ux, uy, uz, ax, ay, az = frame
-    Fx_ = fx * tx + fz * nx + fy * lx
-    Fy_ = fx * ty + fz * ny + fy * ly
-    Fz_ = fx * tz + fz * nz + fy * lz
-    ox, oy, oz = cx - xipos[bid, 0], cy - xipos[bid, 1], cz - xipos[bid, 2]
-    mx_ = my_lat * tx + mz_lat * ux
-    my_ = my_lat * ty + mz_lat * uy
-    mz_ = my_lat * tz + mz_lat * uz
-    xfrc[bid, 0] = Fx_
-    xfrc[bid, 1] = Fy_
-    xfrc[bid, 2] = Fz_
-    xfrc[bid, 3] = oy * Fz_ - oz * Fy_ + my_ * lz - mz_ * ly - torque * ax
-    xfrc[bid, 4] = oz * Fx_ - ox * Fz_ + mz_ * lx - mx_ * lz - torque * ay
-    xfrc[bid, 5] = ox * Fy_ - oy * Fx_ + mx_ * ly - my_ * lx - torque * az
+def _relax(memory, k, dt, L, rim, v_long, v_lat):
+    """C3's shear-displacement states of wheel k advanced by dt (implicit Euler, stable for
+    any dt) toward their kinematic values over the relaxation length L: (S, sin(alpha),
+    travel, rolling direction), stored in ``memory[k]``."""
+    speed = math.sqrt(v_long * v_long + v_lat * v_lat)
+    slip_velocity, ref = tm.slip_terms(rim, v_long)
+    sx = (memory[k, 0] + dt * slip_velocity / L) / (1.0 + dt * ref / L)
+    sy = (memory[k, 1] + dt * v_lat / L) / (1.0 + dt * speed / L)
+    psi = (memory[k, 2] + dt * v_long / L) / (1.0 + dt * abs(v_long) / L)
+    sx = min(max(sx, -1.0), 1.0)
+    sy = min(max(sy, -1.0), 1.0)
+    memory[k, 0] = sx
+    memory[k, 1] = sy
+    memory[k, 2] = psi
+    if abs(rim + v_long) > REVERSAL_SPEED:
+        memory[k, 3] = 1.0 if rim + v_long > 0.0 else -1.0
+    return sx, sy, psi, -1.0 if memory[k, 3] < 0.0 else 1.0
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -254,19 +253,7 @@ def _couple(
         # shear-displacement states (C3): slip, sideslip and travel relax toward their
         # kinematic values over the relaxation length L; implicit Euler, stable for any dt
         L = relaxation if relaxation > 0.0 else RELAXATION_OVER_K * soil_rows[row, _K_COLUMN]
-        speed = math.sqrt(v_long * v_long + v_lat * v_lat)
-        slip_velocity, ref = tm.slip_terms(rim, v_long)
-        sx = (memory[k, 0] + dt * slip_velocity / L) / (1.0 + dt * ref / L)
-        sy = (memory[k, 1] + dt * v_lat / L) / (1.0 + dt * speed / L)
-        psi = (memory[k, 2] + dt * v_long / L) / (1.0 + dt * abs(v_long) / L)
-        sx = min(max(sx, -1.0), 1.0)
-        sy = min(max(sy, -1.0), 1.0)
-        memory[k, 0] = sx
-        memory[k, 1] = sy
-        memory[k, 2] = psi
-        if abs(rim + v_long) > REVERSAL_SPEED:
-            memory[k, 3] = 1.0 if rim + v_long > 0.0 else -1.0
-        direction = -1.0 if memory[k, 3] < 0.0 else 1.0
+        sx, sy, psi, direction = _relax(memory, k, dt, L, rim, v_long, v_lat)
         slip = min(max(direction * sx, -1.0), 1.0 - 1e-9)
         tan_alpha = sy / max(math.sqrt(1.0 - sy * sy), 1e-3)
         soil_row = soil_rows[row]
@@ -306,8 +293,20 @@ def _couple(
         my_lat *= direction * rolling
         mz_lat *= rolling
         fz = max(fz - damping * v_norm, 0.0)
-        frame = (tx, ty, tz, lx, ly, lz, nx, ny, nz, ux, uy, uz, ax, ay, az)
-        _write_wrench(xfrc, bid, xipos, cx, cy, cz, frame, fx, fy, fz, torque, my_lat, mz_lat)
+        # the wrench at the body's centre of mass (step 5 of the module doc)
+        Fx_ = fx * tx + fz * nx + fy * lx
+        Fy_ = fx * ty + fz * ny + fy * ly
+        Fz_ = fx * tz + fz * nz + fy * lz
+        ox, oy, oz = cx - xipos[bid, 0], cy - xipos[bid, 1], cz - xipos[bid, 2]
+        mx_ = my_lat * tx + mz_lat * ux
+        my_ = my_lat * ty + mz_lat * uy
+        mz_ = my_lat * tz + mz_lat * uz
+        xfrc[bid, 0] = Fx_
+        xfrc[bid, 1] = Fy_
+        xfrc[bid, 2] = Fz_
+        xfrc[bid, 3] = oy * Fz_ - oz * Fy_ + my_ * lz - mz_ * ly - torque * ax
+        xfrc[bid, 4] = oz * Fx_ - ox * Fz_ + mz_ * lx - mx_ * lz - torque * ay
+        xfrc[bid, 5] = ox * Fy_ - oy * Fx_ + mx_ * ly - my_ * lx - torque * az
         state[k, 0] = h
         state[k, 1] = slip
         state[k, 2] = math.asin(sy)
