@@ -129,9 +129,57 @@ def bench_closed_loop(duration: float = 20.0) -> dict:
     }
 
 
+def bench_suite(steps: int = 250, seed: int = 0) -> dict:
+    """For reinforcement learning: ``env.step`` calls per second of every task of the suite
+    (seeded random motor commands, observation and reward included), each task reset once
+    before it is timed."""
+    from terramj import tasks
+
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1, 1, (steps, 2))
+    out = {}
+    for domain, task in tasks.ALL_TASKS:
+        env = tasks.load(domain, task, task_kwargs={"random": seed})
+        env.reset()
+        t0 = time.perf_counter()
+        for action in actions:
+            if env.step(action).last():
+                env.reset()
+        out[f"{domain}/{task}"] = steps / (time.perf_counter() - t0)
+    return out
+
+
+def bench_pixels(frames: int = 10) -> dict:
+    """Pixel observations: frames per second the chase camera renders (offscreen, the
+    backend MUJOCO_GL names) at 84 x 84 and 320 x 240, on the drive task."""
+    from terramj import tasks
+
+    env = tasks.load("rover", "drive", task_kwargs={"random": 0})
+    env.reset()
+    out = {}
+    for width, height in ((84, 84), (320, 240)):
+        env.physics.render(height, width, camera_id="chase")  # the context, once
+        seconds = _median_seconds(
+            lambda w=width, h=height: env.physics.render(h, w, camera_id="chase"), frames, 3
+        )
+        out[f"frames_per_s_{width}x{height}"] = 1.0 / seconds
+    return out
+
+
 def run_bench() -> dict:
+    """Every rate, each beside the bare-physics rate it is measured against: the rover's
+    scene stepped by ``mj_step`` alone (``physics.bare_mj_step_us``), as a real-time factor."""
+    physics = bench_physics()
+    bare = 1.0 / (physics["bare_mj_step_us"] * 1e-6 * physics["physics_hz"])  # x real time
+    loop = bench_closed_loop()
+    loop["bare_physics_real_time_factor"] = bare
+    loop["loop_over_bare_physics"] = loop["closed_loop_real_time_factor"] / bare
+    suite = bench_suite()
+    pixels = bench_pixels()
     return {
         "wheel_forces": bench_wheel_forces(),
-        "physics": bench_physics(),
-        "closed_loop": bench_closed_loop(),
+        "physics": physics,
+        "closed_loop": loop,
+        "suite_env_steps_per_s": suite,
+        "pixels": {**pixels, "bare_physics_steps_per_s": 1e6 / physics["bare_mj_step_us"]},
     }
