@@ -114,8 +114,10 @@ def test_readme_commands_run(command, tmp_path):
         # every rate beside the bare physics it is measured against (a fraction of it)
         assert 0.0 < rates["closed_loop"]["loop_over_bare_physics"] < 1.0
         assert set(rates["suite_env_steps_per_s"]) == {f"{d}/{t}" for d, t in tasks.ALL_TASKS}
-        steps = rates["pixels"]["bare_physics_steps_per_s"] / rates["physics"]["physics_hz"]
-        assert all(0 < v < steps for v in rates["suite_env_steps_per_s"].values())
+        physics = rates["physics"]
+        sub_steps = physics["physics_hz"] / physics["control_hz"]  # physics steps an env step
+        most = rates["pixels"]["bare_physics_steps_per_s"] / sub_steps
+        assert all(0 < v < most for v in rates["suite_env_steps_per_s"].values())
 
 
 def test_every_subpackage_is_packaged():
