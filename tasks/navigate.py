@@ -8,7 +8,7 @@ import math
 import numpy as np
 from dm_control.utils import rewards
 
-from terramj.physics.terrain import KINDS, Heightfield, resolve
+from terramj.physics.terrain import KINDS, resolve
 from terramj.tasks.common import RoverTask, environment, seeded
 from terramj.tasks.constants import GOAL_RADIUS, PLACEMENT_HORIZON
 from terramj.tasks.scene import make_physics
@@ -108,14 +108,9 @@ def _navigate(
         )
     elif not isinstance(world, obstacles_lib.World):
         raise ValueError(f"world must be a terramj.obstacles.World, got {type(world).__name__}")
-    if procedural:
-        terrain = Heightfield.procedural(
-            terrain_seed(given, seed), kind=terrain, relief=relief, resolution=resolution
-        )
+    ground = resolve(terrain, terrain_seed(given, seed) if procedural else 0, relief, resolution)
     task = Navigate(world, soil=soil, max_obstacles=max_obstacles, random=random)
-    return environment(
-        make_physics(world, terrain=resolve(terrain)), task, time_limit, environment_kwargs
-    )
+    return environment(make_physics(world, terrain=ground), task, time_limit, environment_kwargs)
 
 
 def navigate_static(

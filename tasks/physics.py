@@ -24,7 +24,7 @@ from terramj.tasks.constants import (
     TRACKING_SITE,
     WHEELS,
 )
-from terramj.vehicle.rover import ROVER
+from terramj.vehicle.rover import GRAVITY, ROVER
 from terramj.viz.rendering import backend_problem
 from terramj.world import obstacles as obstacles_lib
 
@@ -275,10 +275,8 @@ class Physics(mujoco.Physics):
     def imu_acceleration(self) -> np.ndarray:
         """The IMU's horizontal acceleration in the heading frame (m/s^2): its specific
         force (chassis frame) rotated to the world, plus gravity."""
-        xmat = self._chassis_frame()
-        a = xmat @ self.data.ptr.sensordata[self._sensors.imu] + _GRAVITY
-        heading = float(np.arctan2(xmat[1, 0], xmat[0, 0]))
-        c, s = math.cos(heading), math.sin(heading)
+        a = self._chassis_frame() @ self.data.ptr.sensordata[self._sensors.imu] + _GRAVITY
+        c, s = math.cos(self.heading()), math.sin(self.heading())
         return np.array([c * a[0] + s * a[1], -s * a[0] + c * a[1]])
 
     def tracking_point(self) -> np.ndarray:
@@ -299,7 +297,7 @@ class Physics(mujoco.Physics):
         return self._any_touching
 
 
-_GRAVITY = np.array([0.0, 0.0, -9.81])
+_GRAVITY = np.array([0.0, 0.0, -GRAVITY])
 
 
 class _SensorAddresses:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy import integrate
 
+from terramj.physics import stresses
 from terramj.physics import terramechanics as tm
 from terramj.physics.soil import PRESETS, Soil
 
@@ -24,7 +25,9 @@ TERMS = {
 
 def contact(soil, h, u, vx, vy, points=tm.DEFAULT_POINTS):
     x, w = tm.gauss_legendre(points)
-    return np.array(tm._contact(h, u, vx, vy, soil.params()[0], WHEEL.radius, WHEEL.width, x, w))
+    return np.array(
+        stresses._contact(h, u, vx, vy, soil.params()[0], WHEEL.radius, WHEEL.width, x, w)
+    )
 
 
 def test_presets_keep_the_classic_model():
@@ -213,7 +216,7 @@ def test_lateral_force_acts_at_its_centroid_ahead_of_the_axle():
     soil, wheel = PRESETS["seed_sand"], tm.Wheel(0.25, 0.15)
     x, w = tm.gauss_legendre(tm.DEFAULT_POINTS)
     for h, slip, alpha in ((0.02, 0.2, 0.1), (0.025, -0.05, 0.2), (0.015, 0.5, 0.05)):
-        out = tm._one_wheel(
+        out = stresses._one_wheel(
             h, slip, math.tan(alpha), soil.params()[0], wheel.radius, wheel.width, x, w
         )
         fy, my = out[1], out[5]

@@ -23,7 +23,6 @@ objective, every evaluation and the command that produced it. The shipped result
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import json
 import math
 import pathlib
@@ -35,7 +34,7 @@ from scipy.stats import qmc
 
 from terramj.benchmark.conditions import run_one
 from terramj.benchmark.executor import choose_backend, ray_session, run_tasks, worker_count
-from terramj.control import CONTROLLERS
+from terramj.control import CONTROLLERS, parameters
 from terramj.util.names import check_name
 
 __all__ = [
@@ -79,13 +78,7 @@ def gains_at(controller: str, u) -> dict:
 
 def default_point(controller: str) -> np.ndarray:
     """The constructor's defaults in the unit cube (clipped to the ranges)."""
-    cls = CONTROLLERS[controller]
-    defaults = {}
-    for klass in reversed(cls.__mro__):
-        if "__init__" in vars(klass):
-            for p in inspect.signature(klass.__init__).parameters.values():
-                if p.default is not inspect.Parameter.empty:
-                    defaults[p.name] = p.default
+    defaults = {n: p.default for n, p in parameters(controller).items() if p.default is not p.empty}
     return np.array([g.unit(defaults[g.name]) for g in _space(controller)])
 
 

@@ -143,13 +143,10 @@ def speed(text: str) -> float:
     """argparse type: a travel speed (m/s) > 0 and below the rover's top speed."""
     from terramj.vehicle.rover import ROVER
 
-    value = positive_float(text)
-    if not value < ROVER.top_speed:
-        raise argparse.ArgumentTypeError(
-            f"must be below {ROVER.top_speed:g} m/s (the motors' no-load wheel speed at the "
-            f"rim): {text!r}"
-        )
-    return value
+    try:
+        return ROVER.check_speed(positive_float(text))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def budget(text: str) -> int:

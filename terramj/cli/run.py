@@ -50,7 +50,13 @@ def add_parser(sub) -> None:
         help="simulated seconds (default: until the goal)",
     )
     run.add_argument("--no-video", action="store_true", help="skip run.mp4")
-    disturbance_option(run, DISTURBANCES)
+    run.add_argument(
+        "--disturbance",
+        type=types.choice(list(DISTURBANCES), "disturbance"),
+        default="default",
+        help="default: 25 N peak lateral push (under half the envelope's limit "
+        "on seed_sand); reference: the reference's 150 N; none",
+    )
     run.add_argument(
         "--speed",
         type=types.speed,
@@ -78,16 +84,6 @@ def add_parser(sub) -> None:
         help="playback speed of run.mp4 (default 2: twice real time)",
     )
     run.set_defaults(func=_cmd_run)
-
-
-def disturbance_option(parser, disturbances) -> None:
-    parser.add_argument(
-        "--disturbance",
-        type=types.choice(list(disturbances), "disturbance"),
-        default="default",
-        help="default: 25 N peak lateral push (under half the envelope's limit "
-        "on seed_sand); reference: the reference's 150 N; none",
-    )
 
 
 def config_from(args):

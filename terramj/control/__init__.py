@@ -35,16 +35,22 @@ def make(name: str, **params) -> Controller:
     return CONTROLLERS[check_name("controller", name, CONTROLLERS)](**params)
 
 
-def keywords(name: str) -> set[str]:
-    """The constructor keywords of controller ``name`` (its class and its bases')."""
+def parameters(name: str) -> dict[str, inspect.Parameter]:
+    """The constructor keywords of controller ``name``, its class's and its bases' (a
+    subclass's default over its base's)."""
     cls = CONTROLLERS[check_name("controller", name, CONTROLLERS)]
-    return {
-        p.name
-        for klass in cls.__mro__
-        if "__init__" in vars(klass)
-        for p in inspect.signature(klass.__init__).parameters.values()
-        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name != "self"
-    }
+    out = {}
+    for klass in reversed(cls.__mro__):
+        if "__init__" in vars(klass):
+            for p in inspect.signature(klass.__init__).parameters.values():
+                if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name != "self":
+                    out[p.name] = p
+    return out
+
+
+def keywords(name: str) -> set[str]:
+    """The constructor keywords of controller ``name``."""
+    return set(parameters(name))
 
 
 def check_params(name: str, params: dict, field: str = "params") -> None:

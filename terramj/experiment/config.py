@@ -60,12 +60,7 @@ class ExperimentConfig:
             get_soil(self.assumed_soil)
         SoilMap(self.soil, patches=self.soil_patches)  # ValueError naming a bad patch
         check_name("layout", self.layout, LAYOUTS)
-        top = ROVER.top_speed
-        if not 0 < self.speed < top:
-            raise ValueError(
-                f"speed must be in (0, {top:g}) m/s (the motors' no-load wheel speed at the "
-                f"rim), got {self.speed!r}"
-            )
+        ROVER.check_speed(self.speed)
         if not self.accel > 0:
             raise ValueError(f"accel must be > 0 m/s^2, got {self.accel!r}")
         if self.duration is not None and not (

@@ -114,7 +114,7 @@ def scenario(config: ExperimentConfig) -> Scenario:
     first = plan(
         world.start,
         world.goal,
-        list(world.obstacles) + list(world.entrapments),
+        world.planning_obstacles,
         world.bounds,
         seed=config.seed,
         speed=config.speed,

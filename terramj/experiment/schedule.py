@@ -71,8 +71,8 @@ class Schedule:
     def __init__(self, config, world, first_plan, limits, start_point, planning=None):
         self.config, self.world, self.first, self.limits = config, world, first_plan, limits
         self.planning = dict(planning or {})  # the planner's terrain keywords (P6)
-        self.obstacles = list(world.obstacles) + list(world.entrapments)
-        self.static = [o for o in world.obstacles if o.is_static]
+        self.obstacles = world.planning_obstacles
+        self.static = world.static_obstacles
         self.yield_caps = [c * config.speed for c in YIELD_SPEEDS]
         path = first_plan.waypoints.copy()
         path[0] = start_point

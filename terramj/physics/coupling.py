@@ -52,6 +52,7 @@ import numba
 import numpy as np
 
 from terramj.physics import soil as soil_lib
+from terramj.physics import stresses
 from terramj.physics import terramechanics as tm
 from terramj.physics.soil import SoilMap  # re-exported: SoilCoupling takes one
 from terramj.physics.terrain import FLAT, Ground, ground_at
@@ -156,7 +157,7 @@ def _relax(memory, k, dt, L, rim, v_long, v_lat):
     any dt) toward their kinematic values over the relaxation length L: (S, sin(alpha),
     travel, rolling direction), stored in ``memory[k]``."""
     speed = math.sqrt(v_long * v_long + v_lat * v_lat)
-    slip_velocity, ref = tm.slip_terms(rim, v_long)
+    slip_velocity, ref = stresses.slip_terms(rim, v_long)
     sx = (memory[k, 0] + dt * slip_velocity / L) / (1.0 + dt * ref / L)
     sy = (memory[k, 1] + dt * v_lat / L) / (1.0 + dt * speed / L)
     psi = (memory[k, 2] + dt * v_long / L) / (1.0 + dt * abs(v_long) / L)
@@ -260,7 +261,7 @@ def _couple(
         if precompaction > 0.0:  # the compacted soil of the rut (G4)
             soil_row = soil_row.copy()
             soil_row[_PRECOMPACTION_COLUMN] = precompaction
-        fx, fy, fz, torque, fx_normal, my_lat, mz_lat = tm._one_wheel(
+        fx, fy, fz, torque, fx_normal, my_lat, mz_lat = stresses._one_wheel(
             h, slip, tan_alpha, soil_row, R, b, x, w
         )
         if deform:
@@ -277,7 +278,7 @@ def _couple(
                 half_chord,
                 R,
                 b,
-                tm.elastic_depth(
+                stresses.elastic_depth(
                     soil_row[0] / b + soil_row[1],
                     soil_row[2],
                     soil_row[_RELOAD_COLUMN],

@@ -336,15 +336,15 @@ class Heightfield(Ground):
         return stride(ny), stride(nx)
 
 
-def resolve(terrain, seed: int = 0, relief: float = 1.0) -> Ground:
+def resolve(terrain, seed: int = 0, relief: float = 1.0, resolution: float = 0.1) -> Ground:
     """The Ground a user names: None (the flat field), a procedural kind of :data:`KINDS`
-    (from ``seed``, up to ``relief`` m) or a Ground itself."""
+    (from ``seed``, up to ``relief`` m, nodes every ``resolution`` m) or a Ground itself."""
     if terrain is None:
         return FLAT
     if isinstance(terrain, Ground):
         return terrain
     if isinstance(terrain, str) and terrain in KINDS:
-        return Heightfield.procedural(seed, terrain, relief=relief)
+        return Heightfield.procedural(seed, terrain, relief=relief, resolution=resolution)
     raise ValueError(
         f"terrain must be None, one of {', '.join(KINDS)} or a terramj.terrain.Ground "
         f"(a Heightfield or a Plane), got {terrain!r}"

@@ -19,17 +19,11 @@ import numpy as np
 from scipy import optimize
 
 from terramj.physics.soil import Soil
-from terramj.physics.stresses import (  # noqa: F401  (the kernel's entry points, re-exported)
-    FASTMATH,
-    MAX_POINTS,
-    _contact,
+from terramj.physics.stresses import (  # forces_into and gauss_legendre: also entry points
     _one_wheel,
-    elastic_depth,
     forces_into,
     forces_into_parallel,
     gauss_legendre,
-    kinematic_ratios,
-    slip_terms,
 )
 
 __all__ = [

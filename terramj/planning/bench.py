@@ -123,7 +123,7 @@ def run_plan_bench(
 ):
     rows = []
     for kind, layout, field_seed, world in _fields(n_fields, seed, n_static):
-        obstacles = list(world.obstacles) + list(world.entrapments)
+        obstacles = world.planning_obstacles
         problem = PlanningProblem(
             world.start, world.goal, tuple(obstacles), world.bounds, speed=SPEED
         )

@@ -24,6 +24,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from terramj.physics import stresses
 from terramj.physics import terramechanics as tm
 from terramj.physics.soil import Soil
 
@@ -154,7 +155,7 @@ def _load_balance(loads, u, vx, vy, p, R, b, x, w, h_max, clip, out):
         hi = -1.0
         for g in range(1, grid + 1):
             h = h_max * g / grid
-            fz = tm._contact(h, u[i], vx[i], vy[i], p, R, b, x, w)[2]
+            fz = stresses._contact(h, u[i], vx[i], vy[i], p, R, b, x, w)[2]
             if fz >= W:
                 hi = h
                 break
@@ -169,12 +170,12 @@ def _load_balance(loads, u, vx, vy, p, R, b, x, w, h_max, clip, out):
         else:
             for _ in range(60):
                 mid = 0.5 * (lo + hi)
-                if tm._contact(mid, u[i], vx[i], vy[i], p, R, b, x, w)[2] >= W:
+                if stresses._contact(mid, u[i], vx[i], vy[i], p, R, b, x, w)[2] >= W:
                     hi = mid
                 else:
                     lo = mid
             h = 0.5 * (lo + hi)
-        r = tm._contact(h, u[i], vx[i], vy[i], p, R, b, x, w)
+        r = stresses._contact(h, u[i], vx[i], vy[i], p, R, b, x, w)
         out[i, 0] = r[0]
         out[i, 1] = r[1]
         out[i, 2] = h

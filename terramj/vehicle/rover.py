@@ -109,6 +109,16 @@ class RoverParams:
         no_load = self.motor_stall_torque / (self.motor_back_emf * self.gear_ratio)
         return self.wheel_radius * no_load
 
+    def check_speed(self, speed, field: str = "speed") -> float:
+        """``speed`` (m/s) if a travel speed the motors can give (above 0, below
+        :attr:`top_speed`), else ValueError naming ``field`` and the limit."""
+        if not 0 < speed < self.top_speed:
+            raise ValueError(
+                f"{field} must be above 0 and below {self.top_speed:g} m/s (the motors' "
+                f"no-load wheel speed at the rim), got {speed!r}"
+            )
+        return speed
+
     @property
     def wheel(self) -> Wheel:
         return Wheel(self.wheel_radius, self.wheel_width)

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from terramj.physics.terramechanics import slip_terms
+from terramj.physics.stresses import slip_terms
 from terramj.vehicle.rover import ROVER, RoverParams
 
 __all__ = ["Measurement", "measure", "wheel_kinematics", "wheel_centre_velocity"]

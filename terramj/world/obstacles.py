@@ -235,6 +235,11 @@ class World:
         )
 
     @property
+    def planning_obstacles(self) -> tuple:
+        """What a planner keeps clear of: every obstacle and every entrapment region."""
+        return (*self.obstacles, *self.entrapments)
+
+    @property
     def static_obstacles(self) -> tuple:
         return tuple(o for o in self.obstacles if o.is_static)
 
