@@ -86,6 +86,26 @@ def test_interruption_exits_and_keeps_a_playable_video(tmp_path, signum, status)
     assert not (tmp_path / ".terramj.lock").exists()
 
 
+def test_an_unusable_context_is_released_once_and_quietly():
+    """An interrupted run's GL context that cannot be destroyed (EGL_BAD_CONTEXT) is freed
+    once, its error dropped; the exit hook that dm_control registered then frees nothing."""
+    from terramj.viz.rendering import release
+
+    physics = tasks.load("rover", "drive").physics
+    assert physics.render(24, 32, camera_id="chase").shape == (24, 32, 3)
+    gl = physics.contexts.gl
+    calls = []
+
+    def broken():
+        calls.append(1)
+        raise RuntimeError("EGL_BAD_CONTEXT")
+
+    gl._platform_free = broken
+    release(physics)
+    gl._free_unconditionally()  # what dm_control's atexit hook does
+    assert len(calls) == 1 and physics._contexts is None
+
+
 # 3. arguments that parse but cannot run
 @pytest.mark.parametrize(
     "args",

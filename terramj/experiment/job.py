@@ -60,6 +60,9 @@ class _Video:
         claims no success (``run.interrupted.mp4``); a file that could not be written (a full
         disk) is removed, so that nothing unplayable is left and the folder stays usable."""
         if self.recorder is not None:
+            from terramj.viz.rendering import release
+
+            release(self.recorder.physics)  # no frame is drawn after the run
             try:
                 self.recorder.close()
             except OSError as exc:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 import sys
 
-__all__ = ["check_name", "defer", "backend_problem", "DEFAULT_BACKEND"]
+__all__ = ["check_name", "defer", "backend_problem", "release", "DEFAULT_BACKEND"]
 
 DEFAULT_BACKEND = "egl"
 _DISABLED = "disable"
@@ -88,3 +88,25 @@ def _check_library(backend: str) -> None:
 
         if not bool(EGL.eglGetDisplay):
             raise RuntimeError("the EGL library was not found")
+
+
+def release(physics) -> None:
+    """Free ``physics``' rendering contexts now, and quietly.
+
+    dm_control frees an OpenGL context when it is collected and again, for every context
+    still alive, in an ``atexit`` hook; a context left unusable (a run interrupted while it
+    drew a frame) then makes the hook print an EGL traceback after the command's one-line
+    message. Freed here, a failure to free is dropped and the context marked done, so that
+    neither the hook nor the collector touches it again. The Physics draws no frame after.
+    """
+    contexts = getattr(physics, "_contexts", None)
+    if not contexts:
+        return
+    physics._contexts = None
+    try:
+        contexts.mujoco.free()  # frees the GL context after it
+    except Exception:  # an unusable context: nothing left that can be freed
+        pass
+    executor = getattr(contexts.gl, "_render_executor", None)
+    if executor is not None and hasattr(executor, "_terminated"):
+        executor._terminated = True
