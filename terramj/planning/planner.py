@@ -81,6 +81,27 @@ def _initial_swarm(problem, n_points, n_particles, rng, init_path=None, spread=0
     return np.clip(x, 0.0, np.tile(problem.bounds, n_points))
 
 
+def _densified(path, n):
+    """``path`` (M, 2) with midpoints put into its longest segments until it has ``n``
+    points (its own vertices kept: a corridor's bends stay where they are)."""
+    path = np.asarray(path, dtype=np.float64)
+    while len(path) < n:
+        k = int(np.argmax(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+        path = np.insert(path, k + 1, 0.5 * (path[k] + path[k + 1]), axis=0)
+    return path
+
+
+def _corridor_swarm(problem, corridor, n_points, n_particles, rng, spread):
+    """The initial swarm of a corridor (P7): the corridor's bends (densified to at least
+    ``n_points`` free points) as one particle, the others scattered by ``spread`` *
+    distance around it. Returns (init, free points)."""
+    base = _densified(corridor, n_points + 1)[1:]
+    noise = rng.normal(0.0, spread * problem.distance, (n_particles,) + base.shape)
+    noise[0] = 0.0
+    x = (base[None] + noise).reshape(n_particles, -1)
+    return np.clip(x, 0.0, np.tile(problem.bounds, len(base))), len(base)
+
+
 def _resample(path, n):
     """n points evenly spaced in arc length along a polyline."""
     s = arc_length(path)
@@ -178,7 +199,11 @@ class PlanOptions:
     footprint, margin, t0, start_speed, accel, ...).
 
     waypoints: free waypoints K (plus the free end). n_particles, iterations: of each swarm.
-    restarts: independent global swarms (different seeds), the best one is kept.
+    restarts: independent global swarms from the straight line (or ``init_path``; different
+    seeds). corridors: swarms more, each seeded from one topologically distinct corridor of a
+    coarse visibility graph (P7, ``planning.corridors``), with at least K + 1 free points and
+    one more at each of its bends, a scatter of ``corridor_spread`` * distance and a step
+    ``corridor_alpha0``; the best swarm of all is kept.
     refine_attempts: stage-2 swarms (fresh draws, ``refine_iterations`` each) tried, in turn,
     until one finds a detour around the moving obstacles that keeps the clearance; if none
     does, global swarms on the full cost warm-started from the static path (with K + 1, then
@@ -193,7 +218,10 @@ class PlanOptions:
     waypoints: int = 3
     n_particles: int = 40
     iterations: int = 300
-    restarts: int = 6
+    restarts: int = 1
+    corridors: int = 3
+    corridor_spread: float = 0.01
+    corridor_alpha0: float = 0.01
     refine_iterations: int = 150
     refine_attempts: int = 3
     chaos: str = "sinusoidal"
@@ -262,8 +290,16 @@ def plan(
         snap=o.snap,
     )
     n_points = int(o.waypoints) + 1
-    path = search.stage1(n_points, int(o.restarts), o.init_path)
+    path = search.stage1(
+        n_points,
+        int(o.restarts),
+        o.init_path,
+        int(o.corridors),
+        o.corridor_spread,
+        o.corridor_alpha0,
+    )
     if problem.moving:
+        n_points = max(n_points, len(path) - 1)
         path = search.stage2(path, n_points, int(o.refine_attempts), o.refine_iterations)
     out = search.result(path, time.perf_counter() - tic)
     if not out.feasible and o.raise_on_failure:
@@ -304,8 +340,9 @@ class _Search:
         self.iterations += run.iterations
         self.evaluations += run.evaluations
 
-    def global_swarm(self, cost, k, init, swarm_seed):
-        """One global swarm over k free points (stage 1, and stage 2's last resort)."""
+    def global_swarm(self, cost, k, init, swarm_seed, alpha0=None):
+        """One global swarm over k free points (stage 1, and stage 2's last resort); alpha0:
+        its step (None: the search's)."""
         lo, hi = _box(self.problem, k)
         o = self.options
         return swarm.minimize(
@@ -317,7 +354,7 @@ class _Search:
             iterations=o["iterations"],
             seed=swarm_seed,
             init=init,
-            alpha0=o["alpha0"],
+            alpha0=o["alpha0"] if alpha0 is None else alpha0,
             gamma=o["gamma"],
             chaos=o["chaos"],
             tol=o["tol"],
@@ -327,14 +364,21 @@ class _Search:
     def _finished(self, run) -> np.ndarray:
         return _finish(self.problem, self.problem.paths_from(run.x[None])[0], self.snap)
 
-    def stage1(self, n_points, restarts, init_path) -> np.ndarray:
-        """The best of ``restarts`` global swarms on the static cost."""
+    def stage1(self, n_points, restarts, init_path, corridors=0, spread=0.01, alpha0=0.01):
+        """The best of ``restarts`` global swarms from the straight line (or ``init_path``)
+        and one swarm per corridor (P7) on the static cost."""
+        from terramj.planning.corridors import corridors as find_corridors
+
         problem, rng, n = self.problem, self.rng, self.options["n_particles"]
         stage1 = problem.static_only()
         runs = []
         for _ in range(restarts):
             init = _initial_swarm(problem, n_points, n, rng, init_path)
             runs.append(self.global_swarm(stage1.cost, n_points, init, int(rng.integers(2**31))))
+        for corridor in find_corridors(problem, corridors):
+            init, k = _corridor_swarm(problem, corridor, n_points, n, rng, spread)
+            swarm_seed = int(rng.integers(2**31))
+            runs.append(self.global_swarm(stage1.cost, k, init, swarm_seed, alpha0))
         result = min(runs, key=lambda r: r.cost)
         self.history.append(np.column_stack([result.history_cost, result.history_x[:, -2:]]))
         for run in runs:

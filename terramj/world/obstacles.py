@@ -31,6 +31,8 @@ __all__ = [
     "make_world",
     "surface_distance",
     "LAYOUTS",
+    "CORRIDOR_RADII",
+    "CORRIDOR_WIDTH",
     "FIELD",
     "START",
     "GOAL",
@@ -39,7 +41,11 @@ __all__ = [
 FIELD = (105.0, 105.0)
 START = (5.0, 5.0)
 GOAL = (100.0, 100.0)
-LAYOUTS = ("random", "reference")
+LAYOUTS = ("random", "reference", "corridor")
+#: The corridor layout: obstacle radii (m), and how far (m) every other centre lies from the
+#: straight line start -> goal at most.
+CORRIDOR_RADII = (4.0, 10.0)
+CORRIDOR_WIDTH = 4.0
 SHAPES = ("cylinder", "cone")
 
 
@@ -320,7 +326,11 @@ def make_world(
 
     layout "random": obstacles anywhere in the field; "reference": mirrors the reference's
     figures, a cluster of obstacles near the start (0 to 20 m) and another midway, with the
-    rest (moving obstacles, entrapment regions) around the diagonal. Every obstacle and region
+    rest (moving obstacles, entrapment regions) around the diagonal; "corridor": clutter that
+    blocks the straight line many times over, large static obstacles (radius 4 to 10 m,
+    ``CORRIDOR_RADII``), half of them (as many as the line holds, 1 m apart) centred within
+    ``CORRIDOR_WIDTH`` m of the straight line start -> goal, the rest and the moving
+    obstacles and regions anywhere. Every obstacle and region
     keeps ``margin`` m clear of the start and goal; moving obstacles do so over ``horizon`` s.
     speed: (min, max) of the moving obstacles' speeds, m/s.
     """
@@ -345,9 +355,20 @@ def make_world(
         regions = [(8.0, 20.0, 8.0, 20.0)] * near + [(40.0, 62.0, 40.0, 62.0)] * (n_static - near)
     else:
         regions = [field] * n_static
+    radii = (1.0, 3.0) if reference else (1.5, 5.0)
+    near_line = None
+    if layout == "corridor":
+        radii, near_line = CORRIDOR_RADII, (np.asarray(start, float), np.asarray(goal, float))
     obstacles = []
-    for region in regions:
-        c, r = placer.place(region, (1.0, 3.0) if reference else (1.5, 5.0))
+    on_line = (len(regions) + 1) // 2 if near_line is not None else 0
+    for k, region in enumerate(regions):  # the corridor's half on the line first
+        try:
+            c, r = placer.place(region, radii, near=near_line if k < on_line else None)
+        except ValueError:  # the line holds no more: the rest anywhere
+            if k >= on_line:
+                raise
+            on_line = k
+            c, r = placer.place(region, radii)
         shape = "cone" if placer.rng.uniform() < 0.3 else "cylinder"
         obstacles.append(Obstacle(c, r, shape=shape))
     region = (25.0, 80.0, 25.0, 80.0) if reference else field
@@ -369,12 +390,19 @@ class _Placer:
         self.rng, self.bounds, self.keep, self.margin = rng, bounds, keep, margin
         self.placed = []
 
-    def sample(self, region, radius_range, extra=1.0):
-        """A centre and radius in ``region`` (x0, x1, y0, y1) that fits (not yet placed)."""
+    def sample(self, region, radius_range, extra=1.0, near=None):
+        """A centre and radius in ``region`` (x0, x1, y0, y1) that fits (not yet placed);
+        ``near`` = (a, b): the centre within ``CORRIDOR_WIDTH`` m of the segment a -> b."""
         rng, bounds = self.rng, self.bounds
         for _ in range(2000):
             r = rng.uniform(*radius_range)
-            c = (rng.uniform(region[0], region[1]), rng.uniform(region[2], region[3]))
+            if near is None:
+                c = (rng.uniform(region[0], region[1]), rng.uniform(region[2], region[3]))
+            else:
+                a, b = near
+                normal = np.array([a[1] - b[1], b[0] - a[0]]) / np.linalg.norm(b - a)
+                u, w = rng.uniform(), rng.uniform(-CORRIDOR_WIDTH, CORRIDOR_WIDTH)
+                c = tuple(float(v) for v in a + u * (b - a) + w * normal)
             if not (r <= c[0] <= bounds[0] - r and r <= c[1] <= bounds[1] - r):
                 continue
             if not _keeps_clear(self.keep, c, r, self.margin):
@@ -384,9 +412,9 @@ class _Placer:
             return c, r
         raise ValueError("could not place every obstacle: too many for the field")
 
-    def place(self, region, radius_range):
+    def place(self, region, radius_range, near=None):
         """:meth:`sample`, kept clear of by everything placed after it."""
-        c, r = self.sample(region, radius_range)
+        c, r = self.sample(region, radius_range, near=near)
         self.placed.append((c, r))
         return c, r
 
