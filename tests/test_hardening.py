@@ -298,7 +298,7 @@ def test_plan_bench_names_missing_baselines(tmp_path, monkeypatch, capsys):
     )
     from terramj.planning.bench import missing_baselines
 
-    assert set(missing_baselines()) == {"pyswarms", "ompl_rrtstar"}
+    assert set(missing_baselines()) == {"pyswarms", "pyswarms_corridor", "ompl_rrtstar"}
     out = tmp_path / "pb.json"
     assert main(["plan-bench", "--out", str(out), "--fields", "1", "--ompl-seconds", "0.1"]) == 0
     captured = capsys.readouterr()

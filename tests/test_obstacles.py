@@ -55,7 +55,7 @@ def test_world_states_match_each_obstacle_model():
             np.testing.assert_allclose(vel[i], v, atol=1e-12)
 
 
-@pytest.mark.parametrize("layout", ["random", "reference"])
+@pytest.mark.parametrize("layout", ["random", "reference", "corridor"])
 def test_layouts_never_block_start_or_goal(layout):
     t = np.linspace(0, 90, 361)
     for seed in range(20):

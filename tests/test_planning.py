@@ -291,18 +291,30 @@ def test_every_reference_seed_plans_a_path_that_keeps_clear_of_moving_obstacles(
         assert d.min() >= 0.9 + 0.5 - 0.05, seed
 
 
-@pytest.mark.parametrize("seed", [3, 15, 16])
-def test_capso_is_within_3pct_of_the_optimum_among_16_obstacles(seed):
-    """Random fields with 16 static obstacles (the worst three of seeds 0-19 as measured):
-    CAPSO's path keeps the clearance and is within 3 % of the clearance-aware shortest path
-    (the visibility graph's)."""
-    from terramj.planning import plan
-    from terramj.planning.cost import PlanningProblem
-    from terramj.planning.visibility import shortest_path
-    from terramj.world.obstacles import make_world
+#: The worst three fields of each kind of plan-bench's seeds 0-19 (16 static obstacles), as
+#: measured by `terramj plan-bench --layout random|corridor --obstacles 16` (docs/planning.md).
+WORST_FIELDS = [
+    ("random", 0, 16),
+    ("random", 0, 3),
+    ("random", 0, 15),
+    ("random", 3, 16),
+    ("corridor", 0, 14),
+    ("corridor", 0, 16),
+    ("corridor", 0, 0),
+    ("corridor", 3, 14),
+    ("corridor", 3, 8),
+    ("corridor", 3, 10),
+]
 
-    world = make_world(seed, layout="random", n_static=16, n_moving=0)
-    obstacles = list(world.obstacles) + list(world.entrapments)
+
+@pytest.mark.parametrize("layout,n_moving,seed", WORST_FIELDS)
+def test_capso_is_within_3pct_of_the_optimum_among_16_obstacles(layout, n_moving, seed):
+    """Fields with 16 static obstacles, random or a cluttered corridor (the worst three of
+    seeds 0-19 as measured): CAPSO's path keeps the clearance, from moving obstacles too,
+    and is within 3 % of the clearance-aware shortest path among the static ones (the
+    64-gon visibility graph's; with moving obstacles a lower bound)."""
+    world = make_world(seed, layout=layout, n_static=16, n_moving=n_moving)
+    obstacles = world.planning_obstacles
     problem = PlanningProblem(world.start, world.goal, tuple(obstacles), world.bounds, speed=6.6)
     optimum, _ = shortest_path(
         problem.start,
@@ -314,4 +326,105 @@ def test_capso_is_within_3pct_of_the_optimum_among_16_obstacles(seed):
     )
     result = plan(world.start, world.goal, obstacles, world.bounds, seed=seed, speed=6.6)
     assert result.feasible and result.min_clearance >= problem.margin - 1e-9
+    if n_moving:
+        _check_clear(result, world, required=0.9 + 0.5)
     assert result.length <= 1.03 * optimum
+
+
+def test_a_wall_with_one_gap_is_crossed_through_the_gap():
+    """A wall of touching circles across the field (y 0 to 108), with one gap 22 m off the line
+    (wide enough for the clearance): the path crosses the wall's line inside the gap, and
+    as short as the graph's optimum within 3 %."""
+    radius, step = 3.0, 6.0
+    ys = [y for y in np.arange(3.0, 106.0, step) if not 68.0 < y < 80.0]  # the gap: y 66-78
+    wall = [Obstacle((52.0, float(y)), radius) for y in ys]
+    start, goal = (5.0, 50.0), (100.0, 50.0)
+    problem = PlanningProblem(start, goal, tuple(wall), speed=6.6)
+    optimum, _ = shortest_path(
+        start, goal, problem.static_centers, problem.static_radii, problem.required_clearance
+    )
+    result = plan(start, goal, wall, seed=0, speed=6.6)
+    assert result.feasible
+    path = result.waypoints
+    k = int(np.nonzero(np.diff(np.sign(path[:, 0] - 52.0)))[0][0])  # the segment across x = 52
+    a, b = path[k], path[k + 1]
+    y = a[1] + (52.0 - a[0]) * (b[1] - a[1]) / (b[0] - a[0])
+    gap_lo, gap_hi = max(y for y in ys if y < 74) + radius, min(y for y in ys if y > 74) - radius
+    assert gap_lo + problem.required_clearance <= y <= gap_hi - problem.required_clearance
+    assert result.length <= 1.03 * optimum
+
+
+def test_corridors_around_one_circle_are_its_two_sides():
+    """One circle on the straight line: exactly two homotopy classes (above, below), each
+    as long as the closed-form detour within the 16-gon's 2 %; a loop of the two encloses
+    the circle."""
+    from terramj.planning.corridors import SLACK, corridors, encloses
+
+    problem = PlanningProblem((10.0, 50.0), (90.0, 50.0), (Obstacle((50.0, 50.0), 8.6),))
+    found = corridors(problem, count=3)
+    assert len(found) == 2
+    rho, a = 8.6 + problem.required_clearance + SLACK, 40.0
+    expected = 2 * math.sqrt(a * a - rho * rho) + rho * (math.pi - 2 * math.acos(rho / a))
+    for path in found:
+        length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum()
+        assert expected <= length <= 1.02 * expected
+    sides = sorted(np.sign(path[1:-1, 1] - 50.0).mean() for path in found)
+    assert sides == [-1.0, 1.0]
+    assert encloses(np.vstack([found[0], found[1][::-1]]), [(50.0, 50.0)]).all()
+
+
+def test_encloses_and_string_pulling_match_closed_forms():
+    from terramj.planning.corridors import encloses, pull_string
+
+    square = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
+    inside = encloses(square, [(1.0, 1.0), (3.0, 1.0), (1.0, -0.5), (1.9, 0.1)])
+    assert inside.tolist() == [True, False, False, True]
+    line = np.column_stack([np.linspace(0.0, 10.0, 11), np.zeros(11)])
+    assert pull_string(line, np.zeros((0, 2)), np.zeros(0)).tolist() == [[0.0, 0.0], [10.0, 0.0]]
+    # a circle at (5, 0) keeps the bend that clears it
+    bent = np.array([[0.0, 0.0], [5.0, 3.0], [10.0, 0.0]])
+    assert len(pull_string(bent, np.array([[5.0, 0.0]]), np.array([2.0]))) == 3
+
+
+def test_corridor_layout_blocks_the_straight_line():
+    """The corridor layout: radii 4-10 m, at least 6 of 16 centres within 4 m of the
+    straight line (as many as it holds), start and goal clear; the line meets obstacles."""
+    from terramj.world.obstacles import CORRIDOR_RADII, CORRIDOR_WIDTH
+
+    for seed in range(10):
+        world = make_world(seed, layout="corridor", n_static=16, n_moving=0)
+        a, b = np.asarray(world.start), np.asarray(world.goal)
+        u = (b - a) / np.linalg.norm(b - a)
+        centers = np.array([o.center for o in world.obstacles])
+        radii = np.array([o.radius for o in world.obstacles])
+        off = np.abs((centers - a) @ np.array([-u[1], u[0]]))
+        assert CORRIDOR_RADII[0] <= radii.min() and radii.max() <= CORRIDOR_RADII[1]
+        assert 6 <= np.sum(off <= CORRIDOR_WIDTH + 1e-9)
+        assert np.sum(off < radii) >= 6  # the straight line crosses them
+        for p in (a, b):
+            assert np.all(np.linalg.norm(centers - p, axis=1) - radii >= 4.0 - 1e-9)
+
+
+def test_the_pyswarms_baseline_leaves_no_log_file_and_the_root_logger_alone(tmp_path):
+    """plan-bench's pyswarms baseline (from the corridor swarm's initialization), in a fresh
+    process: pyswarms' reporter would write report.log into the working folder and give the
+    root logger a handler; neither happens, and the path starts and ends where asked."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("pyswarms")
+    script = (
+        "import logging\n"
+        "from terramj.planning.bench import _pyswarms\n"
+        "from terramj.planning.cost import PlanningProblem\n"
+        "from terramj.world.obstacles import Obstacle\n"
+        "p = PlanningProblem((10.0, 50.0), (90.0, 50.0), (Obstacle((50.0, 50.0), 8.0),))\n"
+        "path = _pyswarms(p, 400, 20, 3, seed=0, corridor=True)\n"
+        "print(len(logging.getLogger().handlers), path[0].tolist(), path[-1].tolist())\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split("\n")[0] == "0 [10.0, 50.0] [90.0, 50.0]"
+    assert not (tmp_path / "report.log").exists()

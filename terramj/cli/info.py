@@ -12,6 +12,8 @@ __all__ = ["add_parsers"]
 
 
 def add_parsers(sub) -> None:
+    from terramj.planning.bench import FIELD_KINDS
+
     soils = sub.add_parser(
         "soils", help="mobility table of every soil preset for the rover's wheel"
     )
@@ -48,7 +50,14 @@ def add_parsers(sub) -> None:
         "--obstacles",
         type=types.positive_int,
         default=8,
-        help="static obstacles per field (default 8; above 8 every field is a random layout)",
+        help="static obstacles per field (default 8; mixed fields with more are all random)",
+    )
+    pb.add_argument(
+        "--layout",
+        type=types.choice(list(FIELD_KINDS), "layout"),
+        default="mixed",
+        help="fields: mixed (reference and random layouts in turn, the default), random, or "
+        "corridor (large obstacles, half of them on the straight line start -> goal)",
     )
     pb.add_argument("--out", default="plan_bench.json", help="JSON file to write")
     pb.set_defaults(func=_cmd_plan_bench)
@@ -111,7 +120,11 @@ def _cmd_plan_bench(args) -> int:
     from terramj.planning.bench import main as plan_bench_main
 
     plan_bench_main(
-        str(out), n_fields=args.fields, ompl_seconds=args.ompl_seconds, n_static=args.obstacles
+        str(out),
+        n_fields=args.fields,
+        ompl_seconds=args.ompl_seconds,
+        n_static=args.obstacles,
+        layout=args.layout,
     )
     print(f"wrote {out}")
     return DONE

@@ -7,17 +7,26 @@ over the optimum (the visibility-graph shortest path among the static obstacles 
 on dynamic fields a lower bound), minimum clearance, final cost (the E26 cost of the returned
 path, ``PlanningProblem.evaluate``) and wall time.
 
-* pyswarms ``GlobalBestPSO`` minimizes the same cost with the same path encoding, initial
-  swarm and number of cost evaluations as CAPSO (single stage: the full cost).
+* pyswarms ``GlobalBestPSO`` minimizes the same cost with the same number of cost
+  evaluations as CAPSO (single stage: the full cost), from the same initial swarm as
+  CAPSO's straight-line swarm (``pyswarms``) or as its swarm of the shortest corridor, with
+  that swarm's encoding (``pyswarms_corridor``, P7).
 * OMPL RRT* plans in the plane among the static circles inflated by the clearance, with the
-  path-length objective, for a fixed time (1 s by default); it knows nothing of time, so on
-  dynamic fields its path is checked like the others'.
+  path-length objective, for a fixed time (1 s by default: about CAPSO's slowest plan); it
+  knows nothing of time, so on dynamic fields its path is checked like the others'.
+
+Fields (``FIELD_KINDS``): "mixed" (reference and random layouts in turn), "random",
+"corridor" (``make_world``'s cluttered corridor: the straight line blocked many times over).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import pathlib
 import statistics
+import tempfile
 import time
 
 import numpy as np
@@ -30,14 +39,21 @@ from terramj.world.obstacles import make_world
 SPEED = 6.6  # m/s, the reference's travel speed
 
 
-def _fields(n, seed0=0, n_static=8):
-    """Seeded fields: half on the reference layout, half random (all random with more than
-    the reference layout's 8 static obstacles, which its clusters cannot hold)."""
+#: plan-bench's kinds of field: "mixed" alternates the reference layout and random ones (all
+#: random with more than the reference layout's 8 static obstacles, which its clusters cannot
+#: hold); the others are make_world's layouts of that name.
+FIELD_KINDS = ("mixed", "random", "corridor")
+
+
+def _fields(n, seed0=0, n_static=8, layout="mixed"):
+    """Seeded fields of ``layout`` (``FIELD_KINDS``), n static and n with 3 moving obstacles."""
     for kind, n_moving in (("static", 0), ("dynamic", 3)):
         for k in range(n):
-            layout = "reference" if k % 2 == 0 and n_static <= 8 else "random"
-            world = make_world(seed0 + k, layout=layout, n_static=n_static, n_moving=n_moving)
-            yield kind, layout, seed0 + k, world
+            name = layout
+            if layout == "mixed":
+                name = "reference" if k % 2 == 0 and n_static <= 8 else "random"
+            world = make_world(seed0 + k, layout=name, n_static=n_static, n_moving=n_moving)
+            yield kind, name, seed0 + k, world
 
 
 def _score(problem, path, seconds, optimum):
@@ -62,20 +78,52 @@ def _score(problem, path, seconds, optimum):
     }
 
 
-def _pyswarms(problem, budget, n_particles, waypoints, seed):
-    import pyswarms
+@contextlib.contextmanager
+def _quiet_pyswarms():
+    """pyswarms' reporter, made when pyswarms is imported and with every optimizer, would
+    configure the root logger (an INFO handler on stderr) and write report.log into the
+    working folder unless ``LOG_CFG`` names a logging configuration: it names one that
+    configures nothing while pyswarms is imported and the optimizer made."""
+    with tempfile.TemporaryDirectory() as folder:
+        config = pathlib.Path(folder) / "logging.yaml"
+        config.write_text("version: 1\nincremental: true\n")  # changes nothing
+        before = os.environ.get("LOG_CFG")
+        os.environ["LOG_CFG"] = str(config)
+        try:
+            yield
+        finally:
+            if before is None:
+                del os.environ["LOG_CFG"]
+            else:
+                os.environ["LOG_CFG"] = before
+
+
+def _pyswarms(problem, budget, n_particles, waypoints, seed, corridor=False):
+    """pyswarms' GlobalBestPSO on the same cost with ``budget`` evaluations, from CAPSO's
+    straight-line swarm, or (``corridor``) from the swarm CAPSO seeds from the shortest
+    corridor (P7), with its encoding."""
+    from terramj.planning.corridors import corridors
 
     n_points = waypoints + 1
-    lo, hi = planner._box(problem, n_points)
     rng = np.random.default_rng(seed)
-    init = planner._initial_swarm(problem, n_points, n_particles, rng)
-    optimizer = pyswarms.single.GlobalBestPSO(
-        n_particles=n_particles,
-        dimensions=lo.size,
-        options={"c1": 0.5, "c2": 0.3, "w": 0.9},
-        bounds=(lo, hi),
-        init_pos=init,
-    )
+    found = corridors(problem, 1) if corridor else []
+    if found:
+        init, n_points = planner._corridor_swarm(
+            problem, found[0], n_points, n_particles, rng, planner.PlanOptions.corridor_spread
+        )
+    else:
+        init = planner._initial_swarm(problem, n_points, n_particles, rng)
+    lo, hi = planner._box(problem, n_points)
+    with _quiet_pyswarms():
+        import pyswarms
+
+        optimizer = pyswarms.single.GlobalBestPSO(
+            n_particles=n_particles,
+            dimensions=lo.size,
+            options={"c1": 0.5, "c2": 0.3, "w": 0.9},
+            bounds=(lo, hi),
+            init_pos=init,
+        )
     _, best = optimizer.optimize(
         problem.cost, iters=max(1, budget // n_particles - 1), verbose=False
     )
@@ -119,10 +167,15 @@ def _ompl(problem, seconds):
 
 
 def run_plan_bench(
-    n_fields=20, ompl_seconds=1.0, seed=0, methods=("capso", "apso", "pso"), n_static=8
+    n_fields=20,
+    ompl_seconds=1.0,
+    seed=0,
+    methods=("capso", "apso", "pso"),
+    n_static=8,
+    layout="mixed",
 ):
     rows = []
-    for kind, layout, field_seed, world in _fields(n_fields, seed, n_static):
+    for kind, layout_name, field_seed, world in _fields(n_fields, seed, n_static, layout):
         obstacles = world.planning_obstacles
         problem = PlanningProblem(
             world.start, world.goal, tuple(obstacles), world.bounds, speed=SPEED
@@ -135,7 +188,7 @@ def run_plan_bench(
             problem.required_clearance,
             problem.bounds,
         )
-        row = {"kind": kind, "layout": layout, "seed": field_seed, "optimum_m": optimum}
+        row = {"kind": kind, "layout": layout_name, "seed": field_seed, "optimum_m": optimum}
         budget = None
         for method in methods:
             tic = time.perf_counter()
@@ -158,8 +211,10 @@ def run_plan_bench(
             row[method]["evaluations"] = result.evaluations
             if method == "capso":
                 budget = result.evaluations
+        budget = budget or 72000
         for name, fn in (
-            ("pyswarms", lambda: _pyswarms(problem, budget or 72000, 40, 3, field_seed)),
+            ("pyswarms", lambda: _pyswarms(problem, budget, 40, 3, field_seed)),
+            ("pyswarms_corridor", lambda: _pyswarms(problem, budget, 40, 3, field_seed, True)),
             ("ompl_rrtstar", lambda: _ompl(problem, ompl_seconds)),
         ):
             tic = time.perf_counter()
@@ -172,6 +227,7 @@ def run_plan_bench(
         rows.append(row)
     return {
         "speed_m_s": SPEED,
+        "layout": layout,
         "static_obstacles": n_static,
         "fields": rows,
         "summary": summarize(rows),
@@ -202,15 +258,15 @@ def summarize(rows):
                 "time_s_median": statistics.median([s["time_s"] for s in scores]),
                 "time_s_max": max(s["time_s"] for s in scores),
             }
-        if all(n in names for n in ("capso", "pyswarms")):
+        for rival in ("pyswarms", "pyswarms_corridor"):
+            if not all(n in names for n in ("capso", rival)):
+                continue
             pairs = [
-                (r["capso"], r["pyswarms"])
+                (r["capso"], r[rival])
                 for r in subset
-                if "unavailable" not in r["pyswarms"]
-                and r["capso"]["success"]
-                and r["pyswarms"]["success"]
+                if "unavailable" not in r[rival] and r["capso"]["success"] and r[rival]["success"]
             ]
-            summary[f"{kind}/capso_vs_pyswarms"] = {
+            summary[f"{kind}/capso_vs_{rival}"] = {
                 "fields_both_succeed": len(pairs),
                 "capso_lower_cost": sum(a["cost"] < b["cost"] for a, b in pairs),
                 "cost_ratio_median": (
@@ -222,8 +278,8 @@ def summarize(rows):
 
 def format_summary(summary) -> str:
     head = (
-        f"{'field/method':<24} {'success':>7} {'L/opt med':>9} {'L/opt max':>9} "
-        f"{'<=2%':>5} {'clear m':>7} {'cost med':>8} {'time s':>7}"
+        f"{'field/method':<26} {'success':>7} {'L/opt med':>9} {'L/opt max':>9} "
+        f"{'<=3%':>5} {'clear m':>7} {'cost med':>8} {'t med s':>7} {'t max s':>7}"
     )
     lines = [head, "-" * len(head)]
 
@@ -234,10 +290,10 @@ def format_summary(summary) -> str:
         if "capso_vs" in key or s.get("unavailable"):
             continue
         lines.append(
-            f"{key:<24} {s['success_rate']:7.0%} {fmt(s['length_ratio_median'], '9.4f')} "
-            f"{fmt(s['length_ratio_max'], '9.4f')} {fmt(s['within_2pct'], '5.0%')} "
+            f"{key:<26} {s['success_rate']:7.0%} {fmt(s['length_ratio_median'], '9.4f')} "
+            f"{fmt(s['length_ratio_max'], '9.4f')} {fmt(s['within_3pct'], '5.0%')} "
             f"{fmt(s['min_clearance_m'], '7.2f')} {fmt(s['cost_median'], '8.4f')} "
-            f"{s['time_s_median']:7.2f}"
+            f"{s['time_s_median']:7.2f} {s['time_s_max']:7.2f}"
         )
     for key, s in summary.items():
         if "capso_vs" in key and s["fields_both_succeed"]:
@@ -254,19 +310,25 @@ def missing_baselines() -> dict:
     import importlib.util
 
     missing = {}
-    for name, module in (("pyswarms", "pyswarms"), ("ompl_rrtstar", "ompl")):
+    for name, module in (
+        ("pyswarms", "pyswarms"),
+        ("pyswarms_corridor", "pyswarms"),
+        ("ompl_rrtstar", "ompl"),
+    ):
         if importlib.util.find_spec(module) is None:
             missing[name] = f'the {module} package is not installed (pip install ".[bench]")'
     return missing
 
 
-def main(out_path, n_fields=20, ompl_seconds=1.0, stream=None, n_static=8):
+def main(out_path, n_fields=20, ompl_seconds=1.0, stream=None, n_static=8, layout="mixed"):
     import sys
 
     stream = stream or sys.stderr
     for name, why in missing_baselines().items():
         stream.write(f"terramj plan-bench: {name} left out: {why}\n")
-    result = run_plan_bench(n_fields=n_fields, ompl_seconds=ompl_seconds, n_static=n_static)
+    result = run_plan_bench(
+        n_fields=n_fields, ompl_seconds=ompl_seconds, n_static=n_static, layout=layout
+    )
     with open(out_path, "w") as f:
         json.dump(result, f, indent=2)
     print(format_summary(result["summary"]))

@@ -153,11 +153,11 @@ def _refine(problem, path, method, rng, n_particles, iterations, chaos, tol, pat
         if k in bad:
             mids = a + (b - a) * np.array([[1 / 3], [2 / 3]])
             base = sum(len(p) for p in pieces)
-            free.extend([base, base + 1])
+            free.extend([base - 1, base, base + 1, base + 2])
             pieces.append(mids)
         pieces.append(b[None])
     full = np.vstack(pieces)
-    idx = sorted(set(i for i in free if 0 < i < len(full)))
+    idx = sorted(set(i for i in free if 0 < i < len(full) - 1))
     fixed = full.copy()
     sub_lo = np.zeros(2 * len(idx))
     sub_hi = np.tile(problem.bounds, len(idx))
@@ -299,7 +299,6 @@ def plan(
         o.corridor_alpha0,
     )
     if problem.moving:
-        n_points = max(n_points, len(path) - 1)
         path = search.stage2(path, n_points, int(o.refine_attempts), o.refine_iterations)
     out = search.result(path, time.perf_counter() - tic)
     if not out.feasible and o.raise_on_failure:
@@ -415,17 +414,17 @@ class _Search:
             self._count(refined)
             if self._tried(tries, candidate):
                 break
-        if tries and tries[-1][0][3] != 0.0:
+        if tries:
             for k in (n_points, 2 * n_points):
                 swarm_seed = int(rng.integers(2**31))
                 init = _initial_swarm(problem, k, o["n_particles"], rng, static_path, 0.05)
                 run = self.global_swarm(problem.cost, k, init, swarm_seed)
                 self._count(run)
-                if self._tried(tries, self._finished(run)):
+                if self._tried(tries, self._finished(run)) or tries[-2][0][3] == 0.0:
                     break
         if not tries:
             return static_path
-        return min(tries, key=lambda c: (c[0][3] != 0.0, c[0][3]))[1]
+        return min(tries, key=lambda c: (c[0][3] != 0.0, c[0][3], c[0][0]))[1]
 
     def result(self, path, seconds) -> PlanResult:
         problem = self.problem
