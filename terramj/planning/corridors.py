@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from terramj.planning.visibility import segment_clear, graph_path, visibility_graph
+from terramj.planning.visibility import graph_path, segment_clear, visibility_graph
 
 __all__ = ["corridors", "encloses", "pull_string", "SIDES", "SLACK", "PENALTY"]
 
