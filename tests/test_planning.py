@@ -428,3 +428,24 @@ def test_the_pyswarms_baseline_leaves_no_log_file_and_the_root_logger_alone(tmp_
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split("\n")[0] == "0 [10.0, 50.0] [90.0, 50.0]"
     assert not (tmp_path / "report.log").exists()
+
+
+def test_bad_search_options_name_the_option():
+    world = make_world(0, layout="reference", n_moving=0)
+    for options, name in (
+        ({"detour": "best"}, "detour"),
+        ({"restarts": 0, "corridors": 0}, "restarts"),
+        ({"corridors": -1}, "corridors"),
+        ({"max_restarts": 1.5}, "max_restarts"),
+    ):
+        with pytest.raises(ValueError, match=name):
+            plan(world.start, world.goal, world.planning_obstacles, world.bounds, **options)
+
+
+def test_the_closed_loop_checks_its_plan_options():
+    from terramj.experiment import ExperimentConfig
+    from terramj.experiment.config import LOOP_PLAN_OPTIONS
+
+    assert ExperimentConfig().plan_options == LOOP_PLAN_OPTIONS
+    with pytest.raises(ValueError, match="plan_options: unknown option.*bogus"):
+        ExperimentConfig(plan_options={"bogus": 1})

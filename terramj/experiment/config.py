@@ -16,7 +16,14 @@ from terramj.vehicle.rover import CONTROL_PERIOD, NOMINAL_SPEED, ROVER
 from terramj.world import disturbance as disturbance_lib
 from terramj.world.obstacles import LAYOUTS
 
-__all__ = ["ExperimentConfig", "ExperimentResult"]
+__all__ = ["ExperimentConfig", "ExperimentResult", "LOOP_PLAN_OPTIONS"]
+
+#: The closed loop's planner: ``plan``'s search as the shipped tunings and the benchmark's
+#: results were made with (6 swarms from the straight line, no corridors, the first safe
+#: detour). The reference layout is no clutter: seeding from corridors (``plan``'s default,
+#: docs/model.md P7) moves the first plans by 0 to 11 % there, and with them every tuned
+#: objective, so the loop moves to it with the re-tuning (``plan_options={}``: the default).
+LOOP_PLAN_OPTIONS = {"restarts": 6, "corridors": 0, "detour": "first"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +59,9 @@ class ExperimentConfig:
     terrain: object = None  # None (the flat field), "hills" or "craters" (procedural, from
     #                         the seed: the task's derivation), or a terramj.terrain.Ground
     relief: float = 1.0  # m, of the procedural terrain
+    plan_options: dict = dataclasses.field(default_factory=lambda: dict(LOOP_PLAN_OPTIONS))
+    #                                the planner's search (planning.PlanOptions' fields) for
+    #                                the first plan and every re-plan
 
     def __post_init__(self):
         check_name("controller", self.controller, CONTROLLERS)
@@ -87,6 +97,21 @@ class ExperimentConfig:
         if not isinstance(self.controller_params, dict):
             raise ValueError("controller_params must be a dict of the controller's gains")
         check_params(self.controller, self.controller_params, "controller_params")
+        _check_plan_options(self.plan_options)
+
+
+def _check_plan_options(options) -> None:
+    from terramj.planning.planner import PlanOptions
+
+    if not isinstance(options, dict):
+        raise ValueError("plan_options must be a dict of planning.PlanOptions' fields")
+    fields = {f.name for f in dataclasses.fields(PlanOptions)} - {"init_path", "terrain"}
+    unknown = sorted(set(options) - fields)
+    if unknown:
+        raise ValueError(
+            f"plan_options: unknown option(s) {', '.join(unknown)}; valid: "
+            f"{', '.join(sorted(fields))}"
+        )
 
 
 @dataclasses.dataclass

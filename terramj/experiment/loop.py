@@ -118,6 +118,7 @@ def scenario(config: ExperimentConfig) -> Scenario:
         world.bounds,
         seed=config.seed,
         speed=config.speed,
+        **config.plan_options,
         **planning,
     )
     planner_time = time.perf_counter() - tic

@@ -148,6 +148,7 @@ class Schedule:
                 speed=config.speed,
                 start_speed=start_speed,
                 accel=self.limits[0] if config.governor else config.accel,
+                **config.plan_options,
                 **self.planning,
             )
         except PlanningError:  # no safe path now: keep the current one, try later

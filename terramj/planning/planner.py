@@ -24,9 +24,18 @@ from terramj.planning.trajectory import Reference, arc_length
 from terramj.util.names import unknown_name
 from terramj.world.obstacles import FIELD, surface_distance
 
-__all__ = ["plan", "replan", "PlanOptions", "PlanResult", "PlanningError", "METHODS"]
+__all__ = [
+    "plan",
+    "replan",
+    "PlanOptions",
+    "PlanResult",
+    "PlanningError",
+    "METHODS",
+    "DETOURS",
+]
 
 METHODS = ("capso", "apso", "pso", "pso_inertia")
+DETOURS = ("cheapest", "first")
 _STEP = {"capso": 0.1, "apso": 0.1}  # alpha0 of the global stage, per method
 _REFINE_ALPHA0 = 0.01
 
@@ -153,11 +162,11 @@ def _refine(problem, path, method, rng, n_particles, iterations, chaos, tol, pat
         if k in bad:
             mids = a + (b - a) * np.array([[1 / 3], [2 / 3]])
             base = sum(len(p) for p in pieces)
-            free.extend([base - 1, base, base + 1, base + 2])
+            free.extend([base, base + 1])
             pieces.append(mids)
         pieces.append(b[None])
     full = np.vstack(pieces)
-    idx = sorted(set(i for i in free if 0 < i < len(full) - 1))
+    idx = sorted(set(i for i in free if 0 < i < len(full)))
     fixed = full.copy()
     sub_lo = np.zeros(2 * len(idx))
     sub_hi = np.tile(problem.bounds, len(idx))
@@ -200,14 +209,18 @@ class PlanOptions:
 
     waypoints: free waypoints K (plus the free end). n_particles, iterations: of each swarm.
     restarts: independent global swarms from the straight line (or ``init_path``; different
-    seeds). corridors: swarms more, each seeded from one topologically distinct corridor of a
+    seeds; None: 1 with corridors, else 6), and more, one at a time, while stage 1's best
+    path is unsafe, up to ``max_restarts`` in all. corridors (None: 3, and 0 on a ``terrain``,
+    whose no-go cells the corridors' graph does not know): swarms more, each seeded from one topologically distinct corridor of a
     coarse visibility graph (P7, ``planning.corridors``), with at least K + 1 free points and
     one more at each of its bends, a scatter of ``corridor_spread`` * distance and a step
     ``corridor_alpha0``; the best swarm of all is kept.
     refine_attempts: stage-2 swarms (fresh draws, ``refine_iterations`` each) tried, in turn,
-    until one finds a detour around the moving obstacles that keeps the clearance; if none
-    does, global swarms on the full cost warm-started from the static path (with K + 1, then
-    2 (K + 1) free points). chaos, alpha0 (None: the rule's default), gamma, tol, patience:
+    until one finds a detour around the moving obstacles that keeps the clearance; then
+    global swarms on the full cost warm-started from the static path (with K + 1 free points,
+    then 2 (K + 1) while none is safe). detour: "cheapest" keeps the cheapest safe one of
+    them all, "first" the first safe one (the global swarms only if no refinement is safe;
+    the former rule, which zig-zags on a corridor's many short segments). chaos, alpha0 (None: the rule's default), gamma, tol, patience:
     the swarm's update (E27-E31). init_path: a path to warm-start from; snap (m): the end
     snapped onto the goal within it. terrain (a ``terramj.terrain.Heightfield``, or its
     ``planning.traversability.Traversability`` computed once) and soil_map: the cost adds
@@ -218,12 +231,14 @@ class PlanOptions:
     waypoints: int = 3
     n_particles: int = 40
     iterations: int = 300
-    restarts: int = 1
-    corridors: int = 3
+    restarts: int | None = None
+    max_restarts: int = 6
+    corridors: int | None = None
     corridor_spread: float = 0.01
     corridor_alpha0: float = 0.01
     refine_iterations: int = 150
     refine_attempts: int = 3
+    detour: str = "cheapest"
     chaos: str = "sinusoidal"
     alpha0: float | None = None
     gamma: float = 0.985
@@ -274,6 +289,17 @@ def plan(
         raise ValueError(unknown_name("method", method, METHODS))
     if int(o.waypoints) != o.waypoints or o.waypoints < 1:
         raise ValueError(f"waypoints must be an integer >= 1, got {o.waypoints!r}")
+    corridors = (0 if o.terrain is not None else 3) if o.corridors is None else o.corridors
+    restarts = (1 if corridors else 6) if o.restarts is None else o.restarts
+    o = dataclasses.replace(o, corridors=corridors, restarts=restarts)
+    for name in ("restarts", "max_restarts", "corridors"):
+        value = getattr(o, name)
+        if int(value) != value or value < 0:
+            raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+    if o.restarts + o.corridors < 1:
+        raise ValueError("restarts + corridors must be at least 1 (no swarm would run)")
+    if o.detour not in DETOURS:
+        raise ValueError(unknown_name("detour", o.detour, DETOURS))
     tic = time.perf_counter()
     problem = _problem(start, goal, obstacles, bounds, o.terrain, o.soil_map, **cost)
     search = _Search(
@@ -292,14 +318,16 @@ def plan(
     n_points = int(o.waypoints) + 1
     path = search.stage1(
         n_points,
-        int(o.restarts),
+        (int(o.restarts), int(o.max_restarts)),
         o.init_path,
         int(o.corridors),
         o.corridor_spread,
         o.corridor_alpha0,
     )
     if problem.moving:
-        path = search.stage2(path, n_points, int(o.refine_attempts), o.refine_iterations)
+        path = search.stage2(
+            path, n_points, int(o.refine_attempts), o.refine_iterations, o.detour == "first"
+        )
     out = search.result(path, time.perf_counter() - tic)
     if not out.feasible and o.raise_on_failure:
         raise PlanningError(
@@ -364,20 +392,31 @@ class _Search:
         return _finish(self.problem, self.problem.paths_from(run.x[None])[0], self.snap)
 
     def stage1(self, n_points, restarts, init_path, corridors=0, spread=0.01, alpha0=0.01):
-        """The best of ``restarts`` global swarms from the straight line (or ``init_path``)
-        and one swarm per corridor (P7) on the static cost."""
+        """The best of the global swarms from the straight line (or ``init_path``), ``restarts``
+        = (at first, at most: more while none is safe), and one swarm per corridor (P7), on
+        the static cost."""
         from terramj.planning.corridors import corridors as find_corridors
 
         problem, rng, n = self.problem, self.rng, self.options["n_particles"]
         stage1 = problem.static_only()
+        first, most = restarts
         runs = []
-        for _ in range(restarts):
+
+        def straight():
             init = _initial_swarm(problem, n_points, n, rng, init_path)
             runs.append(self.global_swarm(stage1.cost, n_points, init, int(rng.integers(2**31))))
+
+        for _ in range(first):
+            straight()
         for corridor in find_corridors(problem, corridors):
             init, k = _corridor_swarm(problem, corridor, n_points, n, rng, spread)
             swarm_seed = int(rng.integers(2**31))
             runs.append(self.global_swarm(stage1.cost, k, init, swarm_seed, alpha0))
+        for _ in range(first, most):  # more while the best is unsafe (a terrain's no-go)
+            best = self._finished(min(runs, key=lambda r: r.cost))
+            if stage1.evaluate(best, goal_leg=False)[0, 3] == 0.0:
+                break
+            straight()
         result = min(runs, key=lambda r: r.cost)
         self.history.append(np.column_stack([result.history_cost, result.history_x[:, -2:]]))
         for run in runs:
@@ -389,10 +428,12 @@ class _Search:
         tries.append((self.problem.evaluate(candidate, goal_leg=False)[0], candidate))
         return tries[-1][0][3] == 0.0
 
-    def stage2(self, static_path, n_points, attempts, refine_iterations) -> np.ndarray:
-        """A detour around the moving obstacles: fresh local swarms until one is safe, else
+    def stage2(self, static_path, n_points, attempts, refine_iterations, first_safe=False):
+        """A detour around the moving obstacles: fresh local swarms until one is safe, then
         global swarms on the full cost from the static path (K + 1, then 2 (K + 1) free
-        points); the first safe path, else the one that comes least close."""
+        points while none is safe); the cheapest safe path (``first_safe``: the first one,
+        the global swarms only where no local one is safe), else the one that comes least
+        close."""
         problem, rng, o = self.problem, self.rng, self.options
         tries = []
         for _ in range(attempts):
@@ -414,7 +455,7 @@ class _Search:
             self._count(refined)
             if self._tried(tries, candidate):
                 break
-        if tries:
+        if tries and not (first_safe and tries[-1][0][3] == 0.0):
             for k in (n_points, 2 * n_points):
                 swarm_seed = int(rng.integers(2**31))
                 init = _initial_swarm(problem, k, o["n_particles"], rng, static_path, 0.05)
@@ -424,6 +465,8 @@ class _Search:
                     break
         if not tries:
             return static_path
+        if first_safe:
+            return min(tries, key=lambda c: (c[0][3] != 0.0, c[0][3]))[1]
         return min(tries, key=lambda c: (c[0][3] != 0.0, c[0][3], c[0][0]))[1]
 
     def result(self, path, seconds) -> PlanResult:
