@@ -210,17 +210,18 @@ class PlanOptions:
     waypoints: free waypoints K (plus the free end). n_particles, iterations: of each swarm.
     restarts: independent global swarms from the straight line (or ``init_path``; different
     seeds; None: 1 with corridors, else 6), and more, one at a time, while stage 1's best
-    path is unsafe, up to ``max_restarts`` in all. corridors (None: 3, and 0 on a ``terrain``,
-    whose no-go cells the corridors' graph does not know): swarms more, each seeded from one topologically distinct corridor of a
-    coarse visibility graph (P7, ``planning.corridors``), with at least K + 1 free points and
-    one more at each of its bends, a scatter of ``corridor_spread`` * distance and a step
-    ``corridor_alpha0``; the best swarm of all is kept.
-    refine_attempts: stage-2 swarms (fresh draws, ``refine_iterations`` each) tried, in turn,
-    until one finds a detour around the moving obstacles that keeps the clearance; then
-    global swarms on the full cost warm-started from the static path (with K + 1 free points,
-    then 2 (K + 1) while none is safe). detour: "cheapest" keeps the cheapest safe one of
-    them all, "first" the first safe one (the global swarms only if no refinement is safe;
-    the former rule, which zig-zags on a corridor's many short segments). chaos, alpha0 (None: the rule's default), gamma, tol, patience:
+    path is unsafe, up to ``max_restarts`` in all. corridors (None: 3, and 0 on a
+    ``terrain``, whose no-go cells the corridors' graph does not know): swarms more, each
+    seeded from one topologically distinct corridor of a coarse visibility graph (P7,
+    ``planning.corridors``), with at least K + 1 free points and one at each of its bends, a
+    scatter of ``corridor_spread`` * distance and a step ``corridor_alpha0``; the best swarm
+    of all is kept. refine_attempts: stage-2 swarms (fresh draws, ``refine_iterations``
+    each) tried, in turn, until one finds a detour around the moving obstacles that keeps
+    the clearance; then global swarms on the full cost warm-started from the static path
+    (with K + 1 free points, then 2 (K + 1) while none is safe). detour: "cheapest" keeps
+    the cheapest safe one of them all, "first" the first safe one (the global swarms only if
+    no refinement is safe; the former rule, which zig-zags on a corridor's many short
+    segments). chaos, alpha0 (None: the rule's default), gamma, tol, patience:
     the swarm's update (E27-E31). init_path: a path to warm-start from; snap (m): the end
     snapped onto the goal within it. terrain (a ``terramj.terrain.Heightfield``, or its
     ``planning.traversability.Traversability`` computed once) and soil_map: the cost adds
