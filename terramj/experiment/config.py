@@ -20,9 +20,10 @@ __all__ = ["ExperimentConfig", "ExperimentResult", "LOOP_PLAN_OPTIONS"]
 
 #: The closed loop's planner: ``plan``'s search as the shipped tunings and the benchmark's
 #: results were made with (6 swarms from the straight line, no corridors, the first safe
-#: detour). The reference layout is no clutter: seeding from corridors (``plan``'s default,
-#: docs/model.md P7) moves the first plans by 0 to 11 % there, and with them every tuned
-#: objective, so the loop moves to it with the re-tuning (``plan_options={}``: the default).
+#: detour). Seeding from corridors (``plan``'s default, docs/model.md P7) makes the first
+#: plans on the reference layout 0-4 % shorter but with more bends, which the loop tracks
+#: worse (pure pursuit's training objective 1.10 -> 1.56 with its shipped gains), so the
+#: loop moves to it with the re-tuning (``plan_options={}``: ``plan``'s defaults).
 LOOP_PLAN_OPTIONS = {"restarts": 6, "corridors": 0, "detour": "first"}
 
 

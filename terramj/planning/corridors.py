@@ -20,7 +20,16 @@ import numpy as np
 
 from terramj.planning.visibility import graph_path, segment_clear, visibility_graph
 
-__all__ = ["corridors", "encloses", "pull_string", "SIDES", "SLACK", "PENALTY"]
+__all__ = [
+    "corridors",
+    "corridor_swarm",
+    "densified",
+    "encloses",
+    "pull_string",
+    "SIDES",
+    "SLACK",
+    "PENALTY",
+]
 
 #: Sides of the polygons of the coarse graph: a 16-gon's vertices lie 2 % outside its
 #: circle (an octagon's 8 % or a 12-gon's 3.5 % closes gaps that shortest paths take).
@@ -88,3 +97,24 @@ def corridors(problem, count=3, tries=None) -> list[np.ndarray]:
         graph[inner, :] *= PENALTY
         graph[:, inner] *= PENALTY
     return [pull_string(p, centers, radii) for p in found]
+
+
+def densified(path, n):
+    """``path`` (M, 2) with midpoints put into its longest segments until it has ``n``
+    points (its own vertices kept: a corridor's bends stay where they are)."""
+    path = np.asarray(path, dtype=np.float64)
+    while len(path) < n:
+        k = int(np.argmax(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+        path = np.insert(path, k + 1, 0.5 * (path[k] + path[k + 1]), axis=0)
+    return path
+
+
+def corridor_swarm(problem, corridor, n_points, n_particles, rng, spread):
+    """The initial swarm of a corridor (P7): the corridor's bends (densified to at least
+    ``n_points`` free points) as one particle, the others scattered by ``spread`` *
+    distance around it. Returns (init, free points)."""
+    base = densified(corridor, n_points + 1)[1:]
+    noise = rng.normal(0.0, spread * problem.distance, (n_particles,) + base.shape)
+    noise[0] = 0.0
+    x = (base[None] + noise).reshape(n_particles, -1)
+    return np.clip(x, 0.0, np.tile(problem.bounds, len(base))), len(base)

@@ -90,27 +90,6 @@ def _initial_swarm(problem, n_points, n_particles, rng, init_path=None, spread=0
     return np.clip(x, 0.0, np.tile(problem.bounds, n_points))
 
 
-def _densified(path, n):
-    """``path`` (M, 2) with midpoints put into its longest segments until it has ``n``
-    points (its own vertices kept: a corridor's bends stay where they are)."""
-    path = np.asarray(path, dtype=np.float64)
-    while len(path) < n:
-        k = int(np.argmax(np.linalg.norm(np.diff(path, axis=0), axis=1)))
-        path = np.insert(path, k + 1, 0.5 * (path[k] + path[k + 1]), axis=0)
-    return path
-
-
-def _corridor_swarm(problem, corridor, n_points, n_particles, rng, spread):
-    """The initial swarm of a corridor (P7): the corridor's bends (densified to at least
-    ``n_points`` free points) as one particle, the others scattered by ``spread`` *
-    distance around it. Returns (init, free points)."""
-    base = _densified(corridor, n_points + 1)[1:]
-    noise = rng.normal(0.0, spread * problem.distance, (n_particles,) + base.shape)
-    noise[0] = 0.0
-    x = (base[None] + noise).reshape(n_particles, -1)
-    return np.clip(x, 0.0, np.tile(problem.bounds, len(base))), len(base)
-
-
 def _resample(path, n):
     """n points evenly spaced in arc length along a polyline."""
     s = arc_length(path)
@@ -211,7 +190,7 @@ class PlanOptions:
     restarts: independent global swarms from the straight line (or ``init_path``; different
     seeds; None: 1 with corridors, else 6), and more, one at a time, while stage 1's best
     path is unsafe, up to ``max_restarts`` in all. corridors (None: 3, and 0 on a
-    ``terrain``, whose no-go cells the corridors' graph does not know): swarms more, each
+    ``terrain`` with no-go cells, which the corridors' graph does not know): swarms more, each
     seeded from one topologically distinct corridor of a coarse visibility graph (P7,
     ``planning.corridors``), with at least K + 1 free points and one at each of its bends, a
     scatter of ``corridor_spread`` * distance and a step ``corridor_alpha0``; the best swarm
@@ -290,7 +269,10 @@ def plan(
         raise ValueError(unknown_name("method", method, METHODS))
     if int(o.waypoints) != o.waypoints or o.waypoints < 1:
         raise ValueError(f"waypoints must be an integer >= 1, got {o.waypoints!r}")
-    corridors = (0 if o.terrain is not None else 3) if o.corridors is None else o.corridors
+    tic = time.perf_counter()
+    problem = _problem(start, goal, obstacles, bounds, o.terrain, o.soil_map, **cost)
+    nogo = problem.terrain is not None and bool(problem.terrain.nogo.any())
+    corridors = (0 if nogo else 3) if o.corridors is None else o.corridors
     restarts = (1 if corridors else 6) if o.restarts is None else o.restarts
     o = dataclasses.replace(o, corridors=corridors, restarts=restarts)
     for name in ("restarts", "max_restarts", "corridors"):
@@ -301,8 +283,6 @@ def plan(
         raise ValueError("restarts + corridors must be at least 1 (no swarm would run)")
     if o.detour not in DETOURS:
         raise ValueError(unknown_name("detour", o.detour, DETOURS))
-    tic = time.perf_counter()
-    problem = _problem(start, goal, obstacles, bounds, o.terrain, o.soil_map, **cost)
     search = _Search(
         problem,
         method,
@@ -396,6 +376,7 @@ class _Search:
         """The best of the global swarms from the straight line (or ``init_path``), ``restarts``
         = (at first, at most: more while none is safe), and one swarm per corridor (P7), on
         the static cost."""
+        from terramj.planning.corridors import corridor_swarm
         from terramj.planning.corridors import corridors as find_corridors
 
         problem, rng, n = self.problem, self.rng, self.options["n_particles"]
@@ -410,7 +391,7 @@ class _Search:
         for _ in range(first):
             straight()
         for corridor in find_corridors(problem, corridors):
-            init, k = _corridor_swarm(problem, corridor, n_points, n, rng, spread)
+            init, k = corridor_swarm(problem, corridor, n_points, n, rng, spread)
             swarm_seed = int(rng.integers(2**31))
             runs.append(self.global_swarm(stage1.cost, k, init, swarm_seed, alpha0))
         for _ in range(first, most):  # more while the best is unsafe (a terrain's no-go)
