@@ -28,7 +28,7 @@ from terramj.vehicle.rover import GRAVITY, ROVER
 from terramj.viz.rendering import backend_problem
 from terramj.world import obstacles as obstacles_lib
 
-__all__ = ["Physics", "WheelState", "resting_pose", "RUT_PATCH_LIFT"]
+__all__ = ["Physics", "WheelState", "resting_pose", "apply_ruts", "RUT_PATCH_LIFT"]
 
 #: m the drawn rut patch sits above the surface it shows: above the coarse ground's
 #: triangles wherever they cut under the fine grid (hills curve them by about 1 cm).
@@ -122,10 +122,19 @@ class Physics(mujoco.Physics):
         """Copy the deformed surface around the rover into the ``ruts`` hfield (the grid's
         resolution, a patch of RUT_PATCH_NODES a side, RUT_PATCH_LIFT above the surface) and
         upload it to the renderer; False where there is nothing to draw."""
+        patch = self.ruts_patch()
+        if patch is None:
+            return False
+        apply_ruts(self.model.ptr, self._contexts, patch, self.data)
+        return True
+
+    def ruts_patch(self):
+        """What :meth:`draw_ruts` draws now: (hfield data (n * n,) float32, hfield size,
+        geom position), or None where there is nothing to draw."""
         model = self.model.ptr
         field = mj.mj_name2id(model, mj.mjtObj.mjOBJ_HFIELD, "ruts")
         if field < 0 or not self.coupling.deformable:
-            return False
+            return None
         surface = self.coupling.surface
         _, dx, dy = self.coupling._grid
         n = int(model.hfield_nrow[field])
@@ -136,19 +145,11 @@ class Physics(mujoco.Physics):
         patch = surface[j0 : j0 + n, i0 : i0 + n]
         lo, hi = float(patch.min()), float(patch.max())
         span = max(hi - lo, 1e-6)
-        adr = int(model.hfield_adr[field])
         data = np.zeros((n, n), dtype=np.float32)
         data[: patch.shape[0], : patch.shape[1]] = (patch - lo) / span
-        model.hfield_data[adr : adr + n * n] = data.ravel()
-        model.hfield_size[field] = [0.5 * (n - 1) * dx, 0.5 * (n - 1) * dy, span, 0.05]
-        geom = mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, "ruts")
+        size = [0.5 * (n - 1) * dx, 0.5 * (n - 1) * dy, span, 0.05]
         pos = [(i0 + 0.5 * (n - 1)) * dx, (j0 + 0.5 * (n - 1)) * dy, lo + RUT_PATCH_LIFT]
-        model.geom_pos[geom] = pos
-        self.data.geom_xpos[geom] = pos
-        if self._contexts is not None and self._contexts.mujoco is not None:
-            with self._contexts.gl.make_current() as ctx:
-                ctx.call(mj.mjr_uploadHField, model, self._contexts.mujoco.ptr, field)
-        return True
+        return data.ravel(), size, pos
 
     def ground_height(self, x: float, y: float) -> float:
         """Height (m) of the ground at (x, y) now: ``terrain.height``, the plane or G1 of the
@@ -346,3 +347,21 @@ def resting_pose(soil, x: float, y: float, yaw: float, terrain=None) -> np.ndarr
     tilted = np.empty(4)
     mj.mju_mulQuat(tilted, tilt, quat)
     return np.concatenate([[x + z * n[0], y + z * n[1], zg + z * n[2]], tilted])
+
+
+def apply_ruts(model, contexts, patch, data=None) -> None:
+    """Write a ``Physics.ruts_patch`` into ``model``'s ``ruts`` hfield and geom (and into
+    ``data``'s geom position, where given) and upload the hfield to ``contexts`` (a
+    dm_control Physics' rendering contexts; None: not made yet, they load it when made)."""
+    values, size, pos = patch
+    field = mj.mj_name2id(model, mj.mjtObj.mjOBJ_HFIELD, "ruts")
+    adr = int(model.hfield_adr[field])
+    model.hfield_data[adr : adr + values.size] = values
+    model.hfield_size[field] = size
+    geom = mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, "ruts")
+    model.geom_pos[geom] = pos
+    if data is not None:
+        data.geom_xpos[geom] = pos
+    if contexts is not None and contexts.mujoco is not None:
+        with contexts.gl.make_current() as ctx:
+            ctx.call(mj.mjr_uploadHField, model, contexts.mujoco.ptr, field)

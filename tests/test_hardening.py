@@ -383,3 +383,31 @@ def test_an_interruption_inside_a_compiled_kernel_is_still_an_interruption():
     except SystemError as exc:
         assert _interrupted_status(_interruption(exc)) == 143
     assert _interruption(SystemError("a real one")) is None
+
+
+# 11. the video's frames are drawn on a thread of their own, from a snapshot of the state
+def test_the_painter_draws_the_frame_the_run_would_draw():
+    """A frame of the painter (a copy of the model, the state and the ruts patch sent to
+    its thread) against the run's own render of the same state, on a deformable terrain
+    after 3 s of driving: equal within a tolerance (the same renderer and scene; the rover
+    moved by 5 cm gives a mean difference of 3.7 and 9 % of the pixels off by more than 8)."""
+    from terramj.viz.video import MINIMAP, Painter
+
+    env = tasks.load("rover", "navigate_terrain", task_kwargs={"random": 1})
+    env.reset()
+    for _ in range(150):
+        env.step([0.8, 0.6])
+    physics = env.physics
+    assert physics.ruts_patch() is not None
+    minimap = np.full((MINIMAP, MINIMAP, 3), 77, dtype=np.uint8)
+    painter = Painter(physics, 320, 240)
+    try:
+        drawn = painter.draw(Painter.state(physics, minimap)).result()
+    finally:
+        painter.close()
+    own = physics.render(240, 320, camera_id="chase").copy()
+    own[4 : 4 + MINIMAP, -4 - MINIMAP : -4] = minimap
+    diff = np.abs(drawn.astype(int) - own.astype(int))
+    assert drawn.shape == own.shape == (240, 320, 3)
+    assert diff.mean() < 0.5 and np.mean(diff.max(axis=-1) > 8) < 0.001
+    assert own.std() > 10  # a real picture, not a blank one

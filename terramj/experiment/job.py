@@ -64,7 +64,7 @@ class _Video:
 
             release(self.recorder.physics)  # no frame is drawn after the run
             try:
-                self.recorder.close()
+                self.recorder.close(flush=finished)
             except OSError as exc:
                 self.failed = True
                 if finished:

@@ -9,6 +9,7 @@ frame time.
 
 from __future__ import annotations
 
+import copy
 import errno
 import math
 import os
@@ -18,10 +19,16 @@ import numpy as np
 
 WIDTH, HEIGHT, FPS = 640, 480, 30
 MINIMAP = 160
+#: The video's frames: no multisampling (4 samples drew a frame in 29 ms with Mesa's
+#: software renderer, none in 13 ms; edges lose their smoothing, nothing else changes)
+#: and x264's "veryfast" preset (the default "medium" kept a core busy beside the run).
+OFFSAMPLES = 0
+PRESET = "veryfast"
 TRAIL_COLOUR = (255, 220, 0)
 
 __all__ = [
     "VideoRecorder",
+    "Painter",
     "check_rendering",
     "rendering_unavailable",
     "read",
@@ -101,6 +108,11 @@ class VideoRecorder:
         self.next_time = 0.0
         self.frames = 0
         physics.model.light_castshadow[:] = 0
+        if physics.model.vis.quality.offsamples != OFFSAMPLES:  # made with the next frame
+            from terramj.viz.rendering import release
+
+            physics.model.vis.quality.offsamples = OFFSAMPLES
+            release(physics)
         self._background = physics.render(MINIMAP, MINIMAP, camera_id="overhead").copy()
         cam = physics.model.camera("overhead")  # looks straight down
         self._centre = cam.pos[:2].copy()
@@ -120,13 +132,18 @@ class VideoRecorder:
                 pix_fmt_out="yuv420p",
                 quality=7,
                 macro_block_size=16,
-                output_params=["-f", "mp4"],
+                output_params=["-f", "mp4", "-preset", PRESET],
                 ffmpeg_log_level="error",
             )
             self._writer.send(None)  # starts ffmpeg
         finally:
             os.dup2(terminal, 2)
             os.close(terminal)
+        import concurrent.futures
+
+        self._painter, self._drawing = Painter(physics, width, height), None
+        self._sender = concurrent.futures.ThreadPoolExecutor(1, "terramj-ffmpeg")
+        self._sent = None
 
     def _failure(self, exc: Exception) -> OSError:
         """ffmpeg stopped: an OSError that says why (ENOSPC where it ran out of disk)."""
@@ -170,21 +187,126 @@ class VideoRecorder:
             return
         self.next_time += self.period
         self._mark(physics.chassis_position()[:2])
-        frame = physics.render(self.height, self.width, camera_id="chase")
-        frame[4 : 4 + MINIMAP, -4 - MINIMAP : -4] = self._minimap()
+        state = Painter.state(physics, self._minimap())
+        drawn, self._drawing = self._drawing, self._painter.draw(state)
+        if drawn is not None:  # the frame before, drawn while the run went on
+            self._send(drawn.result())
+
+    def _send(self, frame) -> None:
+        """Hand a frame to the writer's thread, once the one before is written (its
+        failure, ffmpeg stopped by a full disk, is raised here)."""
+        sent, self._sent = self._sent, None
+        if sent is not None:
+            sent.result()
+        self._sent = self._sender.submit(self._write, frame)
+
+    def _write(self, frame) -> None:
+        """Send a frame to ffmpeg, on the writer's thread: an interruption, raised on the
+        main thread, then never lands inside imageio-ffmpeg's writer, which kills ffmpeg
+        before it writes the file's index when one does."""
         try:
-            self._writer.send(np.ascontiguousarray(frame))
+            self._writer.send(frame)
         except OSError as exc:
             raise self._failure(exc) from None
         self.frames += 1
 
+    def close(self, flush: bool = True) -> None:
+        """Finish the file (ffmpeg writes the index) after the frames still being drawn and
+        written (``flush``: their failure is raised; an interrupted run passes False: what
+        was written is kept, the frame in the painter left out); a second call does
+        nothing."""
+        drawing, self._drawing = self._drawing, None
+        writer = self._writer
+        try:
+            if drawing is not None and flush:
+                self._send(drawing.result())
+            sent, self._sent = self._sent, None
+            if sent is not None:
+                try:
+                    sent.result()
+                except OSError:
+                    if flush:
+                        raise
+        finally:
+            self._painter.close()
+            self._sender.shutdown(wait=True)
+            self._writer = None
+            if writer is not None:
+                try:
+                    writer.close()
+                except (OSError, RuntimeError) as exc:
+                    raise self._failure(exc) from None
+                finally:
+                    self._log.close()
+
+
+class Painter:
+    """Draws the chase camera's frames on a thread of its own, from a copy of the model
+    and a snapshot of the state (:meth:`state`), while the simulation goes on: MuJoCo's
+    renderer releases the interpreter lock, so the frame and the next control steps share
+    the two cores instead of taking turns. Its dm_control Physics renders exactly as the
+    run's would (the same backend and code); the ruts patch travels with the state."""
+
+    def __init__(self, physics, width, height, camera="chase"):
+        import concurrent.futures
+
+        from terramj.viz.rendering import backend_problem
+
+        problem = backend_problem()  # loaded here, before the thread draws with it
+        if problem:
+            raise RuntimeError(f"offscreen rendering is unavailable: {problem}")
+        self._model = copy.copy(physics.model.ptr)  # the run's model goes on changing
+        self.width, self.height, self.camera = width, height, camera
+        self._physics = None  # made on the painter's thread: its GL context lives there
+        self._pool = concurrent.futures.ThreadPoolExecutor(1, "terramj-frames")
+
+    @staticmethod
+    def state(physics, minimap) -> dict:
+        """What a frame needs of the run now: positions, mocap poses, time, ruts, minimap."""
+        d = physics.data
+        ruts = physics.ruts_patch() if hasattr(physics, "ruts_patch") else None
+        return dict(
+            time=float(d.time),
+            qpos=d.qpos.copy(),
+            mocap_pos=d.mocap_pos.copy(),
+            mocap_quat=d.mocap_quat.copy(),
+            ruts=ruts,
+            minimap=minimap,
+        )
+
+    def draw(self, state):
+        """A future of the frame (height, width, 3) uint8 of ``state``."""
+        return self._pool.submit(self._draw, state)
+
+    def _draw(self, state) -> np.ndarray:
+        import mujoco
+
+        if self._physics is None:
+            from dm_control.mujoco import Physics as Plain
+            from dm_control.mujoco import wrapper
+
+            self._physics = Plain.from_model(wrapper.MjModel(self._model))
+        physics = self._physics
+        data = physics.data
+        data.time = state["time"]
+        data.qpos[:] = state["qpos"]
+        data.mocap_pos[:] = state["mocap_pos"]
+        data.mocap_quat[:] = state["mocap_quat"]
+        mujoco.mj_forward(physics.model.ptr, data.ptr)
+        if state["ruts"] is not None:
+            from terramj.tasks.physics import apply_ruts
+
+            contexts = physics._contexts
+            apply_ruts(physics.model.ptr, contexts, state["ruts"], data)
+        frame = physics.render(self.height, self.width, camera_id=self.camera)
+        frame = np.ascontiguousarray(frame)
+        frame[4 : 4 + MINIMAP, -4 - MINIMAP : -4] = state["minimap"]
+        return frame
+
     def close(self) -> None:
-        """Finish the file (ffmpeg writes the index); a second call does nothing."""
-        writer, self._writer = self._writer, None
-        if writer is not None:
-            try:
-                writer.close()
-            except (OSError, RuntimeError) as exc:
-                raise self._failure(exc) from None
-            finally:
-                self._log.close()
+        """Free the painter's GL context on its thread, then end the thread."""
+        from terramj.viz.rendering import release
+
+        if self._physics is not None:
+            self._pool.submit(release, self._physics).result()
+        self._pool.shutdown(wait=True)
