@@ -118,6 +118,8 @@ def test_readme_commands_run(command, tmp_path):
         sub_steps = physics["physics_hz"] / physics["control_hz"]  # physics steps an env step
         most = rates["pixels"]["bare_physics_steps_per_s"] / sub_steps
         assert all(0 < v < most for v in rates["suite_env_steps_per_s"].values())
+        video = rates["video"]  # 20 s at twice real time and 30 frames a second
+        assert video["video_frames"] == 301 and video["video_over_no_video"] > 1.0
 
 
 def test_every_subpackage_is_packaged():

@@ -166,6 +166,30 @@ def bench_pixels(frames: int = 10) -> dict:
     return out
 
 
+def bench_video(duration: float = 20.0) -> dict:
+    """``terramj run --duration 20`` in this process with and without its video (the same
+    run: planning, simulation, figures, and the frames), and their ratio (goal <= 1.5)."""
+    import io
+    import tempfile
+
+    from terramj.experiment import ExperimentConfig
+    from terramj.experiment.job import run_job
+    from terramj.viz.video import rendering_unavailable
+
+    problem = rendering_unavailable()
+    if problem:
+        return {"unavailable": problem}
+    config, out = ExperimentConfig(duration=duration), {}
+    for name, video in (("without", False), ("with", True)):
+        with tempfile.TemporaryDirectory() as folder:
+            tic = time.perf_counter()
+            metrics = run_job(folder, config, video=video, stream=io.StringIO())
+            out[f"run_{name}_video_s"] = time.perf_counter() - tic
+    out["video_frames"] = metrics["video"]["frames"]
+    out["video_over_no_video"] = out["run_with_video_s"] / out["run_without_video_s"]
+    return out
+
+
 def run_bench() -> dict:
     """Every rate, each beside the bare-physics rate it is measured against: the rover's
     scene stepped by ``mj_step`` alone (``physics.bare_mj_step_us``), as a real-time factor."""
@@ -182,4 +206,5 @@ def run_bench() -> dict:
         "closed_loop": loop,
         "suite_env_steps_per_s": suite,
         "pixels": {**pixels, "bare_physics_steps_per_s": 1e6 / physics["bare_mj_step_us"]},
+        "video": bench_video(),
     }
