@@ -19,6 +19,8 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from terramj.planning import swarm
+from terramj.planning.corridors import corridor_swarm
+from terramj.planning.corridors import corridors as find_corridors
 from terramj.planning.cost import PlanningProblem
 from terramj.planning.trajectory import Reference, arc_length
 from terramj.util.names import unknown_name
@@ -376,9 +378,6 @@ class _Search:
         """The best of the global swarms from the straight line (or ``init_path``), ``restarts``
         = (at first, at most: more while none is safe), and one swarm per corridor (P7), on
         the static cost."""
-        from terramj.planning.corridors import corridor_swarm
-        from terramj.planning.corridors import corridors as find_corridors
-
         problem, rng, n = self.problem, self.rng, self.options["n_particles"]
         stage1 = problem.static_only()
         first, most = restarts

@@ -9,6 +9,7 @@ frame time.
 
 from __future__ import annotations
 
+import concurrent.futures
 import copy
 import errno
 import math
@@ -139,8 +140,6 @@ class VideoRecorder:
         finally:
             os.dup2(terminal, 2)
             os.close(terminal)
-        import concurrent.futures
-
         self._painter, self._drawing = Painter(physics, width, height), None
         self._sender = concurrent.futures.ThreadPoolExecutor(1, "terramj-ffmpeg")
         self._sent = None
@@ -248,8 +247,6 @@ class Painter:
     run's would (the same backend and code); the ruts patch travels with the state."""
 
     def __init__(self, physics, width, height, camera="chase"):
-        import concurrent.futures
-
         from terramj.viz.rendering import backend_problem
 
         problem = backend_problem()  # loaded here, before the thread draws with it
