@@ -102,13 +102,13 @@ def _pyswarms(problem, budget, n_particles, waypoints, seed, corridor=False):
     """pyswarms' GlobalBestPSO on the same cost with ``budget`` evaluations, from CAPSO's
     straight-line swarm, or (``corridor``) from the swarm CAPSO seeds from the shortest
     corridor (P7), with its encoding."""
-    from terramj.planning.corridors import corridor_swarm, corridors
+    from terramj.planning.corridors import corridors
 
     n_points = waypoints + 1
     rng = np.random.default_rng(seed)
     found = corridors(problem, 1) if corridor else []
     if found:
-        init, n_points = corridor_swarm(
+        init, n_points = planner._corridor_swarm(
             problem, found[0], n_points, n_particles, rng, planner.PlanOptions.corridor_spread
         )
     else:

@@ -5,7 +5,7 @@ A swarm started on the straight line start -> goal explores the paths near it; w
 line is blocked many times over, the side on which the best path passes each obstacle (its
 homotopy class) lies far from every particle, and the swarm settles in a worse class. So
 the planner also seeds swarms from corridors: shortest paths on a coarse visibility graph
-(octagons circumscribing the obstacles and regions inflated by the required clearance,
+(16-gons circumscribing the obstacles and regions inflated by the required clearance,
 ``visibility.visibility_graph``), one per homotopy class. Each next corridor is the
 shortest path once the nodes of the ones found are made dearer (their edges' lengths times
 ``PENALTY``); it counts as new only where the loop it closes with every corridor found
@@ -22,7 +22,6 @@ from terramj.planning.visibility import graph_path, segment_clear, visibility_gr
 
 __all__ = [
     "corridors",
-    "corridor_swarm",
     "densified",
     "encloses",
     "pull_string",
@@ -84,7 +83,7 @@ def corridors(problem, count=3, tries=None) -> list[np.ndarray]:
     )
     found = []
     for _ in range(3 * count if tries is None else tries):
-        length, index = graph_path(graph, nodes)
+        _, index = graph_path(graph)
         if index is None:
             break
         path = nodes[index]
@@ -107,14 +106,3 @@ def densified(path, n):
         k = int(np.argmax(np.linalg.norm(np.diff(path, axis=0), axis=1)))
         path = np.insert(path, k + 1, 0.5 * (path[k] + path[k + 1]), axis=0)
     return path
-
-
-def corridor_swarm(problem, corridor, n_points, n_particles, rng, spread):
-    """The initial swarm of a corridor (P7): the corridor's bends (densified to at least
-    ``n_points`` free points) as one particle, the others scattered by ``spread`` *
-    distance around it. Returns (init, free points)."""
-    base = densified(corridor, n_points + 1)[1:]
-    noise = rng.normal(0.0, spread * problem.distance, (n_particles,) + base.shape)
-    noise[0] = 0.0
-    x = (base[None] + noise).reshape(n_particles, -1)
-    return np.clip(x, 0.0, np.tile(problem.bounds, len(base))), len(base)

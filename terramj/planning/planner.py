@@ -19,22 +19,14 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from terramj.planning import swarm
-from terramj.planning.corridors import corridor_swarm
 from terramj.planning.corridors import corridors as find_corridors
+from terramj.planning.corridors import densified
 from terramj.planning.cost import PlanningProblem
 from terramj.planning.trajectory import Reference, arc_length
 from terramj.util.names import unknown_name
 from terramj.world.obstacles import FIELD, surface_distance
 
-__all__ = [
-    "plan",
-    "replan",
-    "PlanOptions",
-    "PlanResult",
-    "PlanningError",
-    "METHODS",
-    "DETOURS",
-]
+__all__ = ["plan", "replan", "PlanOptions", "PlanResult", "PlanningError", "METHODS", "DETOURS"]
 
 METHODS = ("capso", "apso", "pso", "pso_inertia")
 DETOURS = ("cheapest", "first")
@@ -86,10 +78,23 @@ def _initial_swarm(problem, n_points, n_particles, rng, init_path=None, spread=0
         base = problem.start + f[:, None] * (problem.goal - problem.start)
     else:
         base = _resample(np.asarray(init_path, dtype=np.float64), n_points + 1)[1:]
-    noise = rng.normal(0.0, spread * problem.distance, (n_particles, n_points, 2))
-    noise[0] = 0.0  # one particle on the base path itself
+    return _scatter(problem, base, n_particles, rng, spread)
+
+
+def _corridor_swarm(problem, corridor, n_points, n_particles, rng, spread):
+    """A corridor's initial swarm (P7): its bends, densified to at least ``n_points`` free
+    points, scattered by ``spread`` * distance. Returns (init, free points)."""
+    base = densified(corridor, n_points + 1)[1:]
+    return _scatter(problem, base, n_particles, rng, spread), len(base)
+
+
+def _scatter(problem, base, n_particles, rng, spread):
+    """Swarm positions (P, 2 K): the free points ``base`` (K, 2) with Gaussian scatter of
+    ``spread`` * distance, one particle on ``base`` itself, clipped into the field."""
+    noise = rng.normal(0.0, spread * problem.distance, (n_particles,) + base.shape)
+    noise[0] = 0.0
     x = (base[None] + noise).reshape(n_particles, -1)
-    return np.clip(x, 0.0, np.tile(problem.bounds, n_points))
+    return np.clip(x, 0.0, np.tile(problem.bounds, len(base)))
 
 
 def _resample(path, n):
@@ -390,7 +395,7 @@ class _Search:
         for _ in range(first):
             straight()
         for corridor in find_corridors(problem, corridors):
-            init, k = corridor_swarm(problem, corridor, n_points, n, rng, spread)
+            init, k = _corridor_swarm(problem, corridor, n_points, n, rng, spread)
             swarm_seed = int(rng.integers(2**31))
             runs.append(self.global_swarm(stage1.cost, k, init, swarm_seed, alpha0))
         for _ in range(first, most):  # more while the best is unsafe (a terrain's no-go)

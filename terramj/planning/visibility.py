@@ -55,8 +55,8 @@ def visibility_graph(start, goal, centers, radii, bounds=None, sides=64):
     return nodes, graph
 
 
-def graph_path(graph, nodes):
-    """(length, path (M, 2)) of the shortest path from node 0 to node 1 of ``graph``
+def graph_path(graph):
+    """(length, node indices (M,)) of the shortest path from node 0 to node 1 of ``graph``
     (Dijkstra), or (inf, None) where there is none."""
     lengths, pred = csgraph.dijkstra(graph, directed=False, indices=0, return_predecessors=True)
     if not np.isfinite(lengths[1]):
@@ -75,5 +75,5 @@ def shortest_path(start, goal, centers, radii, clearance=0.0, bounds=None, sides
     """
     radii = np.asarray(radii, float).reshape(-1) + clearance
     nodes, graph = visibility_graph(start, goal, centers, radii, bounds, sides)
-    length, index = graph_path(graph, nodes)
+    length, index = graph_path(graph)
     return length, (None if index is None else nodes[index])

@@ -304,6 +304,7 @@ class Painter:
         """Free the painter's GL context on its thread, then end the thread."""
         from terramj.viz.rendering import release
 
-        if self._physics is not None:
-            self._pool.submit(release, self._physics).result()
+        physics, self._physics = self._physics, None
+        if physics is not None:
+            self._pool.submit(release, physics).result()
         self._pool.shutdown(wait=True)

@@ -42,8 +42,8 @@ FIELD = (105.0, 105.0)
 START = (5.0, 5.0)
 GOAL = (100.0, 100.0)
 LAYOUTS = ("random", "reference", "corridor")
-#: The corridor layout: obstacle radii (m), and how far (m) every other centre lies from the
-#: straight line start -> goal at most.
+#: The corridor layout: obstacle radii (m), and how far (m) the centres of its half on the
+#: line lie from the straight line start -> goal at most.
 CORRIDOR_RADII = (4.0, 10.0)
 CORRIDOR_WIDTH = 4.0
 SHAPES = ("cylinder", "cone")
