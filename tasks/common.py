@@ -50,14 +50,6 @@ class RoverTask(base.Task):
         physics.data.qpos[:7] = resting_pose(
             self.soil_map.soil_at(*self.start), *self.start, yaw, terrain=physics.terrain
         )
-        if physics.world is not None:
-            for i, o in enumerate(physics.world.obstacles):
-                if not o.is_static:  # moving obstacle bodies start on their targets
-                    adr = physics.model.jnt_qposadr[
-                        physics.model.name2id(f"obstacle_{i}_free", "joint")
-                    ]
-                    z = physics.ground_height(*o.center)
-                    physics.data.qpos[adr : adr + 7] = (*o.center, z, 1.0, 0.0, 0.0, 0.0)
         super().initialize_episode(physics)
 
     def rover_observation(self, physics) -> collections.OrderedDict:

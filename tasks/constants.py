@@ -12,6 +12,5 @@ STEER_JOINTS = ("front_left_steer", "front_right_steer")
 IMU_SENSOR = "imu_accel"
 GOAL_RADIUS = 1.5  # m
 PLACEMENT_HORIZON = 120.0  # s, moving obstacles keep clear of start and goal this long
-OBSTACLE_MASS = 500.0  # kg, moving obstacles
 OBSTACLE_RGBA = (0.55, 0.27, 0.2, 1.0)
 MOVING_RGBA = (0.8, 0.15, 0.15, 1.0)

@@ -89,7 +89,7 @@ class Physics(mujoco.Physics):
         self._looping = [i for i in moving if world.obstacles[i].waypoints is not None]
         self._mocap = {
             i: model.body_mocapid[
-                mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, f"obstacle_{i}_target")
+                mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, f"obstacle_{i}_body")
             ]
             for i in moving
         }

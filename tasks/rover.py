@@ -12,8 +12,8 @@ Tasks
   * ``drive``: flat field, no obstacles; reward = forward speed toward +x.
   * ``navigate_static``: start (5, 5) m, goal (100, 100) m, static obstacles and entrapment
     regions (patches of snow) from a seeded layout (``terramj.world.obstacles.make_world``).
-  * ``navigate_dynamic``: the same plus moving obstacles: bodies welded to mocap bodies that
-    follow the obstacle model, with real contacts against the rover.
+  * ``navigate_dynamic``: the same plus moving obstacles: kinematic (mocap) bodies that
+    follow the obstacle model, with real contacts against the rover (immovable by it).
   * ``navigate_terrain``: ``navigate_static`` on seeded procedural hills or craters (a
     ``terrain.Heightfield``, an hfield in the scene, the ground the wheels meet).
   * ``follow_path``: follow a time-parameterized reference path (default: a seeded smooth
@@ -26,7 +26,6 @@ from dm_control.utils import containers
 
 from terramj.tasks.constants import (
     GOAL_RADIUS,
-    OBSTACLE_MASS,
     PLACEMENT_HORIZON,
     SPIN_JOINTS,
     WHEELS,
@@ -55,7 +54,6 @@ __all__ = [
     "CONTROL_TIMESTEP",
     "GOAL_RADIUS",
     "PLACEMENT_HORIZON",
-    "OBSTACLE_MASS",
 ]
 
 SUITE = containers.TaggedTasks()

@@ -1,5 +1,5 @@
 """The scene builder: the rover's ``scene.xml`` plus a world's obstacles (static geoms, or
-bodies welded to mocap targets), entrapment markers, start, goal and a drawn path."""
+bodies moved kinematically as mocap bodies), entrapment markers, start, goal and a drawn path."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import mujoco as mj
 import numpy as np
 
 from terramj.assets import SCENE_XML
-from terramj.tasks.constants import GOAL_RADIUS, MOVING_RGBA, OBSTACLE_MASS, OBSTACLE_RGBA
+from terramj.tasks.constants import GOAL_RADIUS, MOVING_RGBA, OBSTACLE_RGBA
 from terramj.tasks.physics import Physics
 
 __all__ = ["build_model_xml", "build_spec", "make_physics", "RUT_PATCH_NODES"]
@@ -110,18 +110,9 @@ def build_spec(world=None, path=None, terrain=None) -> mj.MjSpec:
             if o.is_static:
                 _add_shape(spec, wb, f"obstacle_{i}", o, OBSTACLE_RGBA, o.center, zc)
                 continue
-            wb.add_body(name=f"obstacle_{i}_target", mocap=True, pos=[*o.center, zc])
-            body = wb.add_body(name=f"obstacle_{i}_body", pos=[*o.center, zc])
-            body.add_freejoint(name=f"obstacle_{i}_free")
+            # kinematic: a mocap body, moved every physics step, contacts without a solver DOF
+            body = wb.add_body(name=f"obstacle_{i}_body", mocap=True, pos=[*o.center, zc])
             _add_shape(spec, body, f"obstacle_{i}", o, MOVING_RGBA, (0.0, 0.0))
-            body.geoms[0].mass = OBSTACLE_MASS
-            spec.add_equality(
-                name=f"obstacle_{i}_weld",
-                type=mj.mjtEq.mjEQ_WELD,
-                name1=f"obstacle_{i}_body",
-                name2=f"obstacle_{i}_target",
-                objtype=mj.mjtObj.mjOBJ_BODY,
-            )
         for i, e in enumerate(world.entrapments):
             z = z_at(*e.center) + 0.004
             _marker(wb, f"entrapment_{i}", e.center, e.radius, (0.95, 0.95, 1.0, 1.0), z=z)

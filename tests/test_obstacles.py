@@ -131,6 +131,26 @@ def test_driving_into_an_obstacle_registers_a_collision():
     assert free.physics.collisions == 0 and free.physics.chassis_position()[0] > 9.5
 
 
+def test_a_moving_obstacle_driven_into_registers_a_contact_and_a_collision():
+    # a kinematic (mocap) obstacle meets the rover head on: 1 m/s against the rover's way
+    coming = Obstacle((14.0, 52.5), 1.0, velocity=(-1.0, 0.0))
+    env = tasks.load("rover", "navigate_dynamic", task_kwargs={"world": _straight_world(
+        obstacles=(coming,)), "random": 0})
+    env.reset()
+    physics = env.physics
+    touched, closest = False, np.inf
+    for _ in range(400):  # 8 s: they meet after about 4 s
+        env.step([1.0, 1.0])
+        touched |= physics.touching()
+        centre = coming.position(physics.data.time, physics.world.bounds)
+        closest = min(closest, float(np.linalg.norm(physics.chassis_position()[:2] - centre)))
+    assert touched and physics.collisions >= 1
+    # solid: the chassis front (0.7 m ahead of the C.G.) never enters the 1 m footprint
+    assert closest > 1.0 + 0.5
+    # and it drove the rover back: past the meeting point the C.G. is behind where it was
+    assert physics.chassis_position()[0] < 9.0
+
+
 def test_entrapment_patch_bogs_the_rover_down():
     def drive(world):
         env = tasks.load("rover", "navigate_static", task_kwargs={"world": world, "random": 0})
