@@ -61,9 +61,11 @@ class Physics(mujoco.Physics):
         self.collisions = 0
         rover_root = mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, CHASSIS)
         self._rover_geom = model.body_rootid[model.geom_bodyid] == rover_root
+        self._rover_geoms = np.flatnonzero(self._rover_geom)
         self._obstacle_of_geom = np.full(model.ngeom, -1, dtype=np.int64)
         self._touching = np.zeros(0, dtype=bool)
         self._any_touching = False
+        self._budget = (math.inf, 0.0, 0.0, -math.inf)  # _out_of_reach's, none yet
         self._chassis = rover_root
         self._sensors = _SensorAddresses(model)
         # moving obstacles: none until a world is attached (attach_world)
@@ -85,12 +87,18 @@ class Physics(mujoco.Physics):
                 self._obstacle_of_geom[g] = int(name.split("_")[1])
         self._touching = np.zeros(n, dtype=bool)
         self._any_touching = False
+        self._fastest = (
+            max(
+                (o.speed if o.waypoints is not None else math.hypot(*o.velocity))
+                for o in world.obstacles
+            )
+            if n
+            else 0.0
+        )
         moving = [i for i, o in enumerate(world.obstacles) if not o.is_static]
         self._looping = [i for i in moving if world.obstacles[i].waypoints is not None]
         self._mocap = {
-            i: model.body_mocapid[
-                mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, f"obstacle_{i}_body")
-            ]
+            i: model.body_mocapid[mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, f"obstacle_{i}_body")]
             for i in moving
         }
         # the moving rows of the world's constant-velocity motion arrays
@@ -176,6 +184,7 @@ class Physics(mujoco.Physics):
 
     def after_reset(self):
         self.collisions = 0
+        self._budget = (math.inf, 0.0, 0.0, -math.inf)  # measured at the first step
         self._touching[:] = False
         self._any_touching = False
         self._move_obstacles()
@@ -216,16 +225,54 @@ class Physics(mujoco.Physics):
 
     def step(self, nstep: int = 1) -> None:
         """``nstep`` physics steps; at each: obstacles moved, soil forces recomputed, contacts
-        counted (``terramj.physics.stepping``)."""
+        counted (``terramj.physics.stepping``). While no obstacle can reach the rover within
+        the ``nstep`` steps (:meth:`_out_of_reach`) the first ``nstep - 1`` of them run in one
+        compiled call (``stepping.free_steps``) and the obstacles are moved before the last:
+        the rover's motion and the state left are the same, bit for bit (a mocap body acts
+        on the rover only through a contact)."""
+        model, data, coupling = self.model.ptr, self.data.ptr, self.coupling
         with self.check_invalid_state():
+            free = nstep - 1 if nstep > 1 and self._out_of_reach(nstep) else 0
+            stepping.free_steps(model, data, coupling, free)
             stepping.step(
-                self.model.ptr,
-                self.data.ptr,
-                self.coupling,
-                nstep,
+                model,
+                data,
+                coupling,
+                nstep - free,
                 before=self._move_obstacles,
                 after=self._count_contacts,
             )
+
+    def _out_of_reach(self, nstep: int) -> bool:
+        """Whether no obstacle can touch the rover within ``nstep`` physics steps.
+
+        A budget is measured at some time t0: the nearest obstacle surface (static or
+        moving) minus the rover's reach (the farthest point of its geoms' bounding spheres
+        from the chassis origin) minus 0.25 m. Until the rover has moved (measured) plus what
+        it can move in the coming steps (its speed plus 5 m/s) plus what the fastest
+        obstacle can move since t0 exceeds the budget, no contact is possible; then the
+        budget is measured again."""
+        world = self.world
+        if world is None or not world.obstacles:
+            return True
+        if self._any_touching:
+            return False
+        data = self.data.ptr
+        t, horizon = data.time, nstep * self.model.ptr.opt.timestep
+        here = data.xpos[self._chassis]
+        ahead = (math.hypot(data.qvel[0], data.qvel[1]) + 5.0) * horizon
+        t0, x0, y0, budget = self._budget
+        moved = math.hypot(here[0] - x0, here[1] - y0)
+        if t0 <= t and moved + ahead + self._fastest * (t + horizon - t0) < budget:
+            return True
+        rover = self._rover_geoms
+        offsets = data.geom_xpos[rover] - here
+        reach = np.max(
+            np.sqrt(np.sum(offsets * offsets, axis=1)) + self.model.ptr.geom_rbound[rover]
+        )
+        budget = float(world.clearance(here[:2], t)) - reach - 0.25
+        self._budget = (t, here[0], here[1], budget)
+        return ahead + self._fastest * horizon < budget
 
     # --- accessors -----------------------------------------------------------------------
     def wheel_states(self) -> list[WheelState]:

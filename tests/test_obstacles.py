@@ -134,8 +134,11 @@ def test_driving_into_an_obstacle_registers_a_collision():
 def test_a_moving_obstacle_driven_into_registers_a_contact_and_a_collision():
     # a kinematic (mocap) obstacle meets the rover head on: 1 m/s against the rover's way
     coming = Obstacle((14.0, 52.5), 1.0, velocity=(-1.0, 0.0))
-    env = tasks.load("rover", "navigate_dynamic", task_kwargs={"world": _straight_world(
-        obstacles=(coming,)), "random": 0})
+    env = tasks.load(
+        "rover",
+        "navigate_dynamic",
+        task_kwargs={"world": _straight_world(obstacles=(coming,)), "random": 0},
+    )
     env.reset()
     physics = env.physics
     touched, closest = False, np.inf

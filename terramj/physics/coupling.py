@@ -63,6 +63,7 @@ __all__ = [
     "STATE_FIELDS",
     "MEMORY_FIELDS",
     "DEFAULT_VERTICAL_DAMPING",
+    "soil_forces_kernel",
 ]
 
 #: Columns of :attr:`SoilCoupling.state` (per wheel).
@@ -318,6 +319,12 @@ def _couple(
         state[k, 7] = v_long
         state[k, 8] = v_lat
         state[k, 9] = rim
+
+
+#: The compiled kernel of one physics step's soil forces: ``soil_forces_kernel(*arguments)``
+#: with ``SoilCoupling.bound(data)``'s arguments (``terramj.physics.stepping`` calls it from
+#: its compiled loop).
+soil_forces_kernel = _couple
 
 
 class SoilCoupling:

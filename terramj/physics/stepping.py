@@ -7,13 +7,32 @@ targets), the soil forces of the present state (``SoilCoupling.bound(data)``, be
 (e.g. contact counting). It assumes the position/velocity stages of the current state are
 computed (``mj_forward`` or ``mj_step1`` ran) and leaves them computed for the new state, as
 dm_control does.
+
+:func:`free_steps` runs the same steps without ``before``/``after`` in one compiled call:
+the soil kernel, ``mj_step2`` and ``mj_step1`` called from numba (MuJoCo's own functions,
+linked from the library the bindings load), so a stretch of steps that needs no Python
+between them costs no interpreter time. Same operations in the same order: the same bits.
 """
 
 from __future__ import annotations
 
-import mujoco
+import os
 
-__all__ = ["step"]
+import llvmlite.binding
+import mujoco
+import numba
+from numba import types
+
+from terramj.physics.coupling import soil_forces_kernel
+
+__all__ = ["step", "free_steps"]
+
+llvmlite.binding.load_library_permanently(
+    os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}")
+)
+# void mj_step1/2(const mjModel*, mjData*): the pointers passed as integers (same registers)
+_mj_step1 = types.ExternalFunction("mj_step1", types.void(types.intp, types.intp))
+_mj_step2 = types.ExternalFunction("mj_step2", types.void(types.intp, types.intp))
 
 
 def step(model, data, coupling, nstep: int = 1, before=None, after=None) -> None:
@@ -28,3 +47,20 @@ def step(model, data, coupling, nstep: int = 1, before=None, after=None) -> None
         if after is not None:
             after()
     coupling.steps += nstep
+
+
+def free_steps(model, data, coupling, nstep: int) -> None:
+    """``step(model, data, coupling, nstep)`` (no ``before``/``after``) in one compiled call."""
+    if nstep <= 0:
+        return
+    _, arguments = coupling.bound(data)
+    _free_steps(model._address, data._address, nstep, arguments)
+    coupling.steps += nstep
+
+
+@numba.njit(cache=True, nogil=True)
+def _free_steps(model, data, nstep, arguments):
+    for _ in range(nstep):
+        soil_forces_kernel(*arguments)
+        _mj_step2(model, data)
+        _mj_step1(model, data)
