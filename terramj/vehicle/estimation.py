@@ -32,6 +32,7 @@ import numpy as np
 
 from terramj.physics.soil import PARAM_FIELDS, Soil
 from terramj.physics.terramechanics import DEFAULT_POINTS, forces_into, gauss_legendre
+from terramj.util.small import clip
 from terramj.vehicle.rover import GRAVITY, ROVER, RoverParams
 from terramj.vehicle.sensing import wheel_kinematics
 
@@ -135,6 +136,16 @@ class SoilEstimator:
         self._last_speed = None
         self._accel = np.zeros(2)
         self._model = _WheelModel(prior, rover, variants=3)  # theta and its two steps
+        # the finite-difference steps of (n, c), theta's offsets for the three evaluations,
+        # and the measurement covariances with and without the torque rows
+        self._steps = np.array([1e-4, 1.0])
+        self._offsets = np.vstack([np.zeros(2), np.diag(self._steps)])
+        self._Rm = {
+            use: np.diag([self.R_load] * 4 + ([self.R_torque] * 2 if use else []))
+            for use in (False, True)
+        }
+        self._eye = {k: np.eye(k) for k in (2, 4, 6)}
+        self.kinematics = (None, None)  # (measurement, wheel_kinematics of it): the last
 
     @property
     def n(self) -> float:
@@ -151,34 +162,36 @@ class SoilEstimator:
             raw = (speed - self._last_speed) / self.dt
             self._accel += (self.dt / (0.1 + self.dt)) * (raw - self._accel)
         self._last_speed = speed.copy()
-        h = np.clip(m.sinkage, 0.0, 0.95 * rover.wheel_radius)
-        if np.any(h <= 0.0):
+        h = clip(m.sinkage, 0.0, 0.95 * rover.wheel_radius)
+        if (h <= 0.0).any():
             return
-        slip, _, _, direction = wheel_kinematics(m, rover)
+        kinematics = wheel_kinematics(m, rover)
+        self.kinematics = (m, kinematics)
+        slip, _, _, direction = kinematics
         loads = wheel_loads(m, rover)
         use_torque = abs(m.velocity[0]) > self.min_speed
         torque_meas = direction[:2] * (
             rover.gear_ratio * m.motor_torque - rover.wheel_inertia * self._accel
         )
         # the residuals at theta and at its two finite-difference steps, in one evaluation
-        steps = np.array([1e-4, 1.0])
-        thetas = self.theta + np.vstack([np.zeros(2), np.diag(steps)])
+        steps = self._steps
+        thetas = self.theta + self._offsets
         f = self._model.forces(thetas, h, slip, 0.0)
         r = (f[:, :, 2] - loads) / loads
         if use_torque:
             r = np.hstack([r, (f[:, :2, 3] - torque_meas) / self.torque_scale])
         r0 = r[0]
         J = ((r[1:] - r0) / steps[:, None]).T
-        Rm = np.diag([self.R_load] * 4 + ([self.R_torque] * 2 if use_torque else []))
+        Rm = self._Rm[bool(use_torque)]
         P = self.P + self.Q
         S = J @ P @ J.T + Rm
-        K = P @ J.T @ np.linalg.solve(S, np.eye(len(r0)))
+        K = P @ J.T @ np.linalg.solve(S, self._eye[len(r0)])
         delta = -K @ r0
         delta[0] = min(max(float(delta[0]), -0.1), 0.1)
         self.theta = self.theta + delta
         self.theta[0] = min(max(float(self.theta[0]), 0.2), 3.0)
         self.theta[1] = min(max(float(self.theta[1]), 0.0), 2e4)
-        self.P = (np.eye(2) - K @ J) @ P
+        self.P = (self._eye[2] - K @ J) @ P
 
 
 class DisturbanceEstimator:
@@ -198,10 +211,13 @@ class DisturbanceEstimator:
 
     def update(self, m) -> np.ndarray:
         rover = self.rover
-        h = np.clip(m.sinkage, 0.0, 0.95 * rover.wheel_radius)
-        slip, alpha, steer, direction = wheel_kinematics(m, rover)
+        h = clip(m.sinkage, 0.0, 0.95 * rover.wheel_radius)
+        seen, kinematics = self.soil.kinematics  # the soil estimator's of this measurement
+        if seen is not m or self.soil.rover is not rover:
+            kinematics = wheel_kinematics(m, rover)
+        slip, alpha, steer, direction = kinematics
         theta = (self.soil.n, self.soil.c)
-        f = self._model.forces(theta, h, slip, np.clip(alpha, -1.5, 1.5))[0]
+        f = self._model.forces(theta, h, slip, clip(alpha, -1.5, 1.5))[0]
         fx, fy = direction * f[:, 0], f[:, 1]
         c, s = np.cos(steer), np.sin(steer)
         total = np.array([np.sum(c * fx - s * fy), np.sum(s * fx + c * fy)])

@@ -10,11 +10,13 @@ attitude.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
 
 from terramj.physics.stresses import slip_terms
+from terramj.util.small import clip
 from terramj.vehicle.rover import ROVER, RoverParams
 
 __all__ = ["Measurement", "measure", "wheel_kinematics", "wheel_centre_velocity"]
@@ -22,6 +24,7 @@ __all__ = ["Measurement", "measure", "wheel_kinematics", "wheel_centre_velocity"
 #: Below this speed (m/s) the slip estimated from encoders and velocity is regularized
 #: (linear in the slip velocity), as a sensor-side estimate must be at rest.
 DEFAULT_SLIP_SPEED = 0.1
+_FIXED = np.zeros(2)
 
 
 def measure(physics) -> Measurement:
@@ -61,6 +64,11 @@ class Measurement:
 
 def wheel_positions(rover: RoverParams) -> np.ndarray:
     """(4, 2) wheel centres in the body frame: rear_l, rear_r, front_l, front_r."""
+    return _wheel_positions(rover).copy()
+
+
+@functools.lru_cache(maxsize=8)
+def _wheel_positions(rover: RoverParams) -> np.ndarray:
     e = rover.half_track
     return np.array(
         [
@@ -74,7 +82,7 @@ def wheel_positions(rover: RoverParams) -> np.ndarray:
 
 def wheel_centre_velocity(m, rover: RoverParams) -> np.ndarray:
     """(2, 4) body-frame velocity of each wheel centre: body velocity + r x position."""
-    pos = wheel_positions(rover)
+    pos = _wheel_positions(rover)
     return np.array(
         [m.velocity[0] - m.yaw_rate * pos[:, 1], m.velocity[1] + m.yaw_rate * pos[:, 0]]
     )
@@ -89,13 +97,13 @@ def wheel_kinematics(m, rover: RoverParams = ROVER, v0: float = DEFAULT_SLIP_SPE
     turned by their steering angle); rim speed R omega from the wheel encoders.
     """
     v = wheel_centre_velocity(m, rover)
-    steer = np.concatenate([[0.0, 0.0], m.steer])
+    steer = np.concatenate((_FIXED, m.steer))  # the driven wheels do not steer
     c, s = np.cos(steer), np.sin(steer)
     v_long = c * v[0] + s * v[1]
     v_lat = -s * v[0] + c * v[1]
     rim = rover.wheel_radius * m.wheel_speed
     direction = np.where(rim + v_long >= 0, 1.0, -1.0)
     slip_velocity, reference_speed = slip_terms(rim, v_long)
-    slip = np.clip(direction * slip_velocity / np.maximum(reference_speed, v0), -1.0, 1 - 1e-9)
+    slip = clip(direction * slip_velocity / np.maximum(reference_speed, v0), -1.0, 1 - 1e-9)
     alpha = np.arctan2(v_lat, np.maximum(np.abs(v_long), v0))
     return slip, alpha, steer, direction

@@ -22,6 +22,7 @@ mass plus the moment (p - com) x F of a point elsewhere.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -85,6 +86,8 @@ class Disturbance:
 
     def magnitude(self, t) -> np.ndarray:
         """Signed force along the direction, N (scalar or array t)."""
+        if isinstance(t, float):  # the loop's call: the same ufuncs on a scalar
+            return self._scalar_magnitude(t)
         t = np.asarray(t, dtype=np.float64)
         tau = t - self.onset
         if self.profile == "decaying_cosine":
@@ -98,6 +101,20 @@ class Disturbance:
         else:
             value = np.where(tau < self.decay, self.amplitude, 0.0)
         return np.where(tau >= 0, value, 0.0)
+
+    def _scalar_magnitude(self, t: float) -> float:
+        tau = t - self.onset
+        if not tau >= 0:
+            return 0.0
+        if self.profile == "decaying_cosine":
+            return float(
+                self.amplitude
+                * np.exp(-tau / self.decay)
+                * np.sin(2 * np.pi * self.frequency * tau + self.phase)
+            )
+        if self.profile == "constant":
+            return float(self.amplitude)
+        return float(self.amplitude) if tau < self.decay else 0.0
 
     def body_force(self, t: float, heading: float) -> np.ndarray:
         """(forward, left) force in the rover's frame at ``heading`` (rad), N."""
@@ -120,12 +137,21 @@ class Disturbance:
     def apply(self, data, chassis: int, t: float, heading: float) -> None:
         """Write the push into ``data.xfrc_applied[chassis]``: the force, and the moment of
         its point about the chassis body's centre of mass (the rows' reference point)."""
-        force = self.world_force(t, heading)
-        xmat = data.xmat[chassis].reshape(3, 3)
-        offset = np.asarray(self.point) - np.asarray(ROVER.chassis_com)  # chassis frame
-        arm = xmat @ offset
-        data.xfrc_applied[chassis, :3] = force
-        data.xfrc_applied[chassis, 3:] = np.cross(arm, force)
+        fx, fy, fz = self.world_force(t, heading)
+        ax, ay, az = data.xmat[chassis].reshape(3, 3) @ self._offset
+        data.xfrc_applied[chassis] = (
+            fx,
+            fy,
+            fz,
+            ay * fz - az * fy,  # arm x force
+            az * fx - ax * fz,
+            ax * fy - ay * fx,
+        )
+
+    @functools.cached_property
+    def _offset(self) -> np.ndarray:
+        """The point from the chassis body's centre of mass, chassis frame, m."""
+        return np.asarray(self.point) - np.asarray(ROVER.chassis_com)
 
 
 #: The former name, kept: the reference's profile is the default.

@@ -1,0 +1,24 @@
+"""numpy's results on the closed loop's small vectors without its per-call overhead: the
+same floating-point operations, so the same bits (a control step calls these dozens of
+times on 2- to 6-element arrays, where numpy's wrappers cost more than the arithmetic)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["norm", "clip"]
+
+
+def norm(v) -> float:
+    """``float(np.linalg.norm(v))`` of a float array (any shape: the Frobenius norm): numpy
+    computes it as sqrt(x . x) of the flattened array too."""
+    x = np.ravel(v)
+    return math.sqrt(x.dot(x))
+
+
+def clip(x: np.ndarray, lo, hi) -> np.ndarray:
+    """``np.clip(x, lo, hi)`` (lo <= hi) as np.minimum(np.maximum(x, lo), hi), which is what it
+    computes, without its argument handling."""
+    return np.minimum(np.maximum(x, lo), hi)
