@@ -172,3 +172,11 @@ def test_entrapment_patch_bogs_the_rover_down():
     assert v_bog[-50:].mean() < 0.5 * v_free[-50:].mean()  # and slows down
     assert x_bog < x_free - 2.0
     assert s_free.max() < 0.05 and s_bog.max() > 0.1 * ROVER.wheel_radius
+
+
+def test_clearances_at_their_own_times_equal_one_call_each():
+    world = make_world(seed=3)
+    rng = np.random.default_rng(1)
+    points, times = rng.uniform(0, 105, (300, 2)), rng.uniform(0, 100, 300)
+    one_by_one = [float(world.clearance(p, t)) for p, t in zip(points, times)]
+    np.testing.assert_array_equal(world.clearances(points, times), one_by_one)

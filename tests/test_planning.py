@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from terramj.planning import PlanningError, PlanningProblem, plan, replan, swarm
+from terramj.planning import PlanningError, PlanningProblem, plan, replan, swarm, trajectory
 from terramj.planning.chaos import MAPS, ChaoticSequence
 from terramj.planning.visibility import shortest_path
 from terramj.world.obstacles import EntrapmentRegion, Obstacle, make_world, surface_distance
@@ -449,3 +449,17 @@ def test_the_closed_loop_checks_its_plan_options():
     assert ExperimentConfig().plan_options == LOOP_PLAN_OPTIONS
     with pytest.raises(ValueError, match="plan_options: unknown option.*bogus"):
         ExperimentConfig(plan_options={"bogus": 1})
+
+
+def test_contour_errors_of_many_points_equal_one_call_each():
+    rng = np.random.default_rng(1)
+    path = np.cumsum(rng.normal(size=(300, 2)), axis=0)
+    points = rng.uniform(-20, 20, (400, 2))
+    nears = rng.integers(0, len(path) + 1, len(points))  # the windows cut at both ends too
+    one_by_one = [trajectory.contour_error(p, path, n) for p, n in zip(points, nears)]
+    np.testing.assert_array_equal(trajectory.contour_errors(points, path, nears), one_by_one)
+    # a point on a segment is 0 away from the path; one 1 m off its middle, 1 m
+    line = np.array([[0.0, 0.0], [10.0, 0.0]])
+    np.testing.assert_allclose(
+        trajectory.contour_errors([[3.0, 0.0], [5.0, 1.0]], line, [0, 1]), [0.0, 1.0]
+    )

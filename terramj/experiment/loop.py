@@ -152,9 +152,9 @@ def _controller(config, assumed, env, reference):
 
 
 def _step_record(m, here, sc: Scenario, controller, action, estimate) -> dict:
-    """The log's values of one control step (the state after it)."""
-    physics, push = sc.env.physics, sc.disturbance
-    world, reference, base = physics.world, sc.schedule.reference, sc.schedule.base
+    """The log's values of one control step (the state after it), but the clearance and
+    the contour error (:func:`_distances`, after the run)."""
+    physics, push, reference = sc.env.physics, sc.disturbance, sc.schedule.reference
     soil_estimator, force_hat = estimate
     ref_point = reference.position(m.t)
     tangent = reference.velocity(m.t)
@@ -163,7 +163,6 @@ def _step_record(m, here, sc: Scenario, controller, action, estimate) -> dict:
         tangent / speed if speed > 1e-9 else np.array([math.cos(m.heading), math.sin(m.heading)])
     )
     err = ref_point - here
-    near = int(np.searchsorted(base.times, getattr(reference, "tau", m.t)))
     return dict(
         t=m.t,
         position=m.position,
@@ -181,14 +180,28 @@ def _step_record(m, here, sc: Scenario, controller, action, estimate) -> dict:
         c_hat=soil_estimator.c,
         force_hat=force_hat[1],
         force_true=float(push.lateral_force(m.t, m.heading)),
-        clearance=float(world.clearance(m.position, m.t)) - ROVER_FOOTPRINT,
-        contour=trajectory.contour_error(here, base.waypoints, near),
         along_track=float(err @ tangent),
         cross_track=float(err[0] * tangent[1] - err[1] * tangent[0]),
         governor_rate=getattr(reference, "rate", 1.0),
         governor_delay=getattr(reference, "delay", 0.0),
         **{f"ctl_{key}": value for key, value in controller.diagnostics().items()},
     )
+
+
+def _distances(log: dict, world, bases: list) -> None:
+    """The log's clearance (m, the rover's footprint off the nearest obstacle surface) and
+    contour error (m, the tracking point off the base path it followed then, searched near
+    its reference's index, ``bases``: (waypoints, index) per step), all steps at once."""
+    log["clearance"] = world.clearances(log["position"], log["t"]) - ROVER_FOOTPRINT
+    contour = np.empty(len(bases))
+    start = 0
+    for k in range(1, len(bases) + 1):  # runs of steps on one base path
+        if k == len(bases) or bases[k][0] is not bases[start][0]:
+            nears = [near for _, near in bases[start:k]]
+            here = log["tracking_point"][start:k]
+            contour[start:k] = trajectory.contour_errors(here, bases[start][0], nears)
+            start = k
+    log["contour"] = contour
 
 
 def run_experiment(
@@ -209,6 +222,7 @@ def run_experiment(
     goal = np.asarray(world.goal)
     start_distance = max(float(np.linalg.norm(np.asarray(world.start) - goal)), 1e-9)
     log, controller_time = Recorder(), []  # controller: s of wall time per control step
+    bases = []  # per step: (base path, index near the reference) for the contour error
     steps = int(round(config.duration / env.control_timestep())) if config.duration else 10**9
     m = measure(physics)  # the state after the last step, measured once
     here = m.tracking_point(ROVER.tracking_offset)
@@ -232,6 +246,9 @@ def run_experiment(
         m = measure(physics)
         here = m.tracking_point(ROVER.tracking_offset)
         log.record(**_step_record(m, here, sc, controller, action, estimate))
+        base = schedule.base  # the path and index the contour error is measured on
+        near = int(np.searchsorted(base.times, getattr(schedule.reference, "tau", m.t)))
+        bases.append((base.waypoints, near))
         if frame_callback is not None:
             frame_callback(physics)
         to_goal = float(np.linalg.norm(m.position - goal))
@@ -242,11 +259,13 @@ def run_experiment(
                 progress(1.0 - max(to_goal - GOAL_RADIUS, 0.0) / start_distance, 1.0)
         if to_goal <= GOAL_RADIUS or (config.duration is None and m.t > schedule.give_up_time()):
             break
+    arrays = log.arrays()
+    _distances(arrays, world, bases)
     result = ExperimentResult(
         config,
         world,
         sc.first,
-        log.arrays(),
+        arrays,
         {},
         schedule.references,
         sc.disturbance,

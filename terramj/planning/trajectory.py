@@ -37,6 +37,7 @@ __all__ = [
     "GovernedReference",
     "path_speed_limit",
     "contour_error",
+    "contour_errors",
 ]
 
 
@@ -397,3 +398,26 @@ def contour_error(point, path, near: int | None = None, window: int = 80) -> flo
         1.0,
     )
     return float(np.min(np.linalg.norm(a + ab * t[:, None] - point, axis=1)))
+
+
+def contour_errors(points, path, nears, window: int = 80) -> np.ndarray:
+    """:func:`contour_error` of each point (n, 2) with its ``near`` index (n,), in one pass:
+    the same operations on each point's window (a window cut by the path's end repeats its
+    last segment, which leaves the minimum as it is)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    p = np.asarray(path, dtype=np.float64)
+    nears = np.asarray(nears, dtype=np.int64).reshape(-1)
+    if len(p) < 2:
+        return np.linalg.norm(points - p[0], axis=1)
+    lo = np.maximum(nears - window, 0)
+    hi = np.minimum(nears + window + 1, len(p))  # each window: p[lo:hi]
+    index = np.minimum(lo[:, None] + np.arange(2 * window)[None, :], (hi - 2)[:, None])
+    a, b = p[index], p[index + 1]
+    ab = b - a
+    d = points[:, None, :] - a
+    t = np.clip(
+        np.einsum("nij,nij->ni", d, ab) / np.maximum(np.einsum("nij,nij->ni", ab, ab), 1e-18),
+        0.0,
+        1.0,
+    )
+    return np.min(np.linalg.norm(a + ab * t[:, :, None] - points[:, None, :], axis=2), axis=1)

@@ -280,6 +280,17 @@ class World:
         d = np.linalg.norm(points[..., None, :] - pos, axis=-1) - self.radii
         return d.min(axis=-1)
 
+    def clearances(self, points, times) -> np.ndarray:
+        """:meth:`clearance` of each point (n, 2) at its own time (n,), m: the same
+        operations as n calls, the distances of all of them at once."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        times = np.asarray(times, dtype=np.float64).reshape(-1)
+        if not self.obstacles:
+            return np.full(len(points), np.inf)
+        pos = np.array([self.obstacle_states(t)[0] for t in times]).reshape(len(times), -1, 2)
+        d = np.linalg.norm(points[:, None, :] - pos, axis=-1) - self.radii
+        return d.min(axis=-1)
+
     def soil_map(self, base="seed_sand"):
         """The :class:`terramj.physics.soil.SoilMap` of this world: the entrapment regions over
         ``base`` (a soil, or a SoilMap whose patches and raster then lie under the regions)."""
