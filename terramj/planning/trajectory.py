@@ -77,6 +77,9 @@ class Reference:
             raise ValueError("waypoints must be an (N >= 2) x 2 array")
         if self.times.shape != (len(self.waypoints),) or np.any(np.diff(self.times) <= 0):
             raise ValueError("times must be increasing, one per waypoint")
+        # the columns, contiguous: what np.interp reads at every position() call
+        self._x = np.ascontiguousarray(self.waypoints[:, 0])
+        self._y = np.ascontiguousarray(self.waypoints[:, 1])
         self.speed = None if speed is None else np.asarray(speed, dtype=np.float64)
         self.speed_limit = (
             None if speed_limit is None else np.asarray(speed_limit, dtype=np.float64)
@@ -129,13 +132,11 @@ class Reference:
         return float(self.times[-1])
 
     def position(self, t):
+        if np.ndim(t) == 0:  # the closed loop's call, without stacking
+            return np.array([np.interp(t, self.times, self._x), np.interp(t, self.times, self._y)])
         t = np.asarray(t, dtype=np.float64)
         return np.stack(
-            [
-                np.interp(t, self.times, self.waypoints[:, 0]),
-                np.interp(t, self.times, self.waypoints[:, 1]),
-            ],
-            axis=-1,
+            [np.interp(t, self.times, self._x), np.interp(t, self.times, self._y)], axis=-1
         )
 
     def velocity(self, t: float) -> np.ndarray:
@@ -371,6 +372,8 @@ class GovernedReference:
         self.now = t
 
     def _tau(self, t):
+        if isinstance(t, float):
+            return self.tau + self.rate * (t - self.now)
         return self.tau + self.rate * (np.asarray(t, dtype=np.float64) - self.now)
 
     def position(self, t):

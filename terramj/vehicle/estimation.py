@@ -68,7 +68,7 @@ def wheel_loads(m, rover: RoverParams = ROVER) -> np.ndarray:
     loads = np.array(
         [rear + dx - dy_rear, rear + dx + dy_rear, front - dx - dy_front, front - dx + dy_front]
     )
-    return np.clip(loads, 0.05 * weight / 4, None)
+    return np.maximum(loads, 0.05 * weight / 4)  # np.clip's lower bound
 
 
 _N, _C = PARAM_FIELDS.index("n"), PARAM_FIELDS.index("c")
@@ -179,7 +179,7 @@ class SoilEstimator:
         f = self._model.forces(thetas, h, slip, 0.0)
         r = (f[:, :, 2] - loads) / loads
         if use_torque:
-            r = np.hstack([r, (f[:, :2, 3] - torque_meas) / self.torque_scale])
+            r = np.concatenate((r, (f[:, :2, 3] - torque_meas) / self.torque_scale), axis=1)
         r0 = r[0]
         J = ((r[1:] - r0) / steps[:, None]).T
         Rm = self._Rm[bool(use_torque)]
