@@ -12,18 +12,29 @@ error, never dropped.
 
     {"conditions": {COND: {"description": ...,
                            "controllers": {NAME: {METRIC: {"mean", "std", "ci95", "values"},
-                                                  "reached": k, "runs": n}},
-                           "tests": {NAME: {METRIC: {"vs", "p_value",
-                                                     "median_difference", "pairs"}}}}},
-     "runs": [{"condition", "controller", "seed", "status", "error", METRIC...}, ...],
+                                                  "reached": k, "collision_free": k,
+                                                  "failures": {CAUSE: k}, "runs": n}},
+                           "tests": {NAME: {METRIC: {"vs", "p_value", "min_p",
+                                                     "median_difference", "hodges_lehmann",
+                                                     "ci95": {"low", "high", "coverage"},
+                                                     "pairs"}}},
+                           "ranking": [{"controller", "arrivals", "runs",
+                                        "contour_rms_median_m"}, ...]}},
+     "runs": [{"condition", "controller", "seed", "status", "error", "failure", METRIC...}],
      "seeds": [...], "controllers": [...]}
 
 ``values`` are per seed, in the order of ``seeds`` (None where a run has no value: no time
 to goal when it did not arrive, nothing when it failed); mean, std and the 95 % confidence
-half-width (Student t) are over the values there are. ``tests``: paired two-sided Wilcoxon
-signed-rank tests (scipy) of ``eismc_rbf`` against every other controller over the seeds
-where both have a value; ``median_difference`` is eismc_rbf minus the other (negative: lower
-for eismc_rbf). :mod:`terramj.benchmark.report` writes ``comparison.md`` and the box plots.
+half-width (Student t) are over the values there are. Each run's ``failure`` is None (at the
+goal, no collision) or one of :data:`FAILURES` ("stall", "collision", "timeout" from its
+metrics; "planning" where no safe first plan was found, "error" for any other exception,
+its text in ``error``), counted per controller in ``failures``. ``tests``: paired two-sided
+Wilcoxon signed-rank tests (scipy) of ``eismc_rbf`` against every other controller over the
+seeds where both have a value, with the effect (``benchmark.paired``): the median
+difference and the Hodges-Lehmann shift, eismc_rbf minus the other (negative: lower for
+eismc_rbf), its exact 95 % interval and the smallest p the pairs allow. ``ranking``: every
+controller, best first (:func:`ranking`). :mod:`terramj.benchmark.report` writes
+``comparison.md``, the box plots and the overview figure.
 """
 
 from __future__ import annotations
@@ -36,6 +47,7 @@ from scipy import stats as scipy_stats
 
 from terramj.benchmark.conditions import CONDITIONS, run_one
 from terramj.benchmark.executor import run_tasks
+from terramj.benchmark.paired import paired_test
 from terramj.benchmark.tuning import tuned_gains
 from terramj.control import CONTROLLERS
 from terramj.util.names import unknown_name
@@ -47,6 +59,9 @@ __all__ = [
     "run_comparison",
     "paired_test",
     "summarize",
+    "ranking",
+    "FAILURES",
+    "BASELINE",
 ]
 
 #: The reference's Table 3 as printed (docs/model.md): rms X (m), rms Y (m), time (s).
@@ -77,6 +92,8 @@ METRICS = (
 #: Metrics tested pairwise (Wilcoxon) against eismc_rbf.
 TESTED_METRICS = ("contour_rms_m", "rms_x_m", "rms_y_m", "time_to_goal_s", "control_effort")
 BASELINE = "eismc_rbf"
+#: A run's ``failure``: None (at the goal without a collision) or one of these.
+FAILURES = ("stall", "collision", "timeout", "planning", "error")
 #: Fields that measure the machine, not the run: they differ between identical runs.
 TIMING_FIELDS = ("wall_time_s", "planner_time_s", "controller_ms_median", "controller_ms_max")
 
@@ -90,20 +107,6 @@ def _stats(values) -> dict:
         if len(there) > 1:
             t = float(scipy_stats.t.ppf(0.975, len(there) - 1))
             out["ci95"] = t * out["std"] / math.sqrt(len(there))
-    return out
-
-
-def paired_test(a, b) -> dict:
-    """Two-sided Wilcoxon signed-rank test of paired samples ``a`` and ``b`` (None where a
-    value is missing; those pairs are left out). p_value None with fewer than one non-zero
-    difference (no test possible)."""
-    pairs = [(x, y) for x, y in zip(a, b, strict=True) if x is not None and y is not None]
-    diff = np.array([x - y for x, y in pairs], dtype=np.float64)
-    out = {"p_value": None, "median_difference": None, "pairs": len(pairs)}
-    if len(pairs):
-        out["median_difference"] = float(np.median(diff))
-    if np.count_nonzero(diff):
-        out["p_value"] = float(scipy_stats.wilcoxon(diff).pvalue)
     return out
 
 
@@ -158,6 +161,7 @@ def summarize(runs, conditions, controllers, seeds) -> dict:
                 bool(r.get("reached_goal")) and r.get("collisions") == 0 for r in rs
             )
             entry["errors"] = sum(r["status"] != "ok" for r in rs)
+            entry["failures"] = {f: sum(r.get("failure") == f for r in rs) for f in FAILURES}
             entry["runs"] = len(rs)
             table[name] = entry
         tests = {}
@@ -172,10 +176,41 @@ def summarize(runs, conditions, controllers, seeds) -> dict:
                     }
                     for key in TESTED_METRICS
                 }
-        out[c] = {"description": CONDITIONS[c].description, "controllers": table, "tests": tests}
+        out[c] = {
+            "description": CONDITIONS[c].description,
+            "controllers": table,
+            "tests": tests,
+            "ranking": ranking(table),
+        }
     return {
         "conditions": out,
         "runs": runs,
         "seeds": [int(s) for s in seeds],
         "controllers": list(controllers),
     }
+
+
+def ranking(table: dict) -> list:
+    """The controllers of one condition, best first: most arrivals (at the goal without a
+    collision), then the lowest median contour rms over the seeds that have one (none:
+    last), then the name. Each: {"controller", "arrivals", "runs", "contour_rms_median_m"}."""
+    rows = []
+    for name, entry in table.items():
+        values = [v for v in entry["contour_rms_m"]["values"] if v is not None]
+        median = float(np.median(values)) if values else None
+        rows.append(
+            {
+                "controller": name,
+                "arrivals": entry["collision_free"],
+                "runs": entry["runs"],
+                "contour_rms_median_m": median,
+            }
+        )
+    rows.sort(
+        key=lambda r: (
+            -r["arrivals"],
+            math.inf if r["contour_rms_median_m"] is None else r["contour_rms_median_m"],
+            r["controller"],
+        )
+    )
+    return rows
