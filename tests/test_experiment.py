@@ -65,3 +65,21 @@ def test_controller_rate_must_match_the_control_step(monkeypatch):
     monkeypatch.setattr(experiment, "make", lambda name, **kw: make(name, rate_hz=100.0, **kw))
     with pytest.raises(ValueError, match="100 Hz"):
         experiment.run_experiment(seed=0, duration=0.1)
+
+
+def test_a_first_plan_made_for_an_earlier_run_is_the_plan_the_planner_makes():
+    from terramj.experiment import loop, run_experiment
+
+    loop._PLANS.clear()
+    fresh = run_experiment(seed=4, duration=4.0, controller="kanayama")
+    assert len(loop._PLANS) == 1  # kept for the next run of this world, seed and speed
+    again = run_experiment(seed=4, duration=4.0, controller="kanayama")  # from the cache
+    np.testing.assert_array_equal(again.initial_plan.waypoints, fresh.initial_plan.waypoints)
+    assert fresh.metrics["replans"] == 0  # so the planner's time is the first plan's alone
+    for key in ("contour_rms_m", "rms_x_m", "final_distance_m", "planner_time_s"):
+        assert again.metrics[key] == fresh.metrics[key]  # the plan's own time is reported
+    loop._PLANS.clear()
+    cold = run_experiment(seed=4, duration=4.0, controller="kanayama")
+    assert cold.metrics["contour_rms_m"] == fresh.metrics["contour_rms_m"]
+    run_experiment(seed=4, duration=4.0, controller="kanayama", speed=1.5)
+    assert len(loop._PLANS) == 2  # another speed: planned anew (the moving obstacles' timing)
