@@ -110,8 +110,10 @@ def bench_closed_loop(duration: float = 20.0) -> dict:
     rate gives a whole default run (its nominal schedule). The envelope (cached) and the
     planner's time are left out."""
     from terramj.experiment import run_experiment
+    from terramj.experiment.loop import clear_plan_cache
 
     run_experiment(seed=0, duration=0.1)  # compilation, the envelope's cache
+    clear_plan_cache()  # the timed run plans (its planner's time is then subtracted)
     t0 = time.perf_counter()
     result = run_experiment(seed=0, duration=duration)
     wall = time.perf_counter() - t0 - result.metrics["planner_time_s"]
@@ -174,6 +176,7 @@ def bench_video(duration: float = 20.0) -> dict:
 
     from terramj.experiment import ExperimentConfig
     from terramj.experiment.job import run_job
+    from terramj.experiment.loop import clear_plan_cache
     from terramj.viz.video import rendering_unavailable
 
     problem = rendering_unavailable()
@@ -182,6 +185,7 @@ def bench_video(duration: float = 20.0) -> dict:
     config, out = ExperimentConfig(duration=duration), {}
     for name, video in (("without", False), ("with", True)):
         with tempfile.TemporaryDirectory() as folder:
+            clear_plan_cache()  # each run plans, as a run of its own would
             tic = time.perf_counter()
             metrics = run_job(folder, config, video=video, stream=io.StringIO())
             out[f"run_{name}_video_s"] = time.perf_counter() - tic

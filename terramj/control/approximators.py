@@ -28,6 +28,8 @@ import itertools
 
 import numpy as np
 
+from terramj.util.small import norm as vector_norm
+
 __all__ = ["GaussianRBF", "MexicanHatWavelets", "IntervalType2Fuzzy", "AdaptiveWeights"]
 
 
@@ -107,11 +109,11 @@ class AdaptiveWeights:
         return self.W.T @ phi, phi
 
     def update(self, phi: np.ndarray, s: np.ndarray, dt: float) -> None:
-        self.W += dt * self.theta * (np.outer(phi, s) - self.nu * np.linalg.norm(s) * self.W)
-        norm = np.linalg.norm(self.W)
+        self.W += dt * self.theta * (np.outer(phi, s) - self.nu * vector_norm(s) * self.W)
+        norm = vector_norm(self.W)
         if norm > self.w_max:
             self.W *= self.w_max / norm
 
     @property
     def norm(self) -> float:
-        return float(np.linalg.norm(self.W))
+        return vector_norm(self.W)

@@ -28,6 +28,8 @@ import numpy as np
 
 from terramj.control.gains import Gain
 from terramj.planning.trajectory import Reference
+from terramj.util.small import clip
+from terramj.util.small import norm as vector_norm
 from terramj.vehicle.rover import ROVER, RoverParams
 from terramj.vehicle.sensing import Measurement, wheel_centre_velocity
 
@@ -119,7 +121,7 @@ class Controller:
         rate = self._desired_derivative(desired)
         wanted = self.inner(m, desired, rate)
         torque = self.limit_slip(self.allocate(wanted, m), m)
-        self.saturated = bool(np.any(np.abs(torque - wanted) > 1e-9))
+        self.saturated = bool((np.abs(torque - wanted) > 1e-9).any())
         rover = self.rover
         action = np.array(
             [
@@ -127,7 +129,7 @@ class Controller:
                 rover.motor_action(torque[1], m.wheel_speed[1]),
             ]
         )
-        return np.clip(action, -1.0, 1.0)
+        return clip(action, -1.0, 1.0)
 
     def set_soil(self, soil) -> None:
         """The soil the traction control assumes (the survey soil, then the online estimate):
@@ -194,7 +196,7 @@ class Controller:
         """Tracking error saturated at ``max_error`` m: far behind its reference, the rover
         heads for it instead of turning hard at every small change of direction."""
         e = self.tracking_error(m)
-        norm = float(np.linalg.norm(e))
+        norm = vector_norm(e)
         return e if norm <= self.max_error else e * (self.max_error / norm)
 
     def desired_speed_and_yaw_rate(self, m: Measurement) -> np.ndarray:
@@ -205,7 +207,7 @@ class Controller:
         vx = c * p_dot[0] + s * p_dot[1]
         # E25's reading of E18-E19 with E15 (v_y = d r, no skid): P'_lat = (d + d_o) r
         r = (-s * p_dot[0] + c * p_dot[1]) / (self.rover.rear_axle + self.rover.tracking_offset)
-        vmax = min(self.max_speed, float(np.linalg.norm(v_ref)) + self.catch_up_speed)
+        vmax = min(self.max_speed, vector_norm(v_ref) + self.catch_up_speed)
         return np.array(
             [min(max(vx, -vmax), vmax), min(max(r, -self.max_yaw_rate), self.max_yaw_rate)]
         )

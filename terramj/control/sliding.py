@@ -39,6 +39,7 @@ from terramj.control.approximators import (
 )
 from terramj.control.base import Controller
 from terramj.control.gains import Gain
+from terramj.util.small import clip
 from terramj.vehicle.sensing import Measurement
 
 __all__ = ["AdaptiveSlidingMode", "EISMCRBF", "Type2FuzzySMC", "GWNNController"]
@@ -49,7 +50,7 @@ _STATE_RANGE = np.array([1.0, 1.0, 6.0, 2.0])  # |e_v|, |e_r|, v_x, r for the ba
 
 
 def _sat(x):
-    return np.clip(x, -1.0, 1.0)
+    return clip(x, -1.0, 1.0)
 
 
 class AdaptiveSlidingMode(Controller):

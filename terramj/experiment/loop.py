@@ -36,6 +36,7 @@ from terramj.planning import plan, trajectory
 from terramj.planning.cost import ROVER_FOOTPRINT
 from terramj.tasks.common import advance
 from terramj.tasks.constants import GOAL_RADIUS
+from terramj.util.small import norm as vector_norm
 from terramj.vehicle.estimation import DisturbanceEstimator, SoilEstimator
 from terramj.vehicle.mobility import envelope
 from terramj.vehicle.rover import ROVER
@@ -48,6 +49,7 @@ __all__ = [
     "run_experiment",
     "metrics",
     "traction_envelope",
+    "clear_plan_cache",
 ]
 
 
@@ -91,6 +93,11 @@ def traction_envelope(config: ExperimentConfig):
 #: per worker. Entries: (plan, s it took to make); at most PLAN_CACHE of them.
 _PLANS: dict = {}
 PLAN_CACHE = 64
+
+
+def clear_plan_cache() -> None:
+    """Forget the first plans this process made (a timing that must include planning)."""
+    _PLANS.clear()
 
 
 def _first_plan(world, config: ExperimentConfig, planning: dict):
@@ -188,7 +195,7 @@ def _step_record(m, here, sc: Scenario, controller, action, estimate) -> dict:
     soil_estimator, force_hat = estimate
     ref_point = reference.position(m.t)
     tangent = reference.velocity(m.t)
-    speed = float(np.linalg.norm(tangent))
+    speed = vector_norm(tangent)
     tangent = (
         tangent / speed if speed > 1e-9 else np.array([math.cos(m.heading), math.sin(m.heading)])
     )

@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from terramj.util.small import norm as vector_norm
 from terramj.world.obstacles import surface_distance
 
 __all__ = [
@@ -348,7 +349,7 @@ class GovernedReference:
         """Along-track distance (m) of ``point`` behind the reference point now."""
         k = self._index(self.tau)
         tangent = self.reference.waypoints[k + 1] - self.reference.waypoints[k]
-        tangent = tangent / max(np.linalg.norm(tangent), 1e-12)
+        tangent = tangent / max(vector_norm(tangent), 1e-12)
         return float((self.reference.position(self.tau) - np.asarray(point)) @ tangent)
 
     def advance(self, t: float, point) -> None:
@@ -403,15 +404,25 @@ def contour_error(point, path, near: int | None = None, window: int = 80) -> flo
     return float(np.min(np.linalg.norm(a + ab * t[:, None] - point, axis=1)))
 
 
-def contour_errors(points, path, nears, window: int = 80) -> np.ndarray:
+def contour_errors(points, path, nears, window: int = 80, chunk: int = 128) -> np.ndarray:
     """:func:`contour_error` of each point (n, 2) with its ``near`` index (n,), in one pass:
     the same operations on each point's window (a window cut by the path's end repeats its
-    last segment, which leaves the minimum as it is)."""
+    last segment, which leaves the minimum as it is), ``chunk`` points at a time (their
+    temporaries stay in the processor's cache)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     p = np.asarray(path, dtype=np.float64)
     nears = np.asarray(nears, dtype=np.int64).reshape(-1)
     if len(p) < 2:
         return np.linalg.norm(points - p[0], axis=1)
+    out = np.empty(len(points))
+    for i in range(0, len(points), chunk):
+        out[i : i + chunk] = _window_distances(
+            points[i : i + chunk], p, nears[i : i + chunk], window
+        )
+    return out
+
+
+def _window_distances(points, p, nears, window):
     lo = np.maximum(nears - window, 0)
     hi = np.minimum(nears + window + 1, len(p))  # each window: p[lo:hi]
     index = np.minimum(lo[:, None] + np.arange(2 * window)[None, :], (hi - 2)[:, None])
