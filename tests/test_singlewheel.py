@@ -56,8 +56,14 @@ def test_validate_never_reads_the_measurements(trials, tmp_path):
     soil = PRESETS["cmu_sand"]
     a = validate(trials, soil, WHEEL)["rows"]
     b = validate(sw.load_trials(path), soil, WHEEL)["rows"]
-    assert [r["predicted"] for r in a] == [r["predicted"] for r in b]
+    carried = "normal_load_at_measured_sinkage_N"  # the one figure made from a measurement
+
+    def predictions(rows):
+        return [{k: v for k, v in r["predicted"].items() if k != carried} for r in rows]
+
+    assert predictions(a) == predictions(b)
     assert all(r["measured"]["sinkage_mm"] == 1e6 for r in b)
+    assert all(r["predicted"][carried] is None for r in b)  # 1 km deep: beyond the model
 
 
 def test_repeatability_is_the_spread_of_repeats(trials):
@@ -126,7 +132,12 @@ def test_validate_command_writes_the_documented_document(tmp_path, capsys):
     assert len(doc["rows"]) == 108
     first = doc["rows"][0]
     assert set(first) == {"slip_angle_deg", "slip", "normal_load_N", "predicted", "measured"}
-    assert set(first["predicted"]) == {"longitudinal_force_N", "lateral_force_N", "sinkage_mm"}
+    assert set(first["predicted"]) == {
+        "longitudinal_force_N",
+        "lateral_force_N",
+        "sinkage_mm",
+        "normal_load_at_measured_sinkage_N",
+    }
     assert doc["summary"]["all"]["rows"] == 108
     for name in ("longitudinal_force", "lateral_force", "sinkage"):
         assert (out / f"validation_{name}.png").stat().st_size > 10000
@@ -197,3 +208,22 @@ def test_cmu_sand_reproduces_the_calibration_set(trials):
     before = validate(trials, classic, WHEEL)["summary"]["all"]
     assert doc["all"]["lateral_mae_over_load"] < 0.5 * before["lateral_mae_over_load"]
     assert doc["all"]["sinkage_mae_over_radius"] < 0.5 * before["sinkage_mae_over_radius"]
+
+
+def test_the_load_carried_at_the_predicted_sinkage_is_the_load(trials):
+    """normal_load_at_sinkage against the load balance predict solves (fz = W), a second
+    method; at the measured sinkage it is what the summary's medians are made of."""
+    soil = PRESETS["cmu_sand"]
+    predicted = sw.predict(soil, WHEEL, trials)
+    at_predicted = sw.normal_load_at_sinkage(soil, WHEEL, trials, predicted["sinkage_mm"])
+    np.testing.assert_allclose(at_predicted, trials.normal_load_N, rtol=1e-6)
+    carried = sw.normal_load_at_sinkage(soil, WHEEL, trials)  # at the measured sinkage
+    doc = validate(trials, soil, WHEEL)["summary"]
+    zero = trials.slip_angle_deg == 0
+    ratio = carried[zero] / trials.normal_load_N[zero]
+    assert doc["by_slip_angle_deg"]["0"]["load_carried_at_measured_sinkage"] == pytest.approx(
+        np.median(ratio)
+    )
+    assert doc["by_slip_angle_deg"]["0"]["load_carried_error_median"] == pytest.approx(
+        np.median(np.abs(ratio - 1))
+    )

@@ -32,6 +32,7 @@ __all__ = [
     "Trials",
     "load_trials",
     "predict",
+    "normal_load_at_sinkage",
     "errors",
     "DATA_DIR",
     "CALIBRATION_CSV",
@@ -225,6 +226,42 @@ def predict(
         "lateral_force_N": out[:, 1],
         "sinkage_mm": out[:, 2] * 1e3,
     }
+
+
+@numba.njit(cache=True, nogil=True)
+def _loads_at(h, u, vx, vy, p, R, b, x, w, out):
+    for i in range(h.shape[0]):
+        out[i] = stresses._contact(h[i], u[i], vx[i], vy[i], p, R, b, x, w)[2]
+
+
+def normal_load_at_sinkage(
+    soil: Soil, wheel: tm.Wheel, trials: Trials, sinkage_mm=None, *, points: int = tm.DEFAULT_POINTS
+) -> np.ndarray:
+    """The model's vertical force (N) on every trial's wheel sunk by ``sinkage_mm`` (default:
+    the measured sinkage; NaN where there is none, or deeper than the model's
+    ``MAX_SINKAGE_RATIO`` x R): the load its pressure law carries at that depth (docs/model.md
+    V3), the same kernel and kinematics as :func:`predict`."""
+    h = np.asarray(trials.measured["sinkage_mm"] if sinkage_mm is None else sinkage_mm, float)
+    h = h * 1e-3
+    u, vx, vy = wheel_velocities(trials)
+    x, w = tm.gauss_legendre(points)
+    out = np.full(len(trials), np.nan)
+    inside = np.isfinite(h) & (h <= tm.MAX_SINKAGE_RATIO * wheel.radius)
+    part = np.empty(int(inside.sum()))
+    _loads_at(
+        np.ascontiguousarray(h[inside]),
+        np.ascontiguousarray(u[inside]),
+        np.ascontiguousarray(vx[inside]),
+        np.ascontiguousarray(vy[inside]),
+        soil.params()[0],
+        wheel.radius,
+        wheel.width,
+        x,
+        w,
+        part,
+    )
+    out[inside] = part
+    return out
 
 
 def errors(predicted: dict, trials: Trials, wheel: tm.Wheel) -> dict:

@@ -1,10 +1,13 @@
 """``terramj validate``: predict every row of a single-wheel CSV with a fixed soil; never fits.
 
 Writes ``validation.json`` (rows in input order, each with its predicted and measured
-longitudinal force, lateral force and sinkage, ``null`` where the model has no
-equilibrium or the CSV has no value; and a summary of mean absolute errors, forces over
-the row's load and sinkage over the wheel radius, by slip angle and over all rows) and one
-figure per quantity: measured points and model lines against slip, a colour per slip angle.
+longitudinal force, lateral force and sinkage, ``null`` where the model has no equilibrium
+or the CSV has no value, and the model's vertical force at the measured sinkage
+(``normal_load_at_measured_sinkage_N``: what its pressure law carries there); a summary of
+mean absolute errors, forces over the row's load and sinkage over the wheel radius, and the
+medians of the load carried at the measured sinkage over the load, by slip angle and over
+all rows) and one figure per quantity: measured points and model lines against slip, a
+colour per slip angle.
 """
 
 from __future__ import annotations
@@ -39,16 +42,30 @@ def _float_or_none(v):
     return None if not np.isfinite(v) else float(v)
 
 
-def summary(predicted: dict, trials: sw.Trials, wheel: tm.Wheel) -> dict:
-    """Mean absolute errors by slip angle ("all" for every row); NaN rows are counted apart."""
+def summary(predicted: dict, trials: sw.Trials, wheel: tm.Wheel, carried=None) -> dict:
+    """Mean absolute errors by slip angle ("all" for every row); NaN rows are counted apart.
+    With ``carried`` (the model's vertical force at each row's measured sinkage, N), each
+    block also has the median of carried / load (``load_carried_at_measured_sinkage``) and
+    of |carried / load - 1| (``load_carried_error_median``)."""
     err = sw.errors(predicted, trials, wheel)
     missing = np.isnan(predicted["sinkage_mm"])
+    ratio = None if carried is None else np.asarray(carried) / trials.normal_load_N
 
     def block(mask):
         out = {"rows": int(mask.sum()), "rows_without_equilibrium": int((mask & missing).sum())}
         for q, key in ERROR_KEYS.items():
             e = err[q][mask]
             out[key] = _float_or_none(np.nanmean(e)) if np.isfinite(e).any() else None
+        if ratio is not None:
+            r = ratio[mask]
+            there = np.isfinite(r).any()
+            out["load_carried_at_measured_sinkage"] = (
+                _float_or_none(np.nanmedian(r)) if there else None
+            )
+            # the goal's figure: the median of |carried / load - 1|
+            out["load_carried_error_median"] = (
+                _float_or_none(np.nanmedian(np.abs(r - 1.0))) if there else None
+            )
         return out
 
     by_angle = {}
@@ -64,6 +81,7 @@ def summary(predicted: dict, trials: sw.Trials, wheel: tm.Wheel) -> dict:
 def validate(trials: sw.Trials, soil: Soil, wheel: tm.Wheel) -> dict:
     """The validation.json document for ``trials`` predicted with ``soil`` on ``wheel``."""
     predicted = sw.predict(soil, wheel, trials)
+    carried = sw.normal_load_at_sinkage(soil, wheel, trials)  # at the measured sinkage
     rows = []
     for i in range(len(trials)):
         rows.append(
@@ -71,7 +89,10 @@ def validate(trials: sw.Trials, soil: Soil, wheel: tm.Wheel) -> dict:
                 "slip_angle_deg": float(trials.slip_angle_deg[i]),
                 "slip": float(trials.slip[i]),
                 "normal_load_N": float(trials.normal_load_N[i]),
-                "predicted": {q: _float_or_none(predicted[q][i]) for q in sw.QUANTITIES},
+                "predicted": {
+                    **{q: _float_or_none(predicted[q][i]) for q in sw.QUANTITIES},
+                    "normal_load_at_measured_sinkage_N": _float_or_none(carried[i]),
+                },
                 "measured": {q: _float_or_none(trials.measured[q][i]) for q in sw.QUANTITIES},
             }
         )
@@ -80,7 +101,7 @@ def validate(trials: sw.Trials, soil: Soil, wheel: tm.Wheel) -> dict:
         "model": soil.model,
         "wheel": {"radius_m": wheel.radius, "width_m": wheel.width},
         "rows": rows,
-        "summary": summary(predicted, trials, wheel),
+        "summary": summary(predicted, trials, wheel, carried),
     }
 
 
@@ -148,11 +169,13 @@ def format_summary(summary_doc: dict) -> str:
     """The summary as a text table (the README shows it)."""
     head = (
         f"{'slip angle':<12} {'rows':>5} {'no eq.':>6} {'|dFx|/W':>8} {'|dFy|/W':>8} {'|dz|/R':>8}"
+        f" {'Fz(z)/W':>8} {'|Fz/W-1|':>8}"
     )
     lines = [head, "-" * len(head)]
 
     def row(name, b):
         vals = [b[k] for k in ERROR_KEYS.values()]
+        vals += [b.get("load_carried_at_measured_sinkage"), b.get("load_carried_error_median")]
         text = " ".join(
             f"{v:8.3f}" if v is not None and math.isfinite(v) else f"{'-':>8}" for v in vals
         )
