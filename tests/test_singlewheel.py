@@ -227,3 +227,54 @@ def test_the_load_carried_at_the_predicted_sinkage_is_the_load(trials):
     assert doc["by_slip_angle_deg"]["0"]["load_carried_error_median"] == pytest.approx(
         np.median(np.abs(ratio - 1))
     )
+
+
+def _cv(tmp_path, name, data, capsys):
+    out = tmp_path / f"{name}.json"
+    args = ["calibrate", "--cv", "--data", str(data), "--out", str(out)]
+    args += ["--generations", "0", "--max-evaluations", "3", "--workers", "1"]
+    assert main(args) == 0
+    return json.loads(out.read_text()), capsys.readouterr().out
+
+
+def test_cross_validation_prints_what_its_folds_reproduce_and_never_sees_the_left_out(
+    trials, tmp_path, capsys
+):
+    """terramj calibrate --cv: each printed row is the held-out errors of the soil its fold
+    fitted, re-computed here from the fitted values; a fold's fit does not change when the
+    left-out angle's measurements are scrambled (it never saw them)."""
+    from terramj.singlewheel.calibration import START
+    from terramj.singlewheel.cross_validation import FOLD_KEYS, held_out_errors
+
+    doc, printed = _cv(tmp_path, "cv", sw.CALIBRATION_CSV, capsys)
+    assert [f["slip_angle_deg"] for f in doc["folds"]] == [0.0, 30.0, 60.0, 90.0]
+    lines = {line.split(" deg")[0]: line for line in printed.splitlines() if " deg " in line}
+    for fold in doc["folds"]:
+        soil = START.replace(**fold["values"])
+        held = trials.subset(trials.slip_angle_deg == fold["slip_angle_deg"])
+        again = held_out_errors(soil, WHEEL, held)
+        for key in FOLD_KEYS:
+            assert again[key] == pytest.approx(fold["held_out"][key], rel=1e-9)
+        cells = lines[f"{fold['slip_angle_deg']:g}"].split()[2:]
+        assert [float(c) for c in cells] == [round(again[k], 3) for k in FOLD_KEYS]
+    assert doc["mean"]["sinkage_mae_over_radius"] == pytest.approx(
+        np.mean([f["held_out"]["sinkage_mae_over_radius"] for f in doc["folds"]])
+    )
+    # scramble the 90 deg trials' measured forces and sinkage: the 90 deg fold is unchanged
+    rows = list(csv.DictReader(sw.CALIBRATION_CSV.open()))
+    for row in rows:
+        if float(row["slip_angle_deg"]) == 90:
+            row["longitudinal_force_N"], row["lateral_force_N"] = "123.0", "-45.0"
+            row["sinkage_mm"] = "5.0"
+    scrambled = tmp_path / "scrambled.csv"
+    with scrambled.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    other, _ = _cv(tmp_path, "cv_scrambled", scrambled, capsys)
+    assert other["folds"][3]["values"] == doc["folds"][3]["values"]
+    assert other["folds"][0]["values"] != doc["folds"][0]["values"]  # the others saw them
+    one_angle = tmp_path / "one.csv"
+    one_angle.write_text("\n".join(sw.CALIBRATION_CSV.read_text().splitlines()[:28]) + "\n")
+    assert main(["calibrate", "--cv", "--data", str(one_angle), "--out", str(tmp_path / "x")]) == 2
+    assert "two or more" in capsys.readouterr().err

@@ -38,6 +38,18 @@ def add_parsers(sub) -> None:
     cal.add_argument(
         "--seed", type=types.seed, default=0, help="seed of the global stage (default 0)"
     )
+    cal.add_argument(
+        "--cv",
+        action="store_true",
+        help="leave-one-slip-angle-out cross-validation: fit without each angle, predict it; "
+        "writes and prints each left-out angle's errors",
+    )
+    cal.add_argument(
+        "--workers",
+        type=types.positive_int,
+        default=None,
+        help="processes for the --cv folds (default: the machine's cores)",
+    )
     cal.set_defaults(func=_cmd_calibrate)
     val = sub.add_parser(
         "validate",
@@ -77,10 +89,11 @@ def _cmd_calibrate(args) -> int:
     if loaded is None:
         return REFUSED
     from terramj.singlewheel.calibration import FREE_PARAMETERS, START, calibrate
-    from terramj.singlewheel.trials import CALIBRATION_CSV
     from terramj.util.outdir import write_atomic
 
     trials, wheel = loaded
+    if args.cv:
+        return _cross_validate(args, out, trials, wheel)
     try:
         result = calibrate(
             trials,
@@ -94,8 +107,7 @@ def _cmd_calibrate(args) -> int:
     except ValueError as exc:  # a set that cannot identify the free parameters
         return say("calibrate", f"{args.data}: {exc}", REFUSED)
     document = result.as_dict()
-    shipped = pathlib.Path(args.data).resolve() == CALIBRATION_CSV
-    document["data"] = "terramj/data/single_wheel/calibration.csv" if shipped else str(args.data)
+    document["data"] = _data_name(args)
     document["wheel"] = {"radius_m": wheel.radius, "width_m": wheel.width}
     write_atomic(out, lambda p: p.write_text(json.dumps(document, indent=1, allow_nan=False)))
     print(f"{'parameter':<12} {'value':>14} {'std':>12}")
@@ -105,6 +117,38 @@ def _cmd_calibrate(args) -> int:
         "mean |error|: longitudinal {longitudinal_force_N:.3f} x load, lateral "
         "{lateral_force_N:.3f} x load, sinkage {sinkage_mm:.3f} x R".format(**result.mean_abs_error)
     )
+    print(f"wrote {out}")
+    return DONE
+
+
+def _data_name(args) -> str:
+    from terramj.singlewheel.trials import CALIBRATION_CSV
+
+    shipped = pathlib.Path(args.data).resolve() == CALIBRATION_CSV
+    return "terramj/data/single_wheel/calibration.csv" if shipped else str(args.data)
+
+
+def _cross_validate(args, out, trials, wheel) -> int:
+    from terramj.singlewheel.cross_validation import cross_validate, format_folds
+    from terramj.util.outdir import write_atomic
+
+    try:
+        document = cross_validate(
+            trials,
+            wheel,
+            generations=args.generations,
+            max_evaluations=args.max_evaluations,
+            seed=args.seed,
+            workers=args.workers,
+        )
+    except ValueError as exc:  # too few slip angles, or a fold that cannot identify them
+        return say("calibrate", f"{args.data}: {exc}", REFUSED)
+    document["data"] = _data_name(args)
+    document["wheel"] = {"radius_m": wheel.radius, "width_m": wheel.width}
+    document["generations"], document["max_evaluations"] = args.generations, args.max_evaluations
+    document["seed"] = args.seed
+    write_atomic(out, lambda p: p.write_text(json.dumps(document, indent=1, allow_nan=False)))
+    print(format_folds(document))
     print(f"wrote {out}")
     return DONE
 
