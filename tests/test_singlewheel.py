@@ -139,7 +139,7 @@ def test_validate_command_writes_the_documented_document(tmp_path, capsys):
         "normal_load_at_measured_sinkage_N",
     }
     assert doc["summary"]["all"]["rows"] == 108
-    for name in ("longitudinal_force", "lateral_force", "sinkage"):
+    for name in ("longitudinal_force", "lateral_force", "sinkage", "by_slip_angle"):
         assert (out / f"validation_{name}.png").stat().st_size > 10000
     # the summary is the mean of the per-row errors the document holds
     errs = [

@@ -6,8 +6,9 @@ or the CSV has no value, and the model's vertical force at the measured sinkage
 (``normal_load_at_measured_sinkage_N``: what its pressure law carries there); a summary of
 mean absolute errors, forces over the row's load and sinkage over the wheel radius, and the
 medians of the load carried at the measured sinkage over the load, by slip angle and over
-all rows) and one figure per quantity: measured points and model lines against slip, a
-colour per slip angle.
+all rows), one figure per quantity (measured points and model lines against slip, a colour
+per slip angle) and one of every quantity at every slip angle
+(``validation_by_slip_angle.png``: the repeats' mean and spread, every trial, the model).
 """
 
 from __future__ import annotations
@@ -159,10 +160,67 @@ def write_validation(
         write_atomic(path, lambda p: fig.savefig(p, format="png"))
         plt.close(fig)
         written.append(path)
+    path = out / "validation_by_slip_angle.png"
+    write_atomic(path, lambda p: _by_slip_angle(p, document, trials, lines))
+    written.append(path)
     path = out / "validation.json"
     write_atomic(path, lambda p: p.write_text(json.dumps(document, indent=1, allow_nan=False)))
     written.append(path)
     return written
+
+
+def _repeats(trials: sw.Trials, mask, q):
+    """(slip, mean, std) of each condition's repeats among ``mask`` (std 0 for one)."""
+    out = []
+    for g in sorted(set(trials.group[mask].tolist())):
+        m = mask & (trials.group == g)
+        v = trials.measured[q][m]
+        v = v[np.isfinite(v)]
+        if v.size:
+            spread = float(np.std(v, ddof=1)) if v.size > 1 else 0.0
+            out.append((float(np.mean(trials.slip[m])), float(np.mean(v)), spread))
+    return np.array(out).reshape(-1, 3)
+
+
+def _by_slip_angle(path, document, trials: sw.Trials, lines) -> None:
+    """Quantities (rows) x slip angles (columns): the repeats' mean and standard deviation
+    of each condition (error bars), every trial (small points), the model (line)."""
+    import matplotlib.pyplot as plt
+
+    angles = sorted(lines)
+    fig, axes = plt.subplots(
+        len(LABELS), len(angles), figsize=(3.0 * len(angles), 7.5), dpi=110, squeeze=False
+    )
+    for col, angle in enumerate(angles):
+        m = trials.slip_angle_deg == angle
+        slips, pred = lines[angle]
+        for row, (q, (label, unit)) in enumerate(LABELS.items()):
+            ax = axes[row, col]
+            ax.plot(trials.slip[m], trials.measured[q][m], ".", ms=3, color="0.6")
+            rep = _repeats(trials, m, q)
+            ax.errorbar(
+                rep[:, 0],
+                rep[:, 1],
+                yerr=rep[:, 2],
+                fmt="o",
+                ms=4,
+                capsize=2,
+                color="tab:blue",
+                label="measured (repeats)",
+            )
+            ax.plot(slips, pred[q], "-", color="tab:red", label=document["soil"])
+            ax.grid(alpha=0.3)
+            if row == 0:
+                ax.set_title(f"slip angle {angle:g} deg", fontsize=9)
+            if col == 0:
+                ax.set_ylabel(f"{label} ({unit})", fontsize=8)
+            if row == len(LABELS) - 1:
+                ax.set_xlabel("slip (along the travel)", fontsize=8)
+            ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, format="png")
+    plt.close(fig)
 
 
 def format_summary(summary_doc: dict) -> str:
