@@ -39,6 +39,15 @@ def test_row_kinematics_reproduce_the_sources_slip(trials):
     np.testing.assert_allclose(slip, trials.slip, atol=0.012)
 
 
+def _write_rows(path, rows):
+    """The CSV of ``rows`` (dicts in the calibration set's columns) at ``path``."""
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
 def test_validate_never_reads_the_measurements(trials, tmp_path):
     """Same predictions whatever the measured columns hold (scrambled, absurd; a blank cell
     is refused by load_trials, tests/test_reliability.py)."""
@@ -48,11 +57,7 @@ def test_validate_never_reads_the_measurements(trials, tmp_path):
         row["longitudinal_force_N"] = f"{rng.normal(0, 100):.3f}"
         row["lateral_force_N"] = f"{rng.normal(0, 100):.3f}"
         row["sinkage_mm"] = "1e6"
-    path = tmp_path / "scrambled.csv"
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    path = _write_rows(tmp_path / "scrambled.csv", rows)
     soil = PRESETS["cmu_sand"]
     a = validate(trials, soil, WHEEL)["rows"]
     b = validate(sw.load_trials(path), soil, WHEEL)["rows"]
@@ -266,11 +271,7 @@ def test_cross_validation_prints_what_its_folds_reproduce_and_never_sees_the_lef
         if float(row["slip_angle_deg"]) == 90:
             row["longitudinal_force_N"], row["lateral_force_N"] = "123.0", "-45.0"
             row["sinkage_mm"] = "5.0"
-    scrambled = tmp_path / "scrambled.csv"
-    with scrambled.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    scrambled = _write_rows(tmp_path / "scrambled.csv", rows)
     other, _ = _cv(tmp_path, "cv_scrambled", scrambled, capsys)
     assert other["folds"][3]["values"] == doc["folds"][3]["values"]
     assert other["folds"][0]["values"] != doc["folds"][0]["values"]  # the others saw them

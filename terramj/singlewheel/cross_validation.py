@@ -12,15 +12,13 @@ on the benchmark's executor (a local process pool).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from terramj.physics import terramechanics as tm
 from terramj.physics.soil import Soil
 from terramj.singlewheel import trials as sw
 from terramj.singlewheel.calibration import FREE_PARAMETERS, START, calibrate
-from terramj.singlewheel.validation import ERROR_KEYS, summary
+from terramj.singlewheel.validation import ERROR_KEYS, FIGURE_HEAD, figure_cells, summary
 
 __all__ = ["cross_validate", "held_out_errors", "FOLD_KEYS", "format_folds"]
 
@@ -95,18 +93,11 @@ def cross_validate(
 
 def format_folds(document: dict) -> str:
     """The folds' held-out figures as a text table (what ``terramj calibrate --cv`` prints)."""
-    head = (
-        f"{'left out':<10} {'|dFx|/W':>8} {'|dFy|/W':>8} {'|dz|/R':>8} {'Fz(z)/W':>8} "
-        f"{'|Fz/W-1|':>8}"
-    )
+    head = f"{'left out':<10} {FIGURE_HEAD}"
     lines = [head, "-" * len(head)]
 
     def row(name, figures):
-        cells = [
-            f"{v:8.3f}" if v is not None and math.isfinite(v) else f"{'-':>8}"
-            for v in (figures[k] for k in FOLD_KEYS)
-        ]
-        lines.append(f"{name:<10} " + " ".join(cells))
+        lines.append(f"{name:<10} " + figure_cells(figures[k] for k in FOLD_KEYS))
 
     for fold in document["folds"]:
         row(f"{fold['slip_angle_deg']:g} deg", fold["held_out"])

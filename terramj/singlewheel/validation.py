@@ -24,7 +24,7 @@ from terramj.physics.soil import Soil
 from terramj.singlewheel import trials as sw
 from terramj.util.outdir import write_atomic
 
-__all__ = ["validate", "summary", "write_validation", "LABELS"]
+__all__ = ["validate", "summary", "write_validation", "LABELS", "figure_cells", "FIGURE_HEAD"]
 
 LABELS = {
     "longitudinal_force_N": ("longitudinal force", "N"),
@@ -223,20 +223,26 @@ def _by_slip_angle(path, document, trials: sw.Trials, lines) -> None:
     plt.close(fig)
 
 
+#: The heads of the error figures' columns in the text tables.
+FIGURE_HEAD = " ".join(f"{h:>8}" for h in ("|dFx|/W", "|dFy|/W", "|dz|/R", "Fz(z)/W", "|Fz/W-1|"))
+
+
+def figure_cells(values) -> str:
+    """Error figures as the text tables print them: 8 wide, 3 decimals, "-" for none."""
+    return " ".join(
+        f"{v:8.3f}" if v is not None and math.isfinite(v) else f"{'-':>8}" for v in values
+    )
+
+
 def format_summary(summary_doc: dict) -> str:
     """The summary as a text table (the README shows it)."""
-    head = (
-        f"{'slip angle':<12} {'rows':>5} {'no eq.':>6} {'|dFx|/W':>8} {'|dFy|/W':>8} {'|dz|/R':>8}"
-        f" {'Fz(z)/W':>8} {'|Fz/W-1|':>8}"
-    )
+    head = f"{'slip angle':<12} {'rows':>5} {'no eq.':>6} {FIGURE_HEAD}"
     lines = [head, "-" * len(head)]
 
     def row(name, b):
         vals = [b[k] for k in ERROR_KEYS.values()]
         vals += [b.get("load_carried_at_measured_sinkage"), b.get("load_carried_error_median")]
-        text = " ".join(
-            f"{v:8.3f}" if v is not None and math.isfinite(v) else f"{'-':>8}" for v in vals
-        )
+        text = figure_cells(vals)
         lines.append(f"{name:<12} {b['rows']:>5} {b['rows_without_equilibrium']:>6} {text}")
 
     for angle, b in summary_doc["by_slip_angle_deg"].items():
