@@ -137,4 +137,4 @@ def test_bold_marks_an_interval_that_excludes_zero():
     assert test["ci95"]["high"] < 0 and math.isclose(test["min_p"], 2 / 1024)
     from terramj.benchmark.report import _effect
 
-    assert _effect(test).startswith("**-0.05")
+    assert _effect(test).startswith("**-54.50 [")  # mm: the median of -50.0 .. -59.0

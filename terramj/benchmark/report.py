@@ -39,11 +39,13 @@ def _failures(entry) -> str:
 
 
 def _effect(test) -> str:
-    """The Hodges-Lehmann shift [interval], bold where the interval excludes zero."""
+    """The Hodges-Lehmann shift [interval] of the contour rms in mm, bold where the interval
+    excludes zero."""
     if not test or test.get("hodges_lehmann") is None:
         return "-"
     ci = test["ci95"]
-    text = f"{test['hodges_lehmann']:+.3f} [{ci['low']:+.3f}, {ci['high']:+.3f}]"
+    mm = [1e3 * v for v in (test["hodges_lehmann"], ci["low"], ci["high"])]
+    text = "{:+.2f} [{:+.2f}, {:+.2f}]".format(*mm)
     return f"**{text}**" if ci["low"] > 0 or ci["high"] < 0 else text
 
 
@@ -70,7 +72,8 @@ def markdown(comparison) -> str:
         head = "| rank | controller | at goal, no collision | failures | contour rms median (m) |"
         head += "".join(f" {h} |" for _, h, _ in _COLUMNS)
         if tests:
-            head += f" contour rms vs {BASELINE}: shift [95 % interval] | p (smallest possible) |"
+            head += f" contour rms vs {BASELINE}: shift (mm) [95 % interval] |"
+            head += " p (smallest possible) |"
         if reference:
             head += " reference rms X / Y (m) | reference time (s) |"
         lines.append(head)
