@@ -216,25 +216,28 @@ def test_soil_bin_drawbar_pull_matches_wheel_forces(slip):
 
 
 def test_soil_forces_are_recomputed_every_physics_step():
-    env = make_env()
-    env.reset()
-    physics = env.physics
-    n_sub = int(round(env.control_timestep() / physics.timestep()))
+    """A control step (its first 19 physics steps in one compiled call where nothing can
+    touch the rover) equals 20 single physics steps, after each of which the wheel's soil
+    wrench is seen to change: the forces are recomputed at every one."""
+    compiled, single = make_env(), make_env()
+    compiled.reset()
+    single.reset()
+    n_sub = int(round(compiled.control_timestep() / compiled.physics.timestep()))
     assert n_sub == 20
+    before = compiled.physics.coupling.steps
+    compiled.step([0.8, 0.8])
+    assert compiled.physics.coupling.steps - before == n_sub
+    physics, wheel = single.physics, single.physics.model.body("rear_left_wheel").id
+    single.task.before_step(np.array([0.8, 0.8]), physics)
     seen = []
-    original = physics._count_contacts  # runs after every physics step
-
-    def spy():
-        original()
-        seen.append(physics.data.xfrc_applied[physics.model.body("rear_left_wheel").id].copy())
-
-    physics._count_contacts = spy
-    before = physics.coupling.steps
-    env.step([0.8, 0.8])
-    assert physics.coupling.steps - before == n_sub
-    assert len(seen) == n_sub
+    for _ in range(n_sub):
+        physics.step(1)
+        seen.append(physics.data.xfrc_applied[wheel].copy())
     # a spinning-up wheel: its soil wrench changes from one physics step to the next
     assert np.all(np.any(np.diff(np.array(seen), axis=0) != 0, axis=1))
+    np.testing.assert_array_equal(physics.data.qpos, compiled.physics.data.qpos)
+    np.testing.assert_array_equal(physics.data.qvel, compiled.physics.data.qvel)
+    np.testing.assert_array_equal(physics.data.xfrc_applied, compiled.physics.data.xfrc_applied)
 
 
 def test_standing_start_accelerates_with_rear_slip_and_towed_front_wheels():
