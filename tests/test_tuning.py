@@ -152,3 +152,21 @@ def test_an_interrupted_then_resumed_tuning_equals_an_uninterrupted_one(tmp_path
     )
     whole.pop("wall_time_s"), resumed.pop("wall_time_s")
     assert json.dumps(resumed) == json.dumps(whole)
+
+
+def test_convergence_is_the_last_thirds_improvement_of_the_best():
+    from terramj.benchmark.tuning import CONVERGED_WITHIN, convergence
+
+    rows = [{"objective": v} for v in (3.0, 2.0, 2.5, 1.0, 1.2, 0.99)]  # last third: 1.2, 0.99
+    c = convergence(rows)
+    assert c["best_so_far"] == [3.0, 2.0, 2.0, 1.0, 1.0, 0.99]
+    assert c["best_before_last_third"] == 1.0 and c["best_at_end"] == 0.99
+    assert c["improvement_in_last_third"] == pytest.approx(0.01)
+    assert c["converged"] and CONVERGED_WITHIN == 0.02
+    late = convergence([{"objective": v} for v in (3.0, 2.0, 2.5, 1.0, 1.2, 0.9)])
+    assert late["improvement_in_last_third"] == pytest.approx(0.1) and not late["converged"]
+    # the shipped stanley tuning found a fifth better in its last third: not converged
+    shipped = json.loads((tuning.TUNED_DIR / "stanley.json").read_text())
+    assert not convergence(shipped["history"])["converged"]
+    with pytest.raises(ValueError, match="3 evaluations"):
+        convergence(rows[:2])

@@ -48,6 +48,9 @@ __all__ = [
     "tune",
     "tuned_gains",
     "TUNED_DIR",
+    "convergence",
+    "convergence_figure",
+    "CONVERGED_WITHIN",
 ]
 
 #: Training seeds of the nominal condition (never evaluated by ``terramj compare``).
@@ -56,6 +59,9 @@ TRAINING_SEEDS = tuple(range(100, 120))
 TRAINING_DURATION = 25.0
 #: Differential evolution's population (the same for every controller).
 POPULATION = 8
+#: A tuning has converged when the last third of its evaluations improved the best
+#: objective found before them by at most this share (the benchmark issue's 2 %).
+CONVERGED_WITHIN = 0.02
 #: The objective of a run that fails (an error or a contact).
 FAILED_RUN = 10.0
 #: Where the shipped tunings are.
@@ -169,10 +175,59 @@ def tune(
         },
         "space": [dataclasses.asdict(g) for g in space],
         "history": history.rows,
+        "convergence": convergence(history.rows),
         "wall_time_s": time.perf_counter() - started,
         "scipy_message": str(result.message),
         "command": command,
     }
+
+
+def convergence(history) -> dict:
+    """Whether a tuning converged: the best objective after each evaluation
+    (``best_so_far``), the best before the last third of the evaluations and at the end, the
+    share by which the last third improved it, and ``converged`` (that share at most
+    CONVERGED_WITHIN)."""
+    objective = np.array([h["objective"] for h in history], dtype=np.float64)
+    if objective.size < 3:
+        raise ValueError("convergence needs at least 3 evaluations")
+    best = np.minimum.accumulate(objective)
+    split = objective.size - max(1, int(round(objective.size / 3)))
+    before, end = float(best[split - 1]), float(best[-1])
+    improvement = (before - end) / before if before > 0 else 0.0
+    return {
+        "best_so_far": best.tolist(),
+        "best_before_last_third": before,
+        "best_at_end": end,
+        "improvement_in_last_third": improvement,
+        "converged": bool(improvement <= CONVERGED_WITHIN),
+    }
+
+
+def convergence_figure(results: dict, path) -> None:
+    """The best objective over the evaluations of each tuning in ``results`` (controller ->
+    tune result), as a share of its default gains' objective, the last third shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.0), dpi=110)
+    longest = 0
+    for name, result in results.items():
+        best = np.array(convergence(result["history"])["best_so_far"])
+        longest = max(longest, best.size)
+        ax.plot(
+            np.arange(1, best.size + 1), best / result["default_objective"], "-o", ms=3, label=name
+        )
+    ax.axvspan(longest - max(1, round(longest / 3)) + 0.5, longest + 0.5, color="0.9")
+    ax.set_xlabel("evaluation")
+    ax.set_ylabel("best objective / the default gains'")
+    ax.set_title("tuning convergence (shaded: the last third)", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, format="png")
+    plt.close(fig)
 
 
 class _History:

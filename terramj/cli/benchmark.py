@@ -246,5 +246,10 @@ def _cmd_tune(args) -> int:
     )
     for name, value in result["gains"].items():
         print(f"  {name} = {value}")
+    c = result["convergence"]
+    print(
+        f"converged: {'yes' if c['converged'] else 'no'} (the last third of the evaluations "
+        f"improved the best by {100 * c['improvement_in_last_third']:.1f} %)"
+    )
     print(f"wrote {out}")
     return DONE
