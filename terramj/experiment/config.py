@@ -50,6 +50,7 @@ class ExperimentConfig:
     n_moving: int = 3
     replan: bool = True
     replan_period: float = 1.0  # s
+    recovery: bool = True  # R5: a stall monitor that backs off and re-plans
     lookahead: float = 15.0  # s of reference checked against moving obstacles
     retime_error: float = 3.0  # m
     accel_margin: float = 0.7  # share of the envelope's acceleration the schedule uses

@@ -29,7 +29,8 @@ from terramj.control import make
 from terramj.experiment.config import ExperimentConfig, ExperimentResult
 from terramj.experiment.metrics import metrics
 from terramj.experiment.recorder import Recorder
-from terramj.experiment.schedule import Schedule
+from terramj.experiment.recovery import StallMonitor
+from terramj.experiment.schedule import CLEARANCE, Schedule
 from terramj.physics.soil import SoilMap
 from terramj.physics.soil import get as get_soil
 from terramj.planning import plan, trajectory
@@ -241,6 +242,52 @@ def _distances(log: dict, world, bases: list) -> None:
     log["contour"] = contour
 
 
+def _recover(monitor, backed: bool, m, here, k: int, schedule, controller) -> None:
+    """R5 (``experiment.recovery``): on a stall, back off if the track behind keeps its
+    clearance, else re-plan at once; after a back-off, re-plan from where the rover stands
+    and restart the controller on the new reference."""
+    if not backed:
+        o, world = monitor.options, schedule.world
+        behind = monitor.behind(m.position, m.heading, o.back_distance)
+        clear = float(world.clearance(behind, m.t)) - ROVER_FOOTPRINT >= CLEARANCE
+        monitor.back_off(clear)
+        if clear:
+            return
+    if schedule.recover(m, here, k):
+        controller.reset(schedule.reference)
+
+
+def _result(config, sc: Scenario, log, bases, monitor, controller_time, wall0):
+    """The run's ExperimentResult: its log (the distances added) and its metrics."""
+    schedule, world = sc.schedule, sc.env.physics.world
+    arrays = log.arrays()
+    _distances(arrays, world, bases)
+    result = ExperimentResult(
+        config,
+        world,
+        sc.first,
+        arrays,
+        {},
+        schedule.references,
+        sc.disturbance,
+        sc.envelope,
+        sc.traversability,
+    )
+    result.metrics = metrics(
+        result,
+        sc.soil,
+        planner_time=sc.planner_time + schedule.planner_time,
+        wall_time=time.perf_counter() - wall0,
+        collisions=sc.env.physics.collisions,
+        replans=schedule.replans,
+        retimes=schedule.retimes,
+        yields=schedule.yields,
+        recoveries=0 if monitor is None else monitor.recoveries,
+        controller_time=controller_time,
+    )
+    return result
+
+
 def run_experiment(
     config: ExperimentConfig | None = None, frame_callback=None, progress=None, **overrides
 ) -> ExperimentResult:
@@ -263,6 +310,7 @@ def run_experiment(
     steps = int(round(config.duration / env.control_timestep())) if config.duration else 10**9
     m = measure(physics)  # the state after the last step, measured once
     here = m.tracking_point(ROVER.tracking_offset)
+    monitor = StallMonitor(controller.dt) if config.recovery else None
     for k in range(steps):
         soil_estimator.update(m)
         estimate = (soil_estimator, disturbance_estimator.update(m))
@@ -276,7 +324,8 @@ def run_experiment(
         if schedule.follow(m, here):
             controller.reference = schedule.reference
         tic = time.perf_counter()
-        action = controller(m)
+        backing, backed = monitor.command() if monitor is not None else (None, False)
+        action = controller(m) if backing is None else backing  # R5: backing off
         controller_time.append(time.perf_counter() - tic)
         physics.apply_disturbance(sc.disturbance, m.t, m.heading)
         advance(env, action)
@@ -286,6 +335,10 @@ def run_experiment(
         base = schedule.base  # the path and index the contour error is measured on
         near = int(np.searchsorted(base.times, getattr(schedule.reference, "tau", m.t)))
         bases.append((base.waypoints, near))
+        if monitor is not None and (
+            backed or (backing is None and monitor.observe(m.position, action))
+        ):
+            _recover(monitor, backed, m, here, k, schedule, controller)
         if frame_callback is not None:
             frame_callback(physics)
         to_goal = float(np.linalg.norm(m.position - goal))
@@ -296,28 +349,4 @@ def run_experiment(
                 progress(1.0 - max(to_goal - GOAL_RADIUS, 0.0) / start_distance, 1.0)
         if to_goal <= GOAL_RADIUS or (config.duration is None and m.t > schedule.give_up_time()):
             break
-    arrays = log.arrays()
-    _distances(arrays, world, bases)
-    result = ExperimentResult(
-        config,
-        world,
-        sc.first,
-        arrays,
-        {},
-        schedule.references,
-        sc.disturbance,
-        sc.envelope,
-        sc.traversability,
-    )
-    result.metrics = metrics(
-        result,
-        sc.soil,
-        planner_time=sc.planner_time + schedule.planner_time,
-        wall_time=time.perf_counter() - wall0,
-        collisions=physics.collisions,
-        replans=schedule.replans,
-        retimes=schedule.retimes,
-        yields=schedule.yields,
-        controller_time=controller_time,
-    )
-    return result
+    return _result(config, sc, log, bases, monitor, controller_time, wall0)

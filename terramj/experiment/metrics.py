@@ -63,6 +63,7 @@ def metrics(
     retimes,
     yields=0,
     controller_time=(),
+    recoveries=0,
 ) -> dict:
     log, world = result.log, result.world
     t = log["t"]
@@ -105,6 +106,7 @@ def metrics(
         "replans": int(replans),
         "retimes": int(retimes),
         "yields": int(yields),
+        "recoveries": int(recoveries),
         "planner_time_s": float(planner_time),
         "sim_time_s": float(t[-1]),
         "wall_time_s": float(wall_time),

@@ -194,6 +194,24 @@ class Schedule:
         self.yields += int(chosen.cap < config.speed and conflict)
         return True
 
+    def recover(self, m, here, k: int) -> bool:
+        """R5's re-plan after a stall: a new plan from the tracking point ``here``, timed from
+        rest at ``m.t``, put in force (True), or nothing when no safe path is found now."""
+        config = self.config
+        full = self._replanned(m, here, k, 0.0)
+        if full is None:
+            return False
+        if config.governor:
+            fresh = self._options(full, 0.0, [config.speed], m.t, 0.0)
+            if not fresh:
+                return False
+            chosen = fresh[0]
+        else:
+            chosen = Option(math.inf, full, config.speed, full, 0.0)
+        self._put(chosen)
+        self.replans += 1
+        return True
+
     # --- every control step -------------------------------------------------------------------
     def follow(self, m, here) -> bool:
         """Move the governed clock to ``m.t``; without the governor, re-time the rest of the

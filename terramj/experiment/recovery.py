@@ -1,0 +1,92 @@
+"""The stall monitor and its recovery (docs/model.md R5): no standstill the loop could avoid.
+
+A rover **stalls** when, over the last ``window`` s, its C.G. moved less than ``distance``
+m while its motors were asked for at least ``effort`` of their range (the mean |action|):
+the wheels spin in place or are held against the soil. A rover that stands because its
+reference waits (a yield: the governor's clock stopped, the commands near zero) does not
+stall. On a stall the loop
+
+  1. **backs off** along its own track: both motors at ``-back_command`` for ``back_time``
+     s, if the point ``back_distance`` m behind the chassis keeps the clearance (else it
+     skips this step); the soil it came over carried it;
+  2. **re-plans** from where it stands (the schedule's R4 planner from the tracking point,
+     timed from rest) and restarts the controller on the new reference, its integrators
+     and adaptive weights reset (they wound up during the standstill).
+
+At most ``limit`` recoveries a run; each is counted in ``metrics.json`` (``recoveries``).
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+
+import numpy as np
+
+__all__ = ["StallMonitor", "RecoveryOptions"]
+
+
+@dataclasses.dataclass(frozen=True)
+class RecoveryOptions:
+    window: float = 3.0  # s without progress
+    distance: float = 0.15  # m the C.G. moves at most in that window
+    effort: float = 0.25  # mean |action| of the window: the motors are asked to move it
+    back_command: float = 0.5  # normalized motor command backing off
+    back_time: float = 1.5  # s
+    back_distance: float = 1.0  # m behind the chassis that must keep the clearance
+    limit: int = 5  # recoveries a run
+
+
+class StallMonitor:
+    """Watches the measured C.G. and the commands of each control step (:meth:`observe`)
+    and says what to do next (:meth:`command`: None for the controller, or the motors'
+    command of a back-off)."""
+
+    def __init__(self, dt: float, options: RecoveryOptions | None = None):
+        self.options = options or RecoveryOptions()
+        self.dt = dt
+        size = max(int(round(self.options.window / dt)), 2)
+        self._positions = collections.deque(maxlen=size)
+        self._efforts = collections.deque(maxlen=size)
+        self._backing = 0  # control steps of back-off left
+        self.recoveries = 0
+
+    def observe(self, position, action) -> bool:
+        """Record a control step; True when the rover has just stalled (a recovery starts)."""
+        self._positions.append(np.array(position[:2], dtype=np.float64))
+        self._efforts.append(float(np.mean(np.abs(action))))
+        o = self.options
+        if self._backing or self.recoveries >= o.limit:
+            return False
+        full = len(self._positions) == self._positions.maxlen
+        if not full:
+            return False
+        moved = float(np.linalg.norm(self._positions[-1] - self._positions[0]))
+        if moved < o.distance and float(np.mean(self._efforts)) >= o.effort:
+            self.recoveries += 1
+            self._positions.clear()
+            self._efforts.clear()
+            return True
+        return False
+
+    def back_off(self, clear_behind: bool) -> None:
+        """Start a back-off (if the track behind keeps its clearance)."""
+        if clear_behind:
+            self._backing = max(int(round(self.options.back_time / self.dt)), 1)
+
+    def command(self):
+        """The motors' command of this control step while backing off, else None; True as
+        the second value on the step a back-off ends (the loop re-plans then)."""
+        if not self._backing:
+            return None, False
+        self._backing -= 1
+        c = -self.options.back_command
+        return np.array([c, c]), self._backing == 0
+
+    @staticmethod
+    def behind(position, heading: float, distance: float) -> np.ndarray:
+        """The point ``distance`` m behind a C.G. at ``position`` facing ``heading``."""
+        return np.asarray(position[:2]) - distance * np.array(
+            [math.cos(heading), math.sin(heading)]
+        )

@@ -1,0 +1,61 @@
+"""R5: the stall monitor and its recovery (back off, re-plan), against closed forms and a
+standstill the push makes on purpose."""
+
+import numpy as np
+import pytest
+
+from terramj.benchmark.conditions import CONDITIONS
+from terramj.benchmark.tuning import tuned_gains
+from terramj.experiment import run_experiment
+from terramj.experiment.recovery import RecoveryOptions, StallMonitor
+
+DT = 0.02
+
+
+def test_a_rover_held_in_place_under_effort_stalls_after_the_window():
+    monitor = StallMonitor(DT)
+    window = int(round(RecoveryOptions().window / DT))
+    stalled = [monitor.observe((5.0, 5.0 + 1e-4 * k), (0.6, -0.05)) for k in range(window)]
+    assert stalled == [False] * (window - 1) + [True]  # the first full window, not before
+    assert monitor.recoveries == 1
+    monitor.back_off(clear_behind=True)
+    commands = [monitor.command() for _ in range(int(round(1.5 / DT)))]
+    assert all(np.array_equal(c, [-0.5, -0.5]) for c, _ in commands)
+    assert [ended for _, ended in commands] == [False] * (len(commands) - 1) + [True]
+    assert monitor.command() == (None, False)  # the controller's again
+
+
+def test_waiting_moving_or_blocked_behind_is_no_back_off():
+    # a yield: standing with the motors near idle is no stall
+    waiting = StallMonitor(DT)
+    assert not any(waiting.observe((5.0, 5.0), (0.05, 0.05)) for _ in range(500))
+    # creeping at 0.1 m/s: 0.3 m in the window, more than 0.15 m
+    creeping = StallMonitor(DT)
+    assert not any(creeping.observe((5.0 + 0.1 * DT * k, 5.0), (0.6, 0.6)) for k in range(500))
+    # a wall behind: no back-off (the loop re-plans at once)
+    blocked = StallMonitor(DT)
+    for _ in range(150):
+        blocked.observe((5.0, 5.0), (0.6, 0.6))
+    blocked.back_off(clear_behind=False)
+    assert blocked.command() == (None, False)
+    np.testing.assert_allclose(StallMonitor.behind((5.0, 5.0), np.pi / 2, 1.0), (5.0, 4.0))
+    # at most `limit` recoveries a run
+    many = StallMonitor(DT, RecoveryOptions(limit=2))
+    found = sum(many.observe((5.0, 5.0), (0.6, 0.6)) for _ in range(2000))
+    assert found == 2
+
+
+@pytest.mark.slow
+def test_the_standstill_the_150_N_push_makes_is_recovered_and_the_goal_reached():
+    """Stanley on seed 0 of `reference`: the push carries the rover 0.6 m off its path, the
+    yaw demand spins one wheel at slip 1 and holds the other (docs/benchmark.md). Without
+    R5 it stands there to the give-up time; with it, it backs off, re-plans and arrives."""
+    config = CONDITIONS["reference"].config(
+        "stanley", 0, controller_params=tuned_gains("stanley") or {}
+    )
+    stuck = run_experiment(config, recovery=False).metrics
+    assert stuck["failure"] == "stall" and stuck["final_distance_m"] > 100
+    freed = run_experiment(config).metrics
+    assert freed["failure"] is None and freed["collisions"] == 0
+    assert freed["recoveries"] >= 1 and freed["replans"] >= 1
+    assert freed["min_clearance_m"] > 0
