@@ -12,7 +12,9 @@ time or ``duration``. At every control step (50 Hz) it:
      (K1) and lets the schedule yield or re-plan (R4, ``Schedule.check``);
   3. moves the schedule's clock, or re-times it (``Schedule.follow``);
   4. applies the disturbance through ``xfrc_applied`` and the controller's motor commands,
-     steps, and records the step (``metrics`` reads the log: docs/model.md Q1-Q6).
+     steps, and records the step (``metrics`` reads the log: docs/model.md Q1-Q6);
+  5. watches for a stall and recovers from it: backs off, then re-plans from where the
+     rover stands (R5, ``recovery``).
 """
 
 from __future__ import annotations
@@ -101,19 +103,22 @@ def clear_plan_cache() -> None:
     _PLANS.clear()
 
 
+def _plan_key(world, config: ExperimentConfig):
+    """What a first plan depends on (world, seed, speed, options), or None if unhashable."""
+    key = (world, config.seed, config.speed, tuple(sorted(config.plan_options.items())))
+    try:
+        hash(key)
+    except TypeError:
+        return None
+    return key
+
+
 def _first_plan(world, config: ExperimentConfig, planning: dict):
     """The first CAPSO plan from the start to the goal and the s it took to make (the plan's
     own time, also when this process made it for an earlier run: the planner is
     deterministic, so the same arguments give the same plan)."""
-    try:
-        key = (world, config.seed, config.speed, tuple(sorted(config.plan_options.items())))
-        hash(key)
-    except TypeError:  # unhashable options: planned every time
-        key = None
-    if key is None or planning:  # a terrain's raster is not part of the key
-        hit = None
-    else:
-        hit = _PLANS.get(key)
+    key = None if planning else _plan_key(world, config)  # a terrain raster: no key
+    hit = None if key is None else _PLANS.get(key)
     if hit is None:
         tic = time.perf_counter()
         first = plan(
@@ -127,7 +132,7 @@ def _first_plan(world, config: ExperimentConfig, planning: dict):
             **planning,
         )
         hit = (first, time.perf_counter() - tic)
-        if key is not None and not planning:
+        if key is not None:
             if len(_PLANS) >= PLAN_CACHE:
                 _PLANS.pop(next(iter(_PLANS)))
             _PLANS[key] = hit
