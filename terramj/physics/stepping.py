@@ -16,6 +16,7 @@ between them costs no interpreter time. Same operations in the same order: the s
 
 from __future__ import annotations
 
+import glob
 import os
 
 import llvmlite.binding
@@ -25,11 +26,27 @@ from numba import types
 
 from terramj.physics.coupling import soil_forces_kernel
 
-__all__ = ["step", "free_steps"]
+__all__ = ["step", "free_steps", "LINKED"]
 
-llvmlite.binding.load_library_permanently(
-    os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}")
-)
+
+def _link_mujoco() -> bool:
+    """Make MuJoCo's C library (the one the bindings load, in their package folder) known
+    to numba's linker; False where it is not found there (``free_steps`` then steps in
+    Python)."""
+    folder = os.path.dirname(mujoco.__file__)
+    names = sorted(glob.glob(os.path.join(folder, "libmujoco.so*")))
+    names += sorted(glob.glob(os.path.join(folder, "libmujoco*.dylib")))
+    names += sorted(glob.glob(os.path.join(folder, "mujoco.dll")))
+    for name in names:
+        try:
+            llvmlite.binding.load_library_permanently(name)
+        except RuntimeError:
+            continue
+        return True
+    return False
+
+
+LINKED = _link_mujoco()
 # void mj_step1/2(const mjModel*, mjData*): the pointers passed as integers (same registers)
 _mj_step1 = types.ExternalFunction("mj_step1", types.void(types.intp, types.intp))
 _mj_step2 = types.ExternalFunction("mj_step2", types.void(types.intp, types.intp))
@@ -50,8 +67,12 @@ def step(model, data, coupling, nstep: int = 1, before=None, after=None) -> None
 
 
 def free_steps(model, data, coupling, nstep: int) -> None:
-    """``step(model, data, coupling, nstep)`` (no ``before``/``after``) in one compiled call."""
+    """``step(model, data, coupling, nstep)`` (no ``before``/``after``) in one compiled call
+    (in Python where MuJoCo's library could not be linked, :data:`LINKED`)."""
     if nstep <= 0:
+        return
+    if not LINKED:
+        step(model, data, coupling, nstep)
         return
     _, arguments = coupling.bound(data)
     _free_steps(model._address, data._address, nstep, arguments)
