@@ -10,6 +10,7 @@ import pytest
 
 from terramj.benchmark.compare import TIMING_FIELDS, paired_test, run_comparison, summarize
 from terramj.benchmark.conditions import CONDITIONS, PATCHES, PUSH_LIMIT_SHARE, resolve, run_one
+from terramj.benchmark.tuning import tuned_gains
 from terramj.vehicle.mobility import envelope
 from terramj.world.disturbance import DISTURBANCES
 
@@ -255,3 +256,37 @@ def test_an_interrupted_then_resumed_comparison_equals_an_uninterrupted_one(tmp_
     again = run_comparison(progress=lambda d, t: ran.append(d), journal=resumed, **kwargs)
     assert ran == [2, 3, 4]  # the two kept, then only the two missing runs
     assert _strip_timings(again) == _strip_timings(whole)
+
+
+#: A planner too weak to find a safe path: a swarm of 2 particles for 1 iteration.
+_BLIND = {"iterations": 1, "restarts": 1, "max_restarts": 1, "n_particles": 2, "corridors": 0}
+
+
+@pytest.mark.slow
+def test_each_failure_cause_is_produced_on_purpose_and_recorded_as_such():
+    """Every cause of comparison.json's `failure`, made to happen: the blind planner's
+    unsafe path driven into an obstacle (collision), no safe first plan (planning), a
+    gain that does not exist (error), a run cut short while moving (timeout), a rover held
+    by the 150 N push without the recovery (stall); and the counts of summarize."""
+    unsafe = {"plan_options": {**_BLIND, "raise_on_failure": False}, "replan": False}
+    runs = [
+        run_one("no_disturbance", "pure_pursuit", 0, extra={**unsafe, "duration": 40.0}),
+        run_one("nominal", "kanayama", 0, extra={"plan_options": _BLIND, "duration": 2.0}),
+        run_one("nominal", "kanayama", 1, extra={"controller_params": {"nope": 1.0}}),
+        run_one("nominal", "kanayama", 2, extra={"duration": 5.0}),
+        run_one(
+            "reference",
+            "stanley",
+            0,
+            extra={"recovery": False, "controller_params": tuned_gains("stanley")},
+        ),
+    ]
+    causes = [r["failure"] for r in runs]
+    assert causes == ["collision", "planning", "error", "timeout", "stall"]
+    assert runs[0]["collisions"] > 0 and runs[0]["status"] == "ok"
+    assert "PlanningError" in runs[1]["error"] and "nope" in runs[2]["error"]
+    assert runs[3]["sim_time_s"] == pytest.approx(5.0, abs=0.03) and not runs[3]["reached_goal"]
+    kanayama = runs[1:4]  # nominal, seeds 0-2
+    summary = summarize(kanayama, ("nominal",), ("kanayama",), (0, 1, 2))
+    counts = summary["conditions"]["nominal"]["controllers"]["kanayama"]["failures"]
+    assert counts == {"stall": 0, "collision": 0, "timeout": 1, "planning": 1, "error": 1}
