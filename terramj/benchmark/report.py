@@ -55,17 +55,12 @@ def _p(test) -> str:
     return f"{test['p_value']:.3g} (>= {test['min_p']:.3g})"
 
 
-def _median(stat, spec) -> str:
-    values = [v for v in stat["values"] if v is not None]
-    return f"{np.median(values):{spec}}" if values else "-"
-
-
 def markdown(comparison) -> str:
     lines, coverages, tested = [], set(), False
     seeds = comparison["seeds"]
     for c, block in comparison["conditions"].items():
         table, tests = block["controllers"], block["tests"]
-        order = [r["controller"] for r in block.get("ranking", [])] or list(table)
+        ranked = block["ranking"]  # best first, each with its median contour rms
         lines.append(f"### {c}: {block['description']}")
         lines.append("")
         reference = c == "reference"
@@ -78,10 +73,11 @@ def markdown(comparison) -> str:
             head += " reference rms X / Y (m) | reference time (s) |"
         lines.append(head)
         lines.append("|" + "---|" * (head.count("|") - 1))
-        for rank, name in enumerate(order, 1):
+        for rank, place in enumerate(ranked, 1):
+            name, median = place["controller"], place["contour_rms_median_m"]
             s = table[name]
             row = f"| {rank} | {name} | {s['collision_free']} of {s['runs']} | {_failures(s)} |"
-            row += f" {_median(s['contour_rms_m'], '.3f')} |"
+            row += " - |" if median is None else f" {median:.3f} |"
             row += "".join(f" {_fmt(s[key], spec)} |" for key, _, spec in _COLUMNS)
             if tests:
                 test = tests.get(name, {}).get("contour_rms_m")

@@ -195,6 +195,7 @@ def convergence(history) -> dict:
     before, end = float(best[split - 1]), float(best[-1])
     improvement = (before - end) / before if before > 0 else 0.0
     return {
+        "last_third_from": split + 1,  # the first evaluation of the last third (1-based)
         "best_so_far": best.tolist(),
         "best_before_last_third": before,
         "best_at_end": end,
@@ -212,14 +213,15 @@ def convergence_figure(results: dict, path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.5, 4.0), dpi=110)
-    longest = 0
+    longest = (0, 1)  # (evaluations, the first of the last third) of the longest tuning
     for name, result in results.items():
-        best = np.array(convergence(result["history"])["best_so_far"])
-        longest = max(longest, best.size)
+        c = convergence(result["history"])
+        best = np.array(c["best_so_far"])
+        longest = max(longest, (best.size, c["last_third_from"]))
         ax.plot(
             np.arange(1, best.size + 1), best / result["default_objective"], "-o", ms=3, label=name
         )
-    ax.axvspan(longest - max(1, round(longest / 3)) + 0.5, longest + 0.5, color="0.9")
+    ax.axvspan(longest[1] - 0.5, longest[0] + 0.5, color="0.9")
     ax.set_xlabel("evaluation")
     ax.set_ylabel("best objective / the default gains'")
     ax.set_title("tuning convergence (shaded: the last third)", fontsize=9)

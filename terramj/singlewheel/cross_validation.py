@@ -35,24 +35,17 @@ def held_out_errors(soil: Soil, wheel: tm.Wheel, trials: sw.Trials) -> dict:
     return {k: block[k] for k in (*FOLD_KEYS, "rows", "rows_without_equilibrium")}
 
 
-def _fold(trials, wheel, start, free, angle, generations, max_evaluations, seed) -> dict:
+def _fold(trials, wheel, start, free, angle, fit) -> dict:
     held = trials.slip_angle_deg == angle
-    fit = calibrate(
-        trials.subset(~held),
-        wheel,
-        start,
-        free,
-        generations=generations,
-        max_evaluations=max_evaluations,
-        seed=seed,
-        name=f"without_{angle:g}_deg",
+    result = calibrate(
+        trials.subset(~held), wheel, start, free, name=f"without_{angle:g}_deg", **fit
     )
     return {
         "slip_angle_deg": float(angle),
-        "values": fit.values,
-        "std": fit.std,
-        "fit_mean_abs_error": fit.mean_abs_error,
-        "held_out": held_out_errors(fit.soil, wheel, trials.subset(held)),
+        "values": result.values,
+        "std": result.std,
+        "fit_mean_abs_error": result.mean_abs_error,
+        "held_out": held_out_errors(result.soil, wheel, trials.subset(held)),
     }
 
 
@@ -62,23 +55,22 @@ def cross_validate(
     start: Soil = START,
     free=FREE_PARAMETERS,
     *,
-    generations: int = 100,
-    max_evaluations: int = 500,
-    seed: int = 0,
     workers: int | None = None,
     progress=None,
+    **fit,
 ) -> dict:
     """{"folds": [per left-out angle: its fitted values, their std, the fit's in-sample
     errors and the held-out errors], "mean": the folds' mean of each figure, "worst": the
-    worst fold's (largest error, the carried-load median farthest from 1)}. ValueError
-    where the trials hold fewer than two slip angles."""
+    worst fold's (largest error, the carried-load median farthest from 1)}. ``fit``:
+    :func:`calibration.calibrate`'s stage options (generations, max_evaluations, seed), the
+    same for every fold. ValueError where the trials hold fewer than two slip angles."""
     from terramj.benchmark.executor import run_tasks
 
     angles = sorted(set(trials.slip_angle_deg.tolist()))
     if len(angles) < 2:
         raise ValueError("cross-validation leaves one slip angle out: the data need two or more")
     free = tuple(free)
-    tasks = [(trials, wheel, start, free, a, generations, max_evaluations, seed) for a in angles]
+    tasks = [(trials, wheel, start, free, a, fit) for a in angles]
     folds = run_tasks(_fold, tasks, workers, "processes", progress=progress)
     mean, worst = {}, {}
     for key in FOLD_KEYS:

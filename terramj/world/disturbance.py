@@ -87,34 +87,22 @@ class Disturbance:
     def magnitude(self, t) -> np.ndarray:
         """Signed force along the direction, N (scalar or array t)."""
         if isinstance(t, float):  # the loop's call: the same ufuncs on a scalar
-            return self._scalar_magnitude(t)
-        t = np.asarray(t, dtype=np.float64)
-        tau = t - self.onset
-        if self.profile == "decaying_cosine":
-            value = (
-                self.amplitude
-                * np.exp(-np.maximum(tau, 0) / self.decay)
-                * np.sin(2 * np.pi * self.frequency * tau + self.phase)
-            )
-        elif self.profile == "constant":
-            value = np.full(tau.shape, self.amplitude)
-        else:
-            value = np.where(tau < self.decay, self.amplitude, 0.0)
-        return np.where(tau >= 0, value, 0.0)
+            tau = t - self.onset
+            return float(self._profile(tau)) if tau >= 0 else 0.0
+        tau = np.asarray(t, dtype=np.float64) - self.onset
+        return np.where(tau >= 0, self._profile(np.maximum(tau, 0)), 0.0)
 
-    def _scalar_magnitude(self, t: float) -> float:
-        tau = t - self.onset
-        if not tau >= 0:
-            return 0.0
+    def _profile(self, tau):
+        """The profile's force (N) at ``tau`` >= 0 s after the onset (scalar or array)."""
         if self.profile == "decaying_cosine":
-            return float(
+            return (
                 self.amplitude
                 * np.exp(-tau / self.decay)
                 * np.sin(2 * np.pi * self.frequency * tau + self.phase)
             )
         if self.profile == "constant":
-            return float(self.amplitude)
-        return float(self.amplitude) if tau < self.decay else 0.0
+            return np.full(np.shape(tau), self.amplitude)
+        return np.where(tau < self.decay, self.amplitude, 0.0)
 
     def body_force(self, t: float, heading: float) -> np.ndarray:
         """(forward, left) force in the rover's frame at ``heading`` (rad), N."""

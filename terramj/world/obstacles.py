@@ -277,8 +277,12 @@ class World:
         if not self.obstacles:
             return np.full(points.shape[:-1], np.inf)
         pos, _ = self.obstacle_states(t)
-        d = np.linalg.norm(points[..., None, :] - pos, axis=-1) - self.radii
-        return d.min(axis=-1)
+        return self._to_surfaces(points, pos)
+
+    def _to_surfaces(self, points, pos) -> np.ndarray:
+        """Distance of each point (..., 2) to the nearest obstacle surface, the obstacles at
+        ``pos`` ((N, 2), or one (N, 2) per point)."""
+        return (np.linalg.norm(points[..., None, :] - pos, axis=-1) - self.radii).min(axis=-1)
 
     def clearances(self, points, times) -> np.ndarray:
         """:meth:`clearance` of each point (n, 2) at its own time (n,), m: the same
@@ -288,8 +292,7 @@ class World:
         if not self.obstacles:
             return np.full(len(points), np.inf)
         pos = np.array([self.obstacle_states(t)[0] for t in times]).reshape(len(times), -1, 2)
-        d = np.linalg.norm(points[:, None, :] - pos, axis=-1) - self.radii
-        return d.min(axis=-1)
+        return self._to_surfaces(points, pos)
 
     def soil_map(self, base="seed_sand"):
         """The :class:`terramj.physics.soil.SoilMap` of this world: the entrapment regions over
