@@ -1,4 +1,4 @@
-"""The extended wheel-soil terms (docs/model.md W8b-W12): limits, an independent quadrature."""
+"""The extended wheel-soil terms (docs/model.md W8b-W15): limits, an independent quadrature."""
 
 import math
 
@@ -20,6 +20,7 @@ TERMS = {
     "a1_brake": dict(a1_brake=0.2),
     "unit_weight": dict(unit_weight=GAMMA),
     "phi_rim": dict(phi_rim=math.radians(15.0)),
+    "rft_scale": dict(unit_weight=GAMMA, rft_scale=20.0),
 }
 
 
@@ -52,6 +53,7 @@ def test_each_term_vanishes_in_its_limit(term):
         "a1_brake": (1.0, 0.6, 0.0),
         "unit_weight": (1.0, 0.7, 0.0),
         "phi_rim": (1.0, 0.7, 0.3),
+        "rft_scale": (1.0, 0.7, 0.0),
     }[term]
     # the rim friction's limit is the soil's own friction angle
     at_limit = soil.replace(phi_rim=BASE.phi) if term == "phi_rim" else soil
@@ -66,11 +68,14 @@ def test_each_term_vanishes_in_its_limit(term):
         "a1_brake": (0.6, 1.0, 0.0),
         "unit_weight": (1.0, 0.7, 0.5),
         "phi_rim": (1.0, 0.7, 0.3),
+        "rft_scale": (1.0, 0.7, 0.5),
     }[term]
     assert np.max(np.abs(contact(soil, h, *away) - contact(BASE, h, *away))) > 1e-3
     # and the neutral value of the field is the classic model everywhere
+    # (W15's neutral value leaves the unit weight it needs, and with it W12's side wall)
     neutral = soil.replace(**{term: (None if term in ("a1_brake", "phi_rim") else 0.0)})
-    np.testing.assert_array_equal(contact(neutral, h, *away), contact(BASE, h, *away))
+    rest = BASE.replace(**{k: v for k, v in TERMS[term].items() if k != term})
+    np.testing.assert_array_equal(contact(neutral, h, *away), contact(rest, h, *away))
 
 
 def reference_forces(soil, h, u, vx, vy):

@@ -223,7 +223,7 @@ def test_calibrate_refuses_a_set_too_small_for_its_parameters(tmp_path, capsys):
     data = _csv(tmp_path, lambda rows, fields: (rows[:3], fields))
     assert main(["calibrate", "--data", str(data), "--out", str(tmp_path / "f.json")]) == 2
     err = capsys.readouterr().err
-    assert "9 measurements cannot identify 11 free parameters" in err
+    assert "9 measurements cannot identify 12 free parameters" in err
     assert not (tmp_path / "f.json").exists()
 
 

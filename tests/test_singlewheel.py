@@ -170,7 +170,7 @@ def test_bad_command_input_exits_2(tmp_path, capsys):
 def test_calibrate_command_writes_fit_and_uncertainty(tmp_path, capsys):
     small = tmp_path / "small.csv"
     lines = sw.CALIBRATION_CSV.read_text().splitlines()
-    small.write_text("\n".join(lines[:28]) + "\n")  # the 27 trials at 0 deg
+    small.write_text("\n".join(lines[:55]) + "\n")  # the 54 trials at 0 and 30 deg
     out = tmp_path / "fit.json"
     assert (
         main(
@@ -200,16 +200,20 @@ def test_cmu_sand_reproduces_the_calibration_set(trials):
     drift from what was measured."""
     doc = validate(trials, PRESETS["cmu_sand"], WHEEL)["summary"]
     assert doc["all"]["rows_without_equilibrium"] == 0
-    assert doc["all"]["longitudinal_mae_over_load"] <= 0.275
-    assert doc["all"]["lateral_mae_over_load"] <= 0.265
-    assert doc["all"]["sinkage_mae_over_radius"] <= 0.105
+    assert doc["all"]["longitudinal_mae_over_load"] <= 0.21
+    assert doc["all"]["lateral_mae_over_load"] <= 0.255
+    assert doc["all"]["sinkage_mae_over_radius"] <= 0.107
     zero = doc["by_slip_angle_deg"]["0"]
-    assert zero["longitudinal_mae_over_load"] <= 0.095
+    assert zero["longitudinal_mae_over_load"] <= 0.09
+    # the side face (W15) at 30 deg: the longitudinal error of the side wall's fit was 0.264
+    assert doc["by_slip_angle_deg"]["30"]["longitudinal_mae_over_load"] <= 0.125
     assert zero["sinkage_mae_over_radius"] <= 0.05  # within the goal at 0 deg
     # against the classic model with the source's values, the fit is a real improvement
     from terramj.singlewheel.calibration import START
 
-    classic = START.replace(n1=0.0, n2=0.0, a1_brake=None, unit_weight=0.0, phi_rim=None)
+    classic = START.replace(
+        n1=0.0, n2=0.0, a1_brake=None, unit_weight=0.0, phi_rim=None, rft_scale=0.0
+    )
     before = validate(trials, classic, WHEEL)["summary"]["all"]
     assert doc["all"]["lateral_mae_over_load"] < 0.5 * before["lateral_mae_over_load"]
     assert doc["all"]["sinkage_mae_over_radius"] < 0.5 * before["sinkage_mae_over_radius"]
@@ -237,7 +241,7 @@ def test_the_load_carried_at_the_predicted_sinkage_is_the_load(trials):
 def _cv(tmp_path, name, data, capsys):
     out = tmp_path / f"{name}.json"
     args = ["calibrate", "--cv", "--data", str(data), "--out", str(out)]
-    args += ["--generations", "0", "--max-evaluations", "3", "--workers", "1"]
+    args += ["--generations", "0", "--max-evaluations", "10", "--workers", "1"]
     assert main(args) == 0
     return json.loads(out.read_text()), capsys.readouterr().out
 

@@ -2,7 +2,7 @@
 
 A :class:`Soil` is an immutable record in SI units. ``PRESETS`` holds the soils terramj ships.
 
-Units (docs/model.md W1-W12)
+Units (docs/model.md W1-W15)
 ----------------------------
 ==========  ======================  ==============================================
 field       unit                    meaning
@@ -28,6 +28,9 @@ a1_brake    - or None               braking peak rule (a0 + a1_brake |S|) theta_
 unit_weight N/m^3                   soil unit weight; > 0: side-wall bulldozing force
                                     and travel-resolved compaction resistance (W12)
 phi_rim     rad or None             rim-soil interface friction angle (W2b)
+rft_scale   -                       zeta of the leading side face in resistive force
+                                    theory, stress unit_weight x zeta x alpha x depth;
+                                    > 0: W15 in place of W12 (needs unit_weight > 0)
 ==========  ======================  ==============================================
 
 Compaction (docs/model.md G4; off at precompaction 0, the virgin soil)
@@ -73,10 +76,12 @@ Presets
     ``terramj calibrate --out FILE`` (the default data and options: seed 0, 100 generations);
     the preset is read from that command's output, ``terramj/data/single_wheel/
     cmu_sand_fit.json``, with its residuals and uncertainties. The extended
-    model: slip-sinkage exponent, braking peak rule, side wall, rim friction (W2b-W12);
-    phi (29 deg, the measured angle of repose), the unit weight (1330 kg/m^3 x g) and kc = 0
-    are the source's, not fitted. kphi and n end at the top of their bounds: the
-    pressure-sinkage law is stretched to give the sinkage that slip and slip angle cause.
+    model: slip-sinkage exponent, braking peak rule, rim friction and the leading side face
+    in resistive force theory (W2b-W11, W15; the face replaces W12's side wall); phi (29
+    deg, the measured angle of repose), the unit weight (1330 kg/m^3 x g) and kc = 0 are the
+    source's, not fitted. n ends near the top of its bound and kphi with it (2.8 and 6e9,
+    kphi's uncertainty larger than itself): the pressure-sinkage law is stretched to give
+    the sinkage that slip and slip angle cause.
     Meant for wheels like the rig's; the README gives its errors.
 
 a0 = 0.4 and a1 = 0.3 (Wong-Reece's commonly used values, also Table 1's scenario) are used
@@ -114,6 +119,7 @@ PARAM_FIELDS = (
     "phi_rim",
     "reload_modulus",
     "precompaction",
+    "rft_scale",
 )
 #: The fields of the extended model terms and their neutral values: at these values each
 #: term vanishes and the wheel model is the classic Wong-Reece model (docs/model.md W2b-W12).
@@ -125,6 +131,7 @@ EXTENDED_NEUTRAL = {
     "unit_weight": 0.0,
     "phi_rim": None,
     "precompaction": 0.0,
+    "rft_scale": 0.0,
 }
 #: A_u (N/m^4) of every preset: the order of Wong's measurements of repetitive loading on
 #: sand and sandy loam (Theory of Ground Vehicles, 4th ed., 2.4), not measured for these
@@ -155,6 +162,7 @@ class Soil:
     phi_rim: float | None = None
     reload_modulus: float = RELOAD_MODULUS
     precompaction: float = 0.0
+    rft_scale: float = 0.0
     name: str = dataclasses.field(default="", compare=False)
 
     def __post_init__(self):
@@ -190,13 +198,15 @@ class Soil:
             raise ValueError(f"Soil.rebound must be in [0, 1], got {self.rebound!r}")
         if self.reload_modulus <= 0.0:
             raise ValueError(f"Soil.reload_modulus must be > 0 N/m^4, got {self.reload_modulus!r}")
-        for field in ("K_lat", "unit_weight", "precompaction"):
+        for field in ("K_lat", "unit_weight", "precompaction", "rft_scale"):
             if getattr(self, field) < 0.0:
                 raise ValueError(f"Soil.{field} must be >= 0, got {getattr(self, field)!r}")
         if self.phi_rim is not None and not 0.0 < self.phi_rim < math.pi / 2:
             raise ValueError(f"Soil.phi_rim must be in (0, pi/2) rad or None, got {self.phi_rim!r}")
         if self.a1_brake is not None and not 0.0 <= self.a1_brake <= 1.0:
             raise ValueError(f"Soil.a1_brake must be in [0, 1] or None, got {self.a1_brake!r}")
+        if self.rft_scale > 0.0 and self.unit_weight == 0.0:
+            raise ValueError("Soil.rft_scale needs Soil.unit_weight > 0 (its stress is gamma zeta d)")
         if self.n + min(self.n1, 0.0) + min(self.n2, 0.0) <= 0.0:
             raise ValueError("Soil.n + Soil.n1 and Soil.n + Soil.n2 must stay > 0")
         row = np.array(

@@ -26,6 +26,8 @@ Extended terms, each switched on by a ``Soil`` field away from its neutral value
   * W11 ``K_lat``: separate longitudinal and lateral shear, each with its own modulus
   * W12 ``unit_weight``: the side-wall bulldozing force, and the compaction resistance
         resolved along the travel
+  * W15 ``rft_scale``: the leading side face in resistive force theory, in place of W12
+        (:mod:`terramj.physics.side_face`)
 
 Forces on the wheel, wheel frame (x forward, y to the wheel's left, z up), W13
   * fx = R b int (tau_x cos theta - sigma sin theta) dtheta   (drawbar pull, E11)
@@ -45,6 +47,8 @@ import math
 
 import numba
 import numpy as np
+
+from terramj.physics.side_face import face_forces
 
 __all__ = [
     "FASTMATH",
@@ -207,9 +211,17 @@ def _shear_integrals(
     return ix, ixn, iy, iz, it, imx, imz
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _with_face(face, fx, fy, fz, torque, fx_normal, my_lat, mz_lat):
+    """``_contact``'s seven outputs of the rim with W15's face (its six) added: the face's
+    forces, torque and lateral moments; the compaction resistance is the rim's alone."""
+    sx, sy, sz, st, smx, smz = face
+    return fx + sx, fy + sy, fz + sz, torque + st, fx_normal, my_lat + smx, mz_lat + smz
+
+
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
 def _contact(h, u, vx, vy, p, R, b, x, w):
-    """Soil forces on one wheel from its kinematics (docs/model.md, W1-W12).
+    """Soil forces on one wheel from its kinematics (docs/model.md, W1-W15).
 
     u = R omega (rim speed), vx, vy = the axle's longitudinal and lateral velocity in the
     wheel frame, all three scaled by one common positive factor (only their ratios matter;
@@ -225,7 +237,7 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     kc, kphi, n0, c, phi, K, a0, a1, lam = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8]
     n1, n2, k_lat, a1b, gamma, phi_rim = p[9], p[10], p[11], p[12], p[13], p[14]
-    a_u, zp = p[15], p[16]
+    a_u, zp, zeta = p[15], p[16], p[17]
     # slip (W5): E6 on the longitudinal velocity, for the peak-stress angle (W8)
     slip = (u - vx) / max(u, vx) if max(u, vx) > 0.0 else 0.0
     # slip-sinkage (W9): the rim's slip velocity relative to the soil, (u - vx, -vy), over
@@ -313,6 +325,9 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
     fy = -rb_ * iy
     my_lat = -rb_ * R * imx
     mz_lat = -rb_ * R * imz
+    if zeta > 0.0:  # W15's face, in place of W12's side wall and turned compaction
+        face = face_forces(h, u, vx, vy, R, gamma * zeta, x, w)
+        return _with_face(face, rb_ * ix, fy, rb_ * iz, R * rb_ * it, rb_ * ixn, my_lat, mz_lat)
     if gamma > 0.0 and vy != 0.0:
         # W12: the side wall, scaled by sin^2(beta) as the calibration set's authors do, and
         # the compaction resistance (-fx_normal, the fore-aft asymmetry of sigma) opposing

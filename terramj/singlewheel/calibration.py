@@ -30,8 +30,21 @@ __all__ = ["FREE_PARAMETERS", "BOUNDS", "START", "repeatability", "calibrate", "
 #: The parameters ``calibrate`` fits by default; the others stay at the start soil's values
 #: (for the calibration set: phi from the soil's measured angle of repose, the unit weight
 #: from its bulk density, kc = 0 as in the source's p = k z^n).
-FREE_PARAMETERS = ("kphi", "n", "n1", "n2", "c", "K", "a0", "a1", "a1_brake", "rebound", "phi_rim")
-#: Physical bounds of every fittable parameter (SI units, docs/model.md W1-W12).
+FREE_PARAMETERS = (
+    "kphi",
+    "n",
+    "n1",
+    "n2",
+    "c",
+    "K",
+    "a0",
+    "a1",
+    "a1_brake",
+    "rebound",
+    "phi_rim",
+    "rft_scale",
+)
+#: Physical bounds of every fittable parameter (SI units, docs/model.md W1-W15).
 BOUNDS = {
     "kc": (0.0, 1e7),
     "kphi": (1e4, 1e10),
@@ -48,6 +61,7 @@ BOUNDS = {
     "rebound": (0.0, 1.0),
     "unit_weight": (0.0, 3e4),
     "phi_rim": (math.radians(3), math.radians(45)),
+    "rft_scale": (0.0, 200.0),
 }
 #: Relative finite-difference step of the Jacobian. The residuals are piecewise smooth only
 #: (a locked wheel's shear changes sign inside the contact, between quadrature points; near
@@ -61,8 +75,9 @@ LOG_PARAMETERS = ("kc", "kphi")
 #: c = 1 kPa, K = 0.021 m), the soil's measured friction angle (29 deg) and unit weight
 #: (1330 kg/m^3 x g), and for our other terms a0 = 0.4, a1 = a1_brake = 0.3, no rebound,
 #: the rim's friction angle equal to the soil's, isotropic shear (W10: the fit with W11's
-#: separate lateral modulus was no better, see the README). phi, the unit weight and
-#: kc = 0 are not fitted.
+#: separate lateral modulus was no better, see the README), and the side face of W15 at
+#: zeta = 40 (the generic coefficients' scale over a granular medium's unit weight is of
+#: that order in Li et al.'s tests). phi, the unit weight and kc = 0 are not fitted.
 START = Soil(
     kc=0.0,
     kphi=8.0e6,
@@ -75,6 +90,7 @@ START = Soil(
     a1_brake=0.3,
     unit_weight=1330.0 * 9.80665,
     phi_rim=math.radians(29.0),
+    rft_scale=40.0,
     name="cmu_sand_start",
 )
 
@@ -112,6 +128,7 @@ class Calibration:
     cost: float
     evaluations: int
     message: str
+    unidentified: tuple = ()  # parameters the fit's Jacobian cannot tell apart (identify=False)
 
     def as_dict(self) -> dict:
         fields = {f: getattr(self.soil, f) for f in PARAM_FIELDS}
@@ -129,6 +146,7 @@ class Calibration:
             "cost": self.cost,
             "evaluations": self.evaluations,
             "message": self.message,
+            "unidentified": list(self.unidentified),
         }
 
 
@@ -249,6 +267,7 @@ def calibrate(
     max_evaluations: int = 500,
     seed: int = 0,
     name: str = "calibrated",
+    identify: bool = True,
 ) -> Calibration:
     """Fit ``free`` parameters of ``start`` to ``trials`` (weighted least squares, V1).
 
@@ -258,7 +277,8 @@ def calibrate(
     weighted sum of squares, seeded, ``generations`` generations, the start soil in its first
     population; 0 skips it) finds the basin, and ``least_squares`` (trust-region reflective,
     at most ``max_evaluations`` evaluations) refines it and gives the Jacobian for the
-    uncertainty.
+    uncertainty. ``identify``: refuse (ValueError) a fit whose Jacobian is rank-deficient;
+    False returns it with those parameters in ``unidentified`` (their std meaningless).
     """
     if int(generations) != generations or generations < 0:
         raise ValueError(f"generations must be an integer >= 0, got {generations!r}")
@@ -294,7 +314,7 @@ def calibrate(
     )
     evaluations += int(fit.nfev)
     blind = _unidentified(fit.jac, free)
-    if blind:
+    if blind and identify:
         raise ValueError(
             f"the data cannot identify {', '.join(blind)}: the fit's Jacobian is rank-deficient "
             "in them (a set too narrow in slip, slip angle or load); fix them or add trials"
@@ -315,4 +335,5 @@ def calibrate(
         cost=float(fit.cost),
         evaluations=int(evaluations),
         message=str(fit.message),
+        unidentified=tuple(blind),
     )

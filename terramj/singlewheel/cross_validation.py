@@ -6,8 +6,10 @@ the same free parameters, start, stages and seed) on the trials of every other a
 then predicts the left-out angle's trials from their kinematics and loads alone; the
 fold's errors are those of ``validate`` on them: mean |error| of the longitudinal and
 lateral forces over the load and of the sinkage over the wheel radius, and the median
-load the pressure law carries at the measured sinkage. The folds are independent and run
-on the benchmark's executor (a local process pool).
+load the pressure law carries at the measured sinkage. A fold whose fit cannot tell some
+parameters apart (a rank-deficient Jacobian, which ``calibrate`` refuses) is kept and names
+them (``unidentified``). The folds are independent and run on the benchmark's executor (a
+local process pool).
 """
 
 from __future__ import annotations
@@ -38,12 +40,19 @@ def held_out_errors(soil: Soil, wheel: tm.Wheel, trials: sw.Trials) -> dict:
 def _fold(trials, wheel, start, free, angle, fit) -> dict:
     held = trials.slip_angle_deg == angle
     result = calibrate(
-        trials.subset(~held), wheel, start, free, name=f"without_{angle:g}_deg", **fit
+        trials.subset(~held),
+        wheel,
+        start,
+        free,
+        name=f"without_{angle:g}_deg",
+        identify=False,
+        **fit,
     )
     return {
         "slip_angle_deg": float(angle),
         "values": result.values,
         "std": result.std,
+        "unidentified": list(result.unidentified),
         "fit_mean_abs_error": result.mean_abs_error,
         "held_out": held_out_errors(result.soil, wheel, trials.subset(held)),
     }
@@ -95,4 +104,10 @@ def format_folds(document: dict) -> str:
         row(f"{fold['slip_angle_deg']:g} deg", fold["held_out"])
     row("mean", document["mean"])
     row("worst", document["worst"])
+    for fold in document["folds"]:
+        if fold.get("unidentified"):
+            lines.append(
+                f"without {fold['slip_angle_deg']:g} deg the fit cannot tell apart: "
+                + ", ".join(fold["unidentified"])
+            )
     return "\n".join(lines)
