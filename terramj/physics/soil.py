@@ -206,7 +206,9 @@ class Soil:
         if self.a1_brake is not None and not 0.0 <= self.a1_brake <= 1.0:
             raise ValueError(f"Soil.a1_brake must be in [0, 1] or None, got {self.a1_brake!r}")
         if self.rft_scale > 0.0 and self.unit_weight == 0.0:
-            raise ValueError("Soil.rft_scale needs Soil.unit_weight > 0 (its stress is gamma zeta d)")
+            raise ValueError(
+                "Soil.rft_scale needs Soil.unit_weight > 0 (the face stress is its multiple)"
+            )
         if self.n + min(self.n1, 0.0) + min(self.n2, 0.0) <= 0.0:
             raise ValueError("Soil.n + Soil.n1 and Soil.n + Soil.n2 must stay > 0")
         row = np.array(
