@@ -25,6 +25,19 @@ def _find_top_level_packages() -> None:
 _find_top_level_packages()
 
 
+def _drop_stale_kernels() -> None:
+    """numba's cache keyed on every kernel source, not on each file alone
+    (:mod:`terramj.util.kernel_cache`)."""
+    import pathlib
+
+    from terramj.util.kernel_cache import drop_stale
+
+    drop_stale(pathlib.Path(__file__).resolve().parent)
+
+
+_drop_stale_kernels()
+
+
 def _check_rendering_name() -> None:
     from terramj.viz.rendering import check_name  # loads nothing (os and sys only)
 
