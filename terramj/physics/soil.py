@@ -26,7 +26,8 @@ K_lat       m                       lateral shear modulus; > 0: separate lateral
                                     longitudinal shear (Ishigami et al. 2007, W11)
 a1_brake    - or None               braking peak rule (a0 + a1_brake |S|) theta_e (W8b)
 unit_weight N/m^3                   soil unit weight; > 0: side-wall bulldozing force
-                                    and travel-resolved compaction resistance (W12)
+                                    and travel-resolved compaction resistance (W12),
+                                    or with rft_scale > 0 the side face's scale (W15)
 phi_rim     rad or None             rim-soil interface friction angle (W2b)
 rft_scale   -                       zeta of the leading side face in resistive force
                                     theory, stress unit_weight x zeta x alpha x depth;
@@ -122,7 +123,7 @@ PARAM_FIELDS = (
     "rft_scale",
 )
 #: The fields of the extended model terms and their neutral values: at these values each
-#: term vanishes and the wheel model is the classic Wong-Reece model (docs/model.md W2b-W12).
+#: term vanishes and the wheel model is the classic Wong-Reece model (docs/model.md W2b-W15).
 EXTENDED_NEUTRAL = {
     "n1": 0.0,
     "n2": 0.0,
