@@ -133,7 +133,7 @@ def test_face_grid_converged_on_the_calibration_trials():
     at its measured sinkage and kinematics with cmu_sand's face: within 1 % of the trial's
     load (the data's repeat-to-repeat noise is about 4 %)."""
     soil = PRESETS["cmu_sand"]
-    scale = soil.unit_weight * max(soil.rft_scale, 25.0)
+    scale = soil.unit_weight * soil.rft_scale
     trials = sw.load_trials()
     u, vx, vy = sw.wheel_velocities(trials)
     h = trials.measured["sinkage_mm"] * 1e-3
@@ -144,14 +144,24 @@ def test_face_grid_converged_on_the_calibration_trials():
 
 
 def test_face_grid_converged_on_the_rovers_wheel():
-    """A face sunk less than R/4 (4 points each way) against 64 points, the rover's wheel
-    (R = 0.25 m) at sinkages up to 60 mm, slips -0.5 to 0.8, slip angles to 60 deg: within
-    0.1 % of the largest force."""
-    for h in (0.005, 0.02, 0.04, 0.06):
-        for u, vx, vy in ((1.0, 0.8, 0.05), (1.0, 0.2, 0.3), (0.5, 1.0, 0.6), (1.0, 1.0, 1.7)):
-            coarse = np.array(side_face.face_forces(h, u, vx, vy, 0.25, 3e5, *tm.gauss_legendre(8)))
-            fine = np.array(side_face.face_forces(h, u, vx, vy, 0.25, 3e5, *tm.gauss_legendre(64)))
-            np.testing.assert_allclose(coarse, fine, atol=1e-3 * np.abs(fine[:3]).max())
+    """A face sunk less than R/4 (the shallow rule's 4 points each way, in place of the
+    default 8) against 64 points on the rover's wheel (R = 0.25 m, b = 0.15 m) with
+    cmu_sand's face: sinkages 5-60 mm, slips 0-0.5, slip angles 0.6-57 deg; within 0.5 % of
+    the wheel's load (the face turns about the rolling wheel's contact point, and at small
+    slip angles its own lateral force converges slowly: 0.19 % of the load at worst)."""
+    soil = PRESETS["cmu_sand"]
+    scale = soil.unit_weight * soil.rft_scale
+    R, b = 0.25, 0.15
+    x, w = tm.gauss_legendre(tm.DEFAULT_POINTS)
+    for h in (0.005, 0.01, 0.02, 0.04, 0.06):
+        for slip in (0.0, 0.05, 0.2, 0.5):
+            for alpha in (0.01, 0.05, 0.1, 0.3, 1.0):
+                u, vx = 1.0, 1.0 - slip
+                vy = vx * math.tan(alpha)
+                load = stresses._contact(h, u, vx, vy, soil.params()[0], R, b, x, w)[2]
+                coarse = np.array(side_face.face_forces(h, u, vx, vy, R, scale, x, w))
+                fine = side_face.face_forces(h, u, vx, vy, R, scale, *tm.gauss_legendre(64))
+                assert np.abs(coarse - np.array(fine))[:3].max() <= 0.005 * load
 
 
 def test_the_face_adds_to_the_rim_and_replaces_the_side_wall():

@@ -209,11 +209,10 @@ def test_cmu_sand_reproduces_the_calibration_set(trials):
     assert doc["by_slip_angle_deg"]["30"]["longitudinal_mae_over_load"] <= 0.125
     assert zero["sinkage_mae_over_radius"] <= 0.05  # within the goal at 0 deg
     # against the classic model with the source's values, the fit is a real improvement
+    from terramj.physics.soil import EXTENDED_NEUTRAL
     from terramj.singlewheel.calibration import START
 
-    classic = START.replace(
-        n1=0.0, n2=0.0, a1_brake=None, unit_weight=0.0, phi_rim=None, rft_scale=0.0
-    )
+    classic = START.replace(**EXTENDED_NEUTRAL)
     before = validate(trials, classic, WHEEL)["summary"]["all"]
     assert doc["all"]["lateral_mae_over_load"] < 0.5 * before["lateral_mae_over_load"]
     assert doc["all"]["sinkage_mae_over_radius"] < 0.5 * before["sinkage_mae_over_radius"]

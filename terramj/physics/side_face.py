@@ -24,9 +24,10 @@ leads): it is then absent from every force.
 Quadrature: the segment below the surface line at the axle's height h - R is mapped as
 z = -R cos(psi), psi in [0, theta_e] (theta_e = acos(1 - h/R), the rim's entry angle, so
 that the depth is R (cos psi - cos theta_e) as on the rim) and x = R sin(psi) t, t in
-[-1, 1], with Gauss-Legendre points in psi and t: the caller's, ``SHALLOW_POINTS`` on a face
-sunk less than R/4, at least ``FINE_POINTS`` where the face turns fast about a point deep
-in the soil; the area element is R^2 sin^2(psi).
+[-1, 1], with Gauss-Legendre points in psi and t: the caller's, ``SHALLOW_POINTS`` on a
+face sunk less than R/4 (for a caller's rule of up to twice as many), at least
+``FINE_POINTS`` where the face turns fast about a point deep in the soil; the area element
+is R^2 sin^2(psi).
 """
 
 from __future__ import annotations
@@ -69,7 +70,9 @@ _N = (1.99392673405210, 1.61146827229181, 0.973746396532650, 5.81083560370960)
 FINE_POINTS = 16
 _XF, _WF = np.polynomial.legendre.leggauss(FINE_POINTS)
 #: Points in each direction on a face sunk less than R/4 (a thin segment, smooth in both
-#: directions: the rover's wheels, whose sinkage is a tenth of their radius).
+#: directions: the rover's wheels, whose sinkage is a tenth of their radius), in place of a
+#: caller's rule of at most twice as many (the kernels' default 8); a finer rule, asked for
+#: accuracy, is kept.
 SHALLOW_POINTS = 4
 _XS, _WS = np.polynomial.legendre.leggauss(SHALLOW_POINTS)
 
@@ -103,7 +106,7 @@ def face_forces(h, u, vx, vy, R, scale, x, w):
     te = math.acos(cos_e)
     omega = u / R
     side = 1.0 if vy > 0.0 else -1.0
-    if h < 0.25 * R and x.shape[0] > SHALLOW_POINTS:
+    if h < 0.25 * R and SHALLOW_POINTS < x.shape[0] <= 2 * SHALLOW_POINTS:
         x, w = _XS, _WS
     elif u > 4.0 * abs(vy) and h - R + vx / omega > 0.25 * R and x.shape[0] < FINE_POINTS:
         x, w = _XF, _WF

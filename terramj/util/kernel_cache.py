@@ -15,6 +15,8 @@ from __future__ import annotations
 import hashlib
 import pathlib
 
+from terramj.util.outdir import write_atomic
+
 __all__ = ["STAMP", "sources_hash", "drop_stale"]
 
 #: The file, in the package's top ``__pycache__``, that holds the hash of the sources the
@@ -47,9 +49,7 @@ def drop_stale(root: pathlib.Path) -> int:
             cache.unlink(missing_ok=True)
             dropped += 1
         stamp.parent.mkdir(exist_ok=True)
-        temporary = stamp.with_suffix(f".{id(stamp)}.tmp")
-        temporary.write_text(current + "\n")
-        temporary.replace(stamp)
+        write_atomic(stamp, lambda path: path.write_text(current + "\n"))
         return dropped
     except OSError:
         return 0
