@@ -29,7 +29,9 @@
   <worldbody>
     <light name="sun" pos="52.5 52.5 80" dir="0.3 0.2 -1" directional="true" castshadow="true"
            diffuse="0.55 0.55 0.55"/>
-    <geom name="ground" type="plane" size="52.5 52.5 0.1" pos="52.5 52.5 0" material="soil"
+    <!-- the third size is the grid MuJoCo draws the plane with: 2.5 m, not 0.1 (200 x 200
+         quads, a third of a frame with a software renderer, for no visible difference) -->
+    <geom name="ground" type="plane" size="52.5 52.5 2.5" pos="52.5 52.5 0" material="soil"
           contype="2" conaffinity="0"/>
     <camera name="overhead" pos="52.5 52.5 135" xyaxes="1 0 0 0 1 0" fovy="45"/>
   </worldbody>

@@ -411,3 +411,40 @@ def test_the_painter_draws_the_frame_the_run_would_draw():
     assert drawn.shape == own.shape == (240, 320, 3)
     assert diff.mean() < 0.5 and np.mean(diff.max(axis=-1) > 8) < 0.001
     assert own.std() > 10  # a real picture, not a blank one
+
+
+def test_the_run_does_not_wait_for_its_frames_yet_keeps_them_in_order(tmp_path, monkeypatch):
+    """Frames are drawn and written behind the run: with a painter slower than the
+    simulation the run goes on until BACKLOG frames wait, then waits for the oldest; every
+    frame reaches the file, in the order of the states it was drawn from (each frame here is
+    one grey level that says its state's time)."""
+    import terramj.viz.video as video
+
+    monkeypatch.setattr(video, "BACKLOG", 3)
+    state_times = []
+
+    def grey(self, state):
+        time.sleep(0.03)  # slower than the simulation's 4 steps a frame
+        state_times.append(state["time"])
+        level = 40 + int(round(state["time"] / recorder.period)) * 12
+        return np.full((self.height, self.width, 3), level, dtype=np.uint8)
+
+    monkeypatch.setattr(video.Painter, "_draw", grey)
+    env = tasks.load("rover", "navigate_dynamic", task_kwargs={"random": 0})
+    env.reset()
+    physics = env.physics
+    recorder = video.VideoRecorder(tmp_path / "v.mp4", physics, physics.world, speed=0.6)
+    waiting = []
+    for _ in range(15):
+        recorder(physics)  # 15 frames, one a period (0.02 s of simulation)
+        waiting.append(len(recorder._sent))
+        for _ in range(20):
+            physics.step()
+    recorder.close()
+    assert max(waiting) <= video.BACKLOG + 1  # the run waited once the backlog was full
+    assert max(waiting) >= 2  # and did not wait before: frames were still being drawn
+    assert state_times == sorted(state_times) and len(state_times) == 15
+    frames = video.read(tmp_path / "v.mp4")
+    levels = frames.reshape(len(frames), -1).mean(axis=1)
+    assert len(frames) == recorder.frames == 15
+    np.testing.assert_allclose(levels, 40 + 12 * np.arange(15), atol=3)

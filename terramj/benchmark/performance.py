@@ -168,9 +168,11 @@ def bench_pixels(frames: int = 10) -> dict:
     return out
 
 
-def bench_video(duration: float = 20.0) -> dict:
+def bench_video(duration: float = 20.0, repeats: int = 2) -> dict:
     """``terramj run --duration 20`` in this process with and without its video (the same
-    run: planning, simulation, figures, and the frames), and their ratio (goal <= 1.5)."""
+    run: planning, simulation, figures, and the frames), and the ratio of their medians
+    (goal <= 1.5). A 1 s run with video first pays what only a first run pays (imports,
+    compiled kernels, the renderer); then the two kinds alternate, ``repeats`` each."""
     import io
     import tempfile
 
@@ -182,14 +184,25 @@ def bench_video(duration: float = 20.0) -> dict:
     problem = rendering_unavailable()
     if problem:
         return {"unavailable": problem}
-    config, out = ExperimentConfig(duration=duration), {}
-    for name, video in (("without", False), ("with", True)):
+
+    def timed(config, video):
         with tempfile.TemporaryDirectory() as folder:
             clear_plan_cache()  # each run plans, as a run of its own would
             tic = time.perf_counter()
             metrics = run_job(folder, config, video=video, stream=io.StringIO())
-            out[f"run_{name}_video_s"] = time.perf_counter() - tic
-    out["video_frames"] = metrics["video"]["frames"]
+            return time.perf_counter() - tic, metrics
+
+    timed(ExperimentConfig(duration=1.0), True)
+    config, seconds = ExperimentConfig(duration=duration), {False: [], True: []}
+    for _ in range(repeats):
+        for video in (False, True):
+            wall, metrics = timed(config, video)
+            seconds[video].append(wall)
+    out = {
+        "run_without_video_s": float(np.median(seconds[False])),
+        "run_with_video_s": float(np.median(seconds[True])),
+        "video_frames": metrics["video"]["frames"],
+    }
     out["video_over_no_video"] = out["run_with_video_s"] / out["run_without_video_s"]
     return out
 

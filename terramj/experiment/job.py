@@ -126,21 +126,36 @@ def run_job(out_dir, config, video=True, video_speed=2.0, stream=None, progress=
     finally:
         if hasattr(progress, "close"):  # a bar ends its line before anything else is said
             progress.close()
+        if recording is not None and not finished:
+            recording.close(False)
+    try:
+        metrics = _write_results(out, result, recording, wall0, stream)
+    except BaseException:  # an interruption (or a failure) while the figures are drawn
         if recording is not None:
-            recording.close(finished)
-    metrics = _write_results(out, result, recording, wall0, stream)
+            recording.close(False)  # what was written is kept (a second close does nothing)
+        raise
     _summary(stream, out, metrics)
     return metrics
 
 
 def _write_results(out, result, recording, wall0, stream) -> dict:
-    """The figures, the video moved into place and, last, metrics.json."""
+    """The figures (drawn while the video's last frames are: they wait on threads of their
+    own), the video finished and moved into place and, last, metrics.json. A video that
+    cannot be finished (a full disk) takes the figures with it: nothing is left."""
     from terramj.util.outdir import write_atomic
     from terramj.viz.figures import save_figures
 
     tic = time.perf_counter()
+    figures = []
     try:
         figures = save_figures(result, out)
+        if recording is not None:
+            try:
+                recording.close(True)
+            except RuntimeError:
+                for path in figures:
+                    path.unlink(missing_ok=True)
+                raise
         metrics = dict(result.metrics)
         metrics["wall_time_s"] = time.perf_counter() - wall0
         metrics["video"] = recording.metrics() if recording is not None else None

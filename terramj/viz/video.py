@@ -9,9 +9,11 @@ frame time.
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures
 import copy
 import errno
+import functools
 import math
 import os
 import tempfile
@@ -26,6 +28,9 @@ MINIMAP = 160
 OFFSAMPLES = 0
 PRESET = "veryfast"
 TRAIL_COLOUR = (255, 220, 0)
+#: Frames that may wait to be drawn and written while the run goes on (a snapshot of the
+#: state each, about 1 kB on flat ground); past it the run waits for the oldest.
+BACKLOG = 2000
 
 __all__ = [
     "VideoRecorder",
@@ -140,9 +145,9 @@ class VideoRecorder:
         finally:
             os.dup2(terminal, 2)
             os.close(terminal)
-        self._painter, self._drawing = Painter(physics, width, height), None
+        self._painter = Painter(physics, width, height)
         self._sender = concurrent.futures.ThreadPoolExecutor(1, "terramj-ffmpeg")
-        self._sent = None
+        self._sent = collections.deque()  # (drawing, writing) of frames not known written
 
     def _failure(self, exc: Exception) -> OSError:
         """ffmpeg stopped: an OSError that says why (ENOSPC where it ran out of disk)."""
@@ -164,45 +169,54 @@ class VideoRecorder:
         if 0 <= u < MINIMAP and 0 <= v < MINIMAP:
             self._map[v, u] = TRAIL_COLOUR
 
-    def _minimap(self):
-        """The overhead map with the trail, the moving obstacles and the rover. The trail is
-        drawn into the map one point a frame, so a frame costs the same at any length."""
+    def _minimap(self, rover=None, moving=None):
+        """The overhead map with the trail, the moving obstacles and the rover (at
+        ``rover``, ``moving``: xy; where not given, where they are now). The trail is drawn
+        into the map one point a frame, so a frame costs the same at any length."""
+        if rover is None:
+            rover, moving = self._positions(self.physics)
         img = self._map.copy()
-        t = self.physics.data.time
 
         def dot(xy, color, r):
             u, v = self._to_pixel(xy)
             img[max(v - r, 0) : v + r + 1, max(u - r, 0) : u + r + 1] = color
 
-        pos, _ = self.world.obstacle_states(t)
-        for i, o in enumerate(self.world.obstacles):
-            if not o.is_static:
-                dot(pos[i], (200, 0, 0), 2)
-        dot(self.physics.chassis_position()[:2], (0, 90, 255), 2)
+        for xy in moving:
+            dot(xy, (200, 0, 0), 2)
+        dot(rover, (0, 90, 255), 2)
         return img
 
+    def _positions(self, physics):
+        """The rover's and the moving obstacles' xy now (copies)."""
+        pos, _ = self.world.obstacle_states(physics.data.time)
+        moving = [pos[i].copy() for i, o in enumerate(self.world.obstacles) if not o.is_static]
+        return physics.chassis_position()[:2].copy(), moving
+
+    def _map_frame(self, rover, moving):
+        """The minimap of a frame, on the painter's thread (frames come in order): the
+        trail gets the rover's point, then the map is drawn."""
+        self._mark(rover)
+        return self._minimap(rover, moving)
+
     def __call__(self, physics) -> None:
+        """Snapshot the state for a frame every period; the frame is drawn and written on
+        threads of their own, so the run does not wait for it (up to ``BACKLOG`` frames).
+        A failure of the writer (ffmpeg stopped by a full disk) is raised here, at the next
+        frame."""
         if physics.data.time + 1e-9 < self.next_time:
             return
         self.next_time += self.period
-        self._mark(physics.chassis_position()[:2])
-        state = Painter.state(physics, self._minimap())
-        drawn, self._drawing = self._drawing, self._painter.draw(state)
-        if drawn is not None:  # the frame before, drawn while the run went on
-            self._send(drawn.result())
+        minimap = functools.partial(self._map_frame, *self._positions(physics))
+        drawing = self._painter.draw(Painter.state(physics, minimap))
+        self._sent.append((drawing, self._sender.submit(self._write, drawing)))
+        while self._sent and (self._sent[0][1].done() or len(self._sent) > BACKLOG):
+            self._sent.popleft()[1].result()
 
-    def _send(self, frame) -> None:
-        """Hand a frame to the writer's thread, once the one before is written (its
-        failure, ffmpeg stopped by a full disk, is raised here)."""
-        sent, self._sent = self._sent, None
-        if sent is not None:
-            sent.result()
-        self._sent = self._sender.submit(self._write, frame)
-
-    def _write(self, frame) -> None:
-        """Send a frame to ffmpeg, on the writer's thread: an interruption, raised on the
-        main thread, then never lands inside imageio-ffmpeg's writer, which kills ffmpeg
-        before it writes the file's index when one does."""
+    def _write(self, drawing) -> None:
+        """Send a frame to ffmpeg once drawn, on the writer's thread: an interruption,
+        raised on the main thread, then never lands inside imageio-ffmpeg's writer, which
+        kills ffmpeg before it writes the file's index when one does."""
+        frame = drawing.result()
         try:
             self._writer.send(frame)
         except OSError as exc:
@@ -212,18 +226,19 @@ class VideoRecorder:
     def close(self, flush: bool = True) -> None:
         """Finish the file (ffmpeg writes the index) after the frames still being drawn and
         written (``flush``: their failure is raised; an interrupted run passes False: what
-        was written is kept, the frame in the painter left out); a second call does
+        was written is kept, the frames not yet written are left out); a second call does
         nothing."""
-        drawing, self._drawing = self._drawing, None
+        sent, self._sent = self._sent, collections.deque()
         writer = self._writer
         try:
-            if drawing is not None and flush:
-                self._send(drawing.result())
-            sent, self._sent = self._sent, None
-            if sent is not None:
+            if not flush:
+                for drawing, written in sent:  # those not started
+                    written.cancel()
+                    drawing.cancel()
+            for _, written in sent:
                 try:
-                    sent.result()
-                except OSError:
+                    written.result()
+                except Exception:  # a write that failed, or was cancelled
                     if flush:
                         raise
         finally:
@@ -254,7 +269,7 @@ class Painter:
             raise RuntimeError(f"offscreen rendering is unavailable: {problem}")
         self._model = copy.copy(physics.model.ptr)  # the run's model goes on changing
         self.width, self.height, self.camera = width, height, camera
-        self._physics = None  # made on the painter's thread: its GL context lives there
+        self._physics = self._camera = None  # made on the painter's thread (its GL context)
         self._pool = concurrent.futures.ThreadPoolExecutor(1, "terramj-frames")
 
     @staticmethod
@@ -280,9 +295,12 @@ class Painter:
 
         if self._physics is None:
             from dm_control.mujoco import Physics as Plain
-            from dm_control.mujoco import wrapper
+            from dm_control.mujoco import engine, wrapper
 
             self._physics = Plain.from_model(wrapper.MjModel(self._model))
+            # one camera for every frame: dm_control's render makes a camera, and its
+            # scene, at each call (about 1 ms a frame)
+            self._camera = engine.Camera(self._physics, self.height, self.width, self.camera)
         physics = self._physics
         data = physics.data
         data.time = state["time"]
@@ -295,16 +313,16 @@ class Painter:
 
             contexts = physics._contexts
             apply_ruts(physics.model.ptr, contexts, state["ruts"], data)
-        frame = physics.render(self.height, self.width, camera_id=self.camera)
-        frame = np.ascontiguousarray(frame)
-        frame[4 : 4 + MINIMAP, -4 - MINIMAP : -4] = state["minimap"]
+        frame = np.ascontiguousarray(self._camera.render())
+        minimap = state["minimap"]  # a picture, or what draws it (on this thread)
+        frame[4 : 4 + MINIMAP, -4 - MINIMAP : -4] = minimap() if callable(minimap) else minimap
         return frame
 
     def close(self) -> None:
         """Free the painter's GL context on its thread, then end the thread."""
         from terramj.viz.rendering import release
 
-        physics, self._physics = self._physics, None
+        physics, self._physics, self._camera = self._physics, None, None
         if physics is not None:
             self._pool.submit(release, physics).result()
         self._pool.shutdown(wait=True)
