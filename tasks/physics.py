@@ -73,6 +73,7 @@ class Physics(mujoco.Physics):
         self._lin = tuple(np.zeros((0, 2)) for _ in range(4))
         self._lin_mocap = np.zeros(0, dtype=np.int64)
         self.set_terrain(self.ground)  # undeformed: a reload starts from the heightfield
+        self._cameras = {}  # render's, by (height, width, camera): made for this model
         super()._reload_from_data(data)
 
     def attach_world(self, world) -> None:
@@ -116,15 +117,26 @@ class Physics(mujoco.Physics):
         # the moving obstacles ride the ground where it is not flat
         self._drape = None if self.ground.flat else self.coupling._grid
 
-    def render(self, *args, **kwargs):
+    def render(self, height=240, width=320, camera_id=-1, **kwargs):
         """dm_control's render, with the ruts around the rover drawn first (a deformable
         heightfield: the patch of the surface under and behind the rover, re-uploaded). The
-        rendering backend is loaded at the first frame (``terramj.viz.rendering``)."""
+        rendering backend is loaded at the first frame (``terramj.viz.rendering``).
+
+        A plain RGB frame comes from a camera kept for its size and camera (dm_control's
+        render makes a camera and its scene at every call, about 1 ms): the same pixels, a
+        new array each call. Anything else (depth, segmentation, overlays, scene options)
+        goes through dm_control's own render."""
         problem = backend_problem()
         if problem:
             raise RuntimeError(f"offscreen rendering is unavailable: {problem}")
         self.draw_ruts()
-        return super().render(*args, **kwargs)
+        if kwargs:
+            return super().render(height, width, camera_id, **kwargs)
+        key = (height, width, camera_id)
+        camera = self._cameras.get(key)
+        if camera is None:
+            camera = self._cameras[key] = mujoco.Camera(self, height, width, camera_id)
+        return np.ascontiguousarray(camera.render())  # a copy: the camera's buffer is reused
 
     def draw_ruts(self) -> bool:
         """Copy the deformed surface around the rover into the ``ruts`` hfield (the grid's

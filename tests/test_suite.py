@@ -124,6 +124,26 @@ def test_every_camera_renders_a_non_blank_frame(trajectory):
         assert frame.std() > 5.0, physics.model.id2name(cam, "camera")
 
 
+def test_a_kept_camera_renders_what_dm_control_renders_into_a_new_array(trajectory):
+    """Physics.render keeps a camera per size (dm_control's makes one a call): its frame
+    equals dm_control's own render of the same state, and an earlier frame is not
+    overwritten by the next (each call returns an array of its own)."""
+    from dm_control.mujoco import Physics as Plain
+
+    _, env, _ = trajectory
+    physics = env.physics
+    first = physics.render(60, 80, camera_id="chase")
+    kept = first.copy()
+    physics.draw_ruts()
+    assert np.array_equal(first, Plain.render(physics, 60, 80, camera_id="chase"))
+    env.step(np.full(2, 0.8))
+    for _ in range(10):
+        env.step(np.full(2, 0.8))
+    later = physics.render(60, 80, camera_id="chase")
+    assert np.array_equal(first, kept) and not np.may_share_memory(first, later)
+    assert np.abs(later.astype(int) - first).mean() > 0.1  # the rover moved: a new picture
+
+
 def test_environment_kwargs_pass_through(trajectory):
     (domain, task), _, _ = trajectory
     env = tasks.load(
