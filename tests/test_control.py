@@ -176,3 +176,35 @@ def test_stanley_steers_a_lateral_offset_back_by_its_closed_form():
     )
     assert desired[0] == pytest.approx(v)
     assert desired[1] == pytest.approx(expected, rel=1e-9)
+
+
+def test_k11_fades_the_steering_of_a_rover_stuck_steering_and_gives_it_back_once_it_moves():
+    """K11 against its closed form: slower than 0.2 m/s under effort, the steering share is
+    1 for the first second, then falls linearly to 0 over the next; creeping below 0.5 m/s
+    holds it; moving at 0.5 m/s restores it. The common part u1 is never touched, and a
+    rover that moves (or waits, motors idle) gets its torques back as they were."""
+    from terramj.control.base import ESCAPE
+
+    controller = make("kanayama")
+    dt = controller.dt
+    wanted = np.array([0.2, 1.0])  # u1 = 1.2, u2 = 0.8
+    moving = controller.escaped(wanted, _at((0, 0), 0.0, speed=1.0))
+    assert moving is wanted
+    controller._effort = 0.0  # motors idle: a yield, not a stall
+    for _ in range(200):
+        assert controller.escaped(wanted, _at((0, 0), 0.0, speed=0.0)) is wanted
+    controller._effort = 0.6
+    shares = []
+    for k in range(1, 151):
+        t = controller.escaped(wanted, _at((0, 0), 0.0, speed=0.05))
+        assert t[0] + t[1] == pytest.approx(1.2)
+        shares.append((t[1] - t[0]) / 0.8)
+        expected = min(max(1.0 - (k * dt - ESCAPE.after) / ESCAPE.fade, 0.0), 1.0)
+        assert shares[-1] == pytest.approx(expected, abs=1e-9)
+    assert shares[40] == pytest.approx(1.0) and shares[-1] == 0.0
+    creeping = controller.escaped(wanted, _at((0, 0), 0.0, speed=0.3))  # held at none
+    assert creeping[1] - creeping[0] == pytest.approx(0.0)
+    assert controller.escaped(wanted, _at((0, 0), 0.0, speed=0.5)) is wanted
+    controller.escape = None  # off: always the torques it was given
+    controller._effort, controller.slow_time = 0.6, 10.0
+    assert controller.escaped(wanted, _at((0, 0), 0.0, speed=0.0)) is wanted

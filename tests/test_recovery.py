@@ -49,9 +49,10 @@ def test_waiting_moving_or_blocked_behind_is_no_back_off():
 def test_the_standstill_the_150_N_push_makes_is_recovered_and_the_goal_reached():
     """Stanley on seed 0 of `reference`: the push carries the rover 0.6 m off its path, the
     yaw demand spins one wheel at slip 1 and holds the other (docs/benchmark.md). Without
-    R5 it stands there to the give-up time; with it, it backs off, re-plans and arrives."""
+    R5 it stands there to the give-up time; with it, it backs off, re-plans and arrives
+    (K11 off: it frees this standstill before R5 is needed)."""
     config = CONDITIONS["reference"].config(
-        "stanley", 0, controller_params=tuned_gains("stanley") or {}
+        "stanley", 0, controller_params=tuned_gains("stanley") or {}, escape=False
     )
     stuck = run_experiment(config, recovery=False).metrics
     assert stuck["failure"] == "stall" and stuck["final_distance_m"] > 100
@@ -59,3 +60,19 @@ def test_the_standstill_the_150_N_push_makes_is_recovered_and_the_goal_reached()
     assert freed["failure"] is None and freed["collisions"] == 0
     assert freed["recoveries"] >= 1 and freed["replans"] >= 1
     assert freed["min_clearance_m"] > 0
+
+
+@pytest.mark.slow
+def test_k11_frees_the_steering_standstill_before_r5_is_needed():
+    """eismc_rbf on seed 1 of `reference` (tuned): without R5 and K11 the push carries the
+    rover off its path and the yaw demand digs the wheel that should turn it in (a stall,
+    as the benchmark recorded before K11); with K11 it reaches the goal, without R5's
+    help: no recovery was started (docs/model.md K11)."""
+    config = CONDITIONS["reference"].config(
+        "eismc_rbf", 1, controller_params=tuned_gains("eismc_rbf") or {}
+    )
+    stuck = run_experiment(config, recovery=False, escape=False).metrics
+    assert stuck["failure"] == "stall" and stuck["final_distance_m"] > 50
+    freed = run_experiment(config).metrics
+    assert freed["failure"] is None and freed["collisions"] == 0
+    assert freed["recoveries"] == 0

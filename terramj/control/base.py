@@ -35,7 +35,25 @@ from terramj.vehicle.sensing import Measurement, wheel_centre_velocity
 
 # Measurement (vehicle.sensing) and Reference (planning.trajectory) are re-exported: the
 # controller protocol is written in them
-__all__ = ["Measurement", "Reference", "Controller", "KinematicPI", "TractionLimit"]
+__all__ = ["Measurement", "Reference", "Controller", "KinematicPI", "TractionLimit", "Escape"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Escape:
+    """K11's numbers: a rover slower than ``speed`` (m/s, forward) for ``after`` s while its
+    motors are asked for at least ``effort`` of their range (the mean |action|) is stuck
+    steering; its steering share fades to none over ``fade`` s (held, not restored, while
+    it creeps below ``resume``), and comes back whole once it moves at ``resume`` m/s."""
+
+    speed: float = 0.2
+    after: float = 1.0
+    fade: float = 1.0
+    resume: float = 0.5
+    effort: float = 0.25
+
+    def share(self, slow_time: float) -> float:
+        """The share of the steering demand kept after ``slow_time`` s stuck (1: all)."""
+        return min(max(1.0 - (slow_time - self.after) / self.fade, 0.0), 1.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,6 +80,10 @@ class TractionLimit:
         s_star = useful_slip(soil, rover.wheel, rear)
         hold = contact_at_load(soil, rover.wheel, rear, s_star).torque
         return cls(peak_slip=s_star, hold_torque=max(hold, 0.0))
+
+
+#: K11's numbers, shared by every controller.
+ESCAPE = Escape()
 
 
 class Controller:
@@ -97,6 +119,7 @@ class Controller:
         # soil=None: slip held at 0.6 by wheel-speed feedback alone
         self.traction = TractionLimit() if soil is None else TractionLimit.for_soil(soil, rover)
         self.max_error = float(max_error)
+        self.escape = ESCAPE  # K11: progress before heading when stuck steering (None: off)
         self.saturated = False  # the last command was cut by the motor or slip limits
         self.derivative_filter = float(derivative_filter)  # s, time constant of y_d'
         self.reference = None
@@ -110,6 +133,7 @@ class Controller:
         self._desired_rate = np.zeros(2)
         self.desired = np.zeros(2)  # last desired (v_x, r)
         self.saturated = False
+        self.slow_time, self._effort = 0.0, 0.0  # K11: s stuck, the last mean |action|
         self.reset_inner()
 
     def __call__(self, m: Measurement) -> np.ndarray:
@@ -120,7 +144,7 @@ class Controller:
         self.desired = desired
         rate = self._desired_derivative(desired)
         wanted = self.inner(m, desired, rate)
-        torque = self.limit_slip(self.allocate(wanted, m), m)
+        torque = self.limit_slip(self.allocate(self.escaped(wanted, m), m), m)
         self.saturated = bool((np.abs(torque - wanted) > 1e-9).any())
         rover = self.rover
         action = np.array(
@@ -129,7 +153,33 @@ class Controller:
                 rover.motor_action(torque[1], m.wheel_speed[1]),
             ]
         )
-        return clip(action, -1.0, 1.0)
+        action = clip(action, -1.0, 1.0)
+        self._effort = 0.5 * (abs(float(action[0])) + abs(float(action[1])))
+        return action
+
+    def escaped(self, torque: np.ndarray, m: Measurement) -> np.ndarray:
+        """K11, progress before heading: (T_l, T_r) with the steering part u2 = T_r - T_l
+        faded (``Escape.share``) while the rover is stuck steering (slower than
+        ``escape.speed`` for ``escape.after`` s with the motors asked to move it); the
+        common part u1 is kept. A wheel in soft soil that the steering asks for all the
+        torque digs in at slip 1 while the other stands: both wheels pushing move the rover,
+        and the heading is won back once it moves (``escape.resume``). Unchanged (the same
+        array) while the rover moves or is not asked to, and always with ``escape`` None."""
+        e = self.escape
+        if e is None:
+            return torque
+        speed = float(m.velocity[0])
+        if speed >= e.resume:
+            self.slow_time = 0.0
+        elif abs(speed) < e.speed and self._effort >= e.effort:
+            self.slow_time += self.dt
+        elif self.slow_time < e.after:  # not stuck (yet): a slow start or a yield
+            self.slow_time = 0.0
+        share = e.share(self.slow_time)
+        if share >= 1.0:
+            return torque
+        u1, u2 = torque[0] + torque[1], torque[1] - torque[0]
+        return self.split(u1, share * u2)
 
     def set_soil(self, soil) -> None:
         """The soil the traction control assumes (the survey soil, then the online estimate):

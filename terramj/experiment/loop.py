@@ -14,7 +14,8 @@ time or ``duration``. At every control step (50 Hz) it:
   4. applies the disturbance through ``xfrc_applied`` and the controller's motor commands,
      steps, and records the step (``metrics`` reads the log: docs/model.md Q1-Q6);
   5. watches for a stall and recovers from it: backs off, then re-plans from where the
-     rover stands (R5, ``recovery``).
+     rover stands (R5, ``recovery``); before it, the controllers' K11 gives up heading for
+     progress when the rover is stuck steering (``escape``).
 """
 
 from __future__ import annotations
@@ -185,6 +186,8 @@ def scenario(config: ExperimentConfig) -> Scenario:
 
 def _controller(config, assumed, env, reference):
     controller = make(config.controller, soil=assumed, **config.controller_params)
+    if not config.escape:
+        controller.escape = None  # K11 off
     if not math.isclose(controller.dt, env.control_timestep(), rel_tol=1e-9):
         raise ValueError(
             f"controller {config.controller!r} runs at {controller.rate_hz:g} Hz; the "
