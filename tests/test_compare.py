@@ -267,7 +267,7 @@ def test_each_failure_cause_is_produced_on_purpose_and_recorded_as_such():
     """Every cause of comparison.json's `failure`, made to happen: the blind planner's
     unsafe path driven into an obstacle (collision), no safe first plan (planning), a
     gain that does not exist (error), a run cut short while moving (timeout), a rover held
-    by the 150 N push without the recovery (stall); and the counts of summarize."""
+    by the 150 N push without the recovery and K11 (stall); and the counts of summarize."""
     unsafe = {"plan_options": {**_BLIND, "raise_on_failure": False}, "replan": False}
     runs = [
         run_one("no_disturbance", "pure_pursuit", 0, extra={**unsafe, "duration": 40.0}),
@@ -278,7 +278,11 @@ def test_each_failure_cause_is_produced_on_purpose_and_recorded_as_such():
             "reference",
             "stanley",
             0,
-            extra={"recovery": False, "controller_params": tuned_gains("stanley")},
+            extra={
+                "recovery": False,
+                "escape": False,
+                "controller_params": tuned_gains("stanley"),
+            },
         ),
     ]
     causes = [r["failure"] for r in runs]

@@ -179,10 +179,12 @@ def test_stanley_steers_a_lateral_offset_back_by_its_closed_form():
 
 
 def test_k11_fades_the_steering_of_a_rover_stuck_steering_and_gives_it_back_once_it_moves():
-    """K11 against its closed form: slower than 0.2 m/s under effort, the steering share is
-    1 for the first second, then falls linearly to 0 over the next; creeping below 0.5 m/s
-    holds it; moving at 0.5 m/s restores it. The common part u1 is never touched, and a
-    rover that moves (or waits, motors idle) gets its torques back as they were."""
+    """K11 against its closed form: slower than 0.2 m/s under effort while the outer loop
+    asks for 0.5 m/s more, the steering share is 1 for the first second, then falls
+    linearly to 0 over the next; creeping below 0.5 m/s holds it; moving at 0.5 m/s
+    restores it. The common part u1 is never touched, and a rover that moves, waits (motors
+    idle) or starts on a ramping reference (little asked) gets its torques back as they
+    were."""
     from terramj.control.base import ESCAPE
 
     controller = make("kanayama")
@@ -190,10 +192,13 @@ def test_k11_fades_the_steering_of_a_rover_stuck_steering_and_gives_it_back_once
     wanted = np.array([0.2, 1.0])  # u1 = 1.2, u2 = 0.8
     moving = controller.escaped(wanted, _at((0, 0), 0.0, speed=1.0))
     assert moving is wanted
-    controller._effort = 0.0  # motors idle: a yield, not a stall
+    controller._effort, controller.desired = 0.0, np.array([2.0, 0.0])  # idle: a yield
     for _ in range(200):
         assert controller.escaped(wanted, _at((0, 0), 0.0, speed=0.0)) is wanted
-    controller._effort = 0.6
+    controller._effort, controller.desired = 0.6, np.array([0.4, 0.0])  # a start from rest
+    for _ in range(200):
+        assert controller.escaped(wanted, _at((0, 0), 0.0, speed=0.05)) is wanted
+    controller.desired = np.array([2.0, 0.0])  # asked for 2 m/s, held at 0.05
     shares = []
     for k in range(1, 151):
         t = controller.escaped(wanted, _at((0, 0), 0.0, speed=0.05))

@@ -41,15 +41,18 @@ __all__ = ["Measurement", "Reference", "Controller", "KinematicPI", "TractionLim
 @dataclasses.dataclass(frozen=True)
 class Escape:
     """K11's numbers: a rover slower than ``speed`` (m/s, forward) for ``after`` s while its
-    motors are asked for at least ``effort`` of their range (the mean |action|) is stuck
-    steering; its steering share fades to none over ``fade`` s (held, not restored, while
-    it creeps below ``resume``), and comes back whole once it moves at ``resume`` m/s."""
+    motors are asked for at least ``effort`` of their range (the mean |action|) and its
+    outer loop for ``deficit`` m/s more than it moves (a start from rest on a ramping
+    reference asks for little more) is stuck steering; its steering share fades to none
+    over ``fade`` s (held, not restored, while it creeps below ``resume``), and comes back
+    whole once it moves at ``resume`` m/s."""
 
     speed: float = 0.2
     after: float = 1.0
     fade: float = 1.0
     resume: float = 0.5
     effort: float = 0.25
+    deficit: float = 0.5  # m/s the outer loop asks for above the speed it gets
 
     def share(self, slow_time: float) -> float:
         """The share of the steering demand kept after ``slow_time`` s stuck (1: all)."""
@@ -171,7 +174,11 @@ class Controller:
         speed = float(m.velocity[0])
         if speed >= e.resume:
             self.slow_time = 0.0
-        elif abs(speed) < e.speed and self._effort >= e.effort:
+        elif (
+            abs(speed) < e.speed
+            and self._effort >= e.effort
+            and float(self.desired[0]) - speed >= e.deficit
+        ):
             self.slow_time += self.dt
         elif self.slow_time < e.after:  # not stuck (yet): a slow start or a yield
             self.slow_time = 0.0
