@@ -163,11 +163,12 @@ class Controller:
     def escaped(self, torque: np.ndarray, m: Measurement) -> np.ndarray:
         """K11, progress before heading: (T_l, T_r) with the steering part u2 = T_r - T_l
         faded (``Escape.share``) while the rover is stuck steering (slower than
-        ``escape.speed`` for ``escape.after`` s with the motors asked to move it); the
-        common part u1 is kept. A wheel in soft soil that the steering asks for all the
-        torque digs in at slip 1 while the other stands: both wheels pushing move the rover,
-        and the heading is won back once it moves (``escape.resume``). Unchanged (the same
-        array) while the rover moves or is not asked to, and always with ``escape`` None."""
+        ``escape.speed`` for ``escape.after`` s with the motors and the outer loop asking
+        it to move: ``Escape``); the common part u1 is kept. A wheel in soft soil that the
+        steering asks for all the torque digs in at slip 1 while the other stands: both
+        wheels pushing move the rover, and the heading is won back once it moves
+        (``escape.resume``). Unchanged (the same array) while the rover moves or is not
+        asked to, and always with ``escape`` None."""
         e = self.escape
         if e is None:
             return torque

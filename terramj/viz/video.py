@@ -29,7 +29,8 @@ OFFSAMPLES = 0
 PRESET = "veryfast"
 TRAIL_COLOUR = (255, 220, 0)
 #: Frames that may wait to be drawn and written while the run goes on (a snapshot of the
-#: state each, about 1 kB on flat ground); past it the run waits for the oldest.
+#: state each: about 1 kB on flat ground, 40 kB with a ruts patch); past it the run waits
+#: for the oldest.
 BACKLOG = 2000
 
 __all__ = [
