@@ -32,17 +32,6 @@ def test_bad_width_exits_2():
     assert exc.value.code == 2
 
 
-@pytest.mark.slow
-def test_python_dash_m_runs():
-    out = subprocess.run(
-        [sys.executable, "-m", "terramj", "soils", "--width", "0.2"],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
-    assert "b = 0.2 m" in out
-
-
 def test_the_documented_table_is_what_soils_prints(capsys):
     main(["soils"])
     printed = capsys.readouterr().out.splitlines()
@@ -79,6 +68,8 @@ _FAST = {
     "run": ["--duration", "4"],
     "calibrate": ["--generations", "0", "--max-evaluations", "5"],
     "tune": ["--seeds", "100", "--duration", "1", "--backend", "processes"],
+    "bench": ["--quick"],
+    "soils": ["--width", "0.2"],  # `python -m terramj` with an option that reaches the table
 }
 
 
@@ -104,10 +95,14 @@ def test_readme_commands_run(command, tmp_path):
     if "--out" in args:
         out = tmp_path / args[args.index("--out") + 1]
         assert out.exists()
+    if command[1] == "soils":
+        assert "b = 0.2 m" in proc.stdout
     if command[1] == "bench":
         import json
 
         from terramj import tasks
+        from terramj.benchmark.performance import QUICK
+        from terramj.viz import video as video_lib
 
         rates = json.loads(proc.stdout)
         assert rates["physics"]["coupled_over_bare"] > 1.0
@@ -118,8 +113,12 @@ def test_readme_commands_run(command, tmp_path):
         sub_steps = physics["physics_hz"] / physics["control_hz"]  # physics steps an env step
         most = rates["pixels"]["bare_physics_steps_per_s"] / sub_steps
         assert all(0 < v < most for v in rates["suite_env_steps_per_s"].values())
-        video = rates["video"]  # 20 s at twice real time and 30 frames a second
-        assert video["video_frames"] == 301 and video["video_over_no_video"] > 1.0
+        # the run's frames: one at t = 0, then one every 2/30 s of simulation (twice real
+        # time at 30 frames a second)
+        video = rates["video"]
+        period = 2.0 / video_lib.FPS
+        assert video["video_frames"] == round(QUICK["duration"] / period) + 1
+        assert video["video_over_no_video"] > 1.0
 
 
 def test_every_subpackage_is_packaged():

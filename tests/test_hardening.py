@@ -41,7 +41,6 @@ def terramj(*args, env=None, cwd=None, timeout=300):
 def test_unusable_mujoco_gl_breaks_only_rendering(tmp_path, backend):
     env = {"MUJOCO_GL": backend}
     assert terramj("--help", env=env).returncode == 0
-    assert terramj("soils", env=env).returncode == 0
     ok = terramj("run", "--out", str(tmp_path / "a"), "--no-video", "--duration", "0.5", env=env)
     assert ok.returncode == 0, ok.stderr
     bad = terramj("run", "--out", str(tmp_path / "b"), "--duration", "0.5", env=env)

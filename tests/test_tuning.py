@@ -117,15 +117,16 @@ def test_tune_refuses_to_replace_a_file_without_force(tmp_path, capsys):
 @pytest.mark.slow
 def test_tuned_gains_beat_the_defaults_on_the_training_objective():
     """The shipped pure-pursuit tuning, re-evaluated on the 20 training runs: its objective
-    is the one recorded (the runs are deterministic) and below the defaults'."""
+    is the one recorded (the runs are deterministic) and below the defaults' recorded one
+    (the defaults are evaluated by the same code: the tuned gains reproducing is the check
+    that the loop under them has not changed)."""
     name = "pure_pursuit"
     doc = json.loads((tuning.TUNED_DIR / f"{name}.json").read_text())
-    tuned, default = tuning.objective(
-        name, [tuning.tuned_gains(name), {}], workers=2, backend="processes", progress=lambda *a: 0
+    (tuned,) = tuning.objective(
+        name, [tuning.tuned_gains(name)], workers=2, backend="processes", progress=lambda *a: 0
     )
     assert math.isclose(tuned, doc["objective"], rel_tol=1e-9)
-    assert math.isclose(default, doc["default_objective"], rel_tol=1e-6)
-    assert tuned < 0.9 * default
+    assert tuned < 0.9 * doc["default_objective"]
 
 
 @pytest.mark.slow

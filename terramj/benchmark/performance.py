@@ -207,12 +207,19 @@ def bench_video(duration: float = 20.0, repeats: int = 2) -> dict:
     return out
 
 
-def run_bench() -> dict:
+#: ``terramj bench --quick``: the same measurements, shorter (the test suite's; the docs
+#: quote the full one): closed loop and video over 4 s of simulation, the video's runs once.
+QUICK = {"duration": 4.0, "repeats": 1}
+
+
+def run_bench(quick: bool = False) -> dict:
     """Every rate, each beside the bare-physics rate it is measured against: the rover's
-    scene stepped by ``mj_step`` alone (``physics.bare_mj_step_us``), as a real-time factor."""
+    scene stepped by ``mj_step`` alone (``physics.bare_mj_step_us``), as a real-time factor.
+    ``quick``: the closed loop and the video over :data:`QUICK`'s shorter runs."""
+    duration = QUICK["duration"] if quick else 20.0
     physics = bench_physics()
     bare = 1.0 / (physics["bare_mj_step_us"] * 1e-6 * physics["physics_hz"])  # x real time
-    loop = bench_closed_loop()
+    loop = bench_closed_loop(duration)
     loop["bare_physics_real_time_factor"] = bare
     loop["loop_over_bare_physics"] = loop["closed_loop_real_time_factor"] / bare
     suite = bench_suite()
@@ -223,5 +230,5 @@ def run_bench() -> dict:
         "closed_loop": loop,
         "suite_env_steps_per_s": suite,
         "pixels": {**pixels, "bare_physics_steps_per_s": 1e6 / physics["bare_mj_step_us"]},
-        "video": bench_video(),
+        "video": bench_video(duration, QUICK["repeats"] if quick else 2),
     }

@@ -28,6 +28,12 @@ def add_parsers(sub) -> None:
     )
     soils.set_defaults(func=_cmd_soils)
     bench = sub.add_parser("bench", help="print a JSON object of measured rates")
+    bench.add_argument(
+        "--quick",
+        action="store_true",
+        help="shorter runs for the closed loop and the video (4 s, the video's once): "
+        "a check that every measurement runs, not the numbers to quote",
+    )
     bench.set_defaults(func=_cmd_bench)
     pb = sub.add_parser(
         "plan-bench",
@@ -109,7 +115,7 @@ def _cmd_soils(args) -> int:
 def _cmd_bench(args) -> int:
     from terramj.benchmark.performance import run_bench
 
-    print(json.dumps(run_bench(), indent=2))
+    print(json.dumps(run_bench(quick=args.quick), indent=2))
     return DONE
 
 
