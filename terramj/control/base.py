@@ -87,6 +87,8 @@ class TractionLimit:
 
 #: K11's numbers, shared by every controller.
 ESCAPE = Escape()
+#: K12: the forward speed (m/s) from which allocation no longer counter-drives the wheels.
+PIVOT_SPEED = 0.2
 
 
 class Controller:
@@ -123,6 +125,7 @@ class Controller:
         self.traction = TractionLimit() if soil is None else TractionLimit.for_soil(soil, rover)
         self.max_error = float(max_error)
         self.escape = ESCAPE  # K11: progress before heading when stuck steering (None: off)
+        self.pivot_speed = PIVOT_SPEED  # K12: counter-driving for steering below it (None: off)
         self.saturated = False  # the last command was cut by the motor or slip limits
         self.derivative_filter = float(derivative_filter)  # s, time constant of y_d'
         self.reference = None
@@ -226,20 +229,31 @@ class Controller:
         cap = tc.hold_torque + tc.gain * (omega_star - direction * m.wheel_speed[:2])
         return np.maximum(cap, 0.0) / rover.gear_ratio, direction
 
+    def pivot_share(self, m: Measurement) -> float:
+        """K12: how far allocation may counter-drive the wheels for steering, 0 (not at all)
+        at ``pivot_speed`` m/s forward or faster (or with ``pivot_speed`` None), rising
+        linearly to 1 (a pivot: the wheels at full torque in opposite directions) at rest."""
+        if self.pivot_speed is None:
+            return 0.0
+        return min(max(1.0 - abs(float(m.velocity[0])) / self.pivot_speed, 0.0), 1.0)
+
     def allocate(self, torque: np.ndarray, m: Measurement) -> np.ndarray:
         """Fit (T_l, T_r) into the motors' limits at their speeds, yaw first.
 
         Each motor can give T in [-T_s, T_s] - k_e eta omega. The differential part
         u2 = T_r - T_l (steering) is kept as far as the limits allow, up to one stall torque
-        (one wheel at full torque, the other at none, not reversed), then the common part u1
-        takes what is left: with both motors saturated, the rover turns rather than speeds up.
+        (one wheel at full torque, the other at none, not reversed) when the rover moves and
+        up to two at rest (K12, ``pivot_share``: a rover standing beside its path turns on
+        the spot), then the common part u1 takes what is left: with both motors saturated,
+        the rover turns rather than speeds up.
         """
         rover = self.rover
         lo, hi = rover.motor_torque_range(m.wheel_speed[:2])
         u1, u2 = torque[0] + torque[1], torque[1] - torque[0]
         # T_l = (u1 - u2)/2 in [lo_l, hi_l], T_r = (u1 + u2)/2 in [lo_r, hi_r]
-        u2_lo = max(lo[1] - hi[0], -rover.motor_stall_torque)
-        u2_hi = min(hi[1] - lo[0], rover.motor_stall_torque)
+        cap = rover.motor_stall_torque * (1.0 + self.pivot_share(m))
+        u2_lo = max(lo[1] - hi[0], -cap)
+        u2_hi = min(hi[1] - lo[0], cap)
         u2 = float(min(max(u2, u2_lo), u2_hi))
         u1_lo = max(2 * lo[0] + u2, 2 * lo[1] - u2)
         u1_hi = min(2 * hi[0] + u2, 2 * hi[1] - u2)

@@ -23,7 +23,8 @@ command) subject to, at every step k:
 
   * the motor line: -T_s <= T_i + k_e eta omega_i <= T_s, with omega_i the wheel's spin rate
     (measured at k = 0; predicted (v_x -+ e r) / (R (1 - s_i)) at the measured slip s_i later);
-  * one stall torque of differential: |T_r - T_l| <= T_s (K8's allocation);
+  * one stall torque of differential: |T_r - T_l| <= T_s (K8's allocation), up to two at
+    rest (K12's pivot share at the measured speed, held over the horizon);
   * traction (K1): a driving wheel's torque at most the cap K1 gives now, held over the
     horizon.
 
@@ -341,6 +342,7 @@ class MPCFollower(Controller):
         hi = np.empty(self._n_rows)
         lo[: N * NZ] = hi[: N * NZ] = offset.ravel()
         base = N * NZ
+        differential = Ts * (1.0 + self.pivot_share(m))  # K12
         for k in range(N):
             r0 = base + 5 * k
             if k == 0:
@@ -349,7 +351,7 @@ class MPCFollower(Controller):
             else:
                 lo[r0 : r0 + 2] = -Ts
                 hi[r0 : r0 + 2] = Ts
-            lo[r0 + 2], hi[r0 + 2] = -Ts, Ts
+            lo[r0 + 2], hi[r0 + 2] = -differential, differential
             lo[r0 + 3 : r0 + 5] = -np.inf
             hi[r0 + 3 : r0 + 5] = cap
         return values, lo, hi

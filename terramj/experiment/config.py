@@ -52,6 +52,7 @@ class ExperimentConfig:
     replan_period: float = 1.0  # s
     recovery: bool = True  # R5: a stall monitor that backs off and re-plans
     escape: bool = True  # K11: every controller gives up heading for progress when stuck
+    pivot: bool = True  # K12: allocation counter-drives the wheels for steering at rest
     lookahead: float = 15.0  # s of reference checked against moving obstacles
     retime_error: float = 3.0  # m
     accel_margin: float = 0.7  # share of the envelope's acceleration the schedule uses

@@ -15,7 +15,8 @@ time or ``duration``. At every control step (50 Hz) it:
      steps, and records the step (``metrics`` reads the log: docs/model.md Q1-Q6);
   5. watches for a stall and recovers from it: backs off, then re-plans from where the
      rover stands (R5, ``recovery``); before it, the controllers' K11 gives up heading for
-     progress when the rover is stuck steering (``escape``).
+     progress when the rover is stuck steering (``escape``), and its allocation may
+     counter-drive the wheels to turn the rover at rest (K12, ``pivot``).
 """
 
 from __future__ import annotations
@@ -188,6 +189,8 @@ def _controller(config, assumed, env, reference):
     controller = make(config.controller, soil=assumed, **config.controller_params)
     if not config.escape:
         controller.escape = None  # K11 off
+    if not config.pivot:
+        controller.pivot_speed = None  # K12 off
     if not math.isclose(controller.dt, env.control_timestep(), rel_tol=1e-9):
         raise ValueError(
             f"controller {config.controller!r} runs at {controller.rate_hz:g} Hz; the "
