@@ -267,7 +267,7 @@ def test_each_failure_cause_is_produced_on_purpose_and_recorded_as_such():
     """Every cause of comparison.json's `failure`, made to happen: the blind planner's
     unsafe path driven into an obstacle (collision), no safe first plan (planning), a
     gain that does not exist (error), a run cut short while moving (timeout), a rover held
-    by the 150 N push without the recovery and K11 (stall); and the counts of summarize."""
+    by the 150 N push without the recovery, K11 and K12 (stall); and the counts of summarize."""
     unsafe = {"plan_options": {**_BLIND, "raise_on_failure": False}, "replan": False}
     runs = [
         run_one("no_disturbance", "pure_pursuit", 0, extra={**unsafe, "duration": 40.0}),
@@ -281,6 +281,7 @@ def test_each_failure_cause_is_produced_on_purpose_and_recorded_as_such():
             extra={
                 "recovery": False,
                 "escape": False,
+                "pivot": False,
                 "controller_params": tuned_gains("stanley"),
             },
         ),

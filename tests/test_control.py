@@ -213,3 +213,24 @@ def test_k11_fades_the_steering_of_a_rover_stuck_steering_and_gives_it_back_once
     controller.escape = None  # off: always the torques it was given
     controller._effort, controller.slow_time = 0.6, 10.0
     assert controller.escaped(wanted, _at((0, 0), 0.0, speed=0.0)) is wanted
+
+
+def test_k12_lets_allocation_counter_drive_the_wheels_only_near_rest():
+    """K12 against its closed form: a pure yaw demand far beyond the motors at wheel speed
+    0 (no back EMF) is allocated as u2 = T_s (1 + max(0, 1 - |v| / 0.2)), u1 = 0: both
+    wheels at full torque in opposite directions at rest, one stall torque of differential
+    (one wheel forward, the other at none) from 0.2 m/s on, and always with K12 off."""
+    from terramj.control.base import PIVOT_SPEED
+
+    controller = make("kanayama")
+    ts = controller.rover.motor_stall_torque
+    wanted = np.array([-5.0 * ts, 5.0 * ts])
+    for speed in (0.0, 0.05, 0.1, 0.15, 0.2, 0.5, -0.1):
+        t = controller.allocate(wanted, _at((0, 0), 0.0, speed=speed))  # wheels at rest
+        share = max(0.0, 1.0 - abs(speed) / PIVOT_SPEED)
+        assert t[1] - t[0] == pytest.approx(ts * (1.0 + share), abs=1e-12)
+        assert t[0] + t[1] == pytest.approx(0.0, abs=1e-12)
+    assert PIVOT_SPEED == 0.2
+    controller.pivot_speed = None  # off: one stall torque of differential at rest too
+    t = controller.allocate(wanted, _at((0, 0), 0.0, speed=0.0))
+    assert t[1] - t[0] == pytest.approx(ts, abs=1e-12)

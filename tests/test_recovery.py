@@ -50,9 +50,9 @@ def test_the_standstill_the_150_N_push_makes_is_recovered_and_the_goal_reached()
     """Stanley on seed 0 of `reference`: the push carries the rover 0.6 m off its path, the
     yaw demand spins one wheel at slip 1 and holds the other (docs/benchmark.md). Without
     R5 it stands there to the give-up time; with it, it backs off, re-plans and arrives
-    (K11 off: it frees this standstill before R5 is needed)."""
+    (K11 and K12 off: they free this standstill before R5 is needed)."""
     config = CONDITIONS["reference"].config(
-        "stanley", 0, controller_params=tuned_gains("stanley") or {}, escape=False
+        "stanley", 0, controller_params=tuned_gains("stanley") or {}, escape=False, pivot=False
     )
     stuck = run_experiment(config, recovery=False).metrics
     assert stuck["failure"] == "stall" and stuck["final_distance_m"] > 100
@@ -67,12 +67,33 @@ def test_k11_frees_the_steering_standstill_before_r5_is_needed():
     """eismc_rbf on seed 1 of `reference` (tuned): without R5 and K11 the push carries the
     rover off its path and the yaw demand digs the wheel that should turn it in (a stall,
     as the benchmark recorded before K11); with K11 it reaches the goal, without R5's
-    help: no recovery was started (docs/model.md K11)."""
+    help: no recovery was started (docs/model.md K11). K12 off (its pivot frees this one
+    too)."""
     config = CONDITIONS["reference"].config(
-        "eismc_rbf", 1, controller_params=tuned_gains("eismc_rbf") or {}
+        "eismc_rbf", 1, controller_params=tuned_gains("eismc_rbf") or {}, pivot=False
     )
     stuck = run_experiment(config, recovery=False, escape=False).metrics
     assert stuck["failure"] == "stall" and stuck["final_distance_m"] > 50
+    freed = run_experiment(config).metrics
+    assert freed["failure"] is None and freed["collisions"] == 0
+    assert freed["recoveries"] == 0
+
+
+@pytest.mark.slow
+def test_k12_turns_the_rover_at_rest_out_of_the_unmapped_patch():
+    """eismc_rbf on seed 3 of `soil_mismatch_patchy` (tuned): the rover stops at the edge of
+    the first unmapped loose patch with its right wheel in it, the outer loop asking it to
+    turn on the spot (yaw rate at its limit, little speed). Without K12 the allocation gives
+    the right wheel all the steering torque, which spins at slip 1, and the left none: it
+    stands there through five recoveries and runs out of time (the benchmark before K12).
+    With K12 the left wheel is driven backwards in the firm soil: the rover turns on the
+    spot and arrives without a recovery (docs/model.md K12)."""
+    config = CONDITIONS["soil_mismatch_patchy"].config(
+        "eismc_rbf", 3, controller_params=tuned_gains("eismc_rbf") or {}
+    )
+    stuck = run_experiment(config, pivot=False).metrics
+    assert not stuck["reached_goal"] and stuck["recoveries"] == 5
+    assert stuck["final_distance_m"] > 20
     freed = run_experiment(config).metrics
     assert freed["failure"] is None and freed["collisions"] == 0
     assert freed["recoveries"] == 0
