@@ -231,8 +231,9 @@ class Controller:
 
     def pivot_share(self, m: Measurement) -> float:
         """K12: how far allocation may counter-drive the wheels for steering, 0 (not at all)
-        at ``pivot_speed`` m/s forward or faster (or with ``pivot_speed`` None), rising
-        linearly to 1 (a pivot: the wheels at full torque in opposite directions) at rest."""
+        at |v_x| >= ``pivot_speed`` m/s, forward or backward (or with ``pivot_speed`` None),
+        rising linearly to 1 (a pivot: the wheels at full torque in opposite directions) at
+        rest."""
         if self.pivot_speed is None:
             return 0.0
         return min(max(1.0 - abs(float(m.velocity[0])) / self.pivot_speed, 0.0), 1.0)
