@@ -231,6 +231,10 @@ def test_k12_lets_allocation_counter_drive_the_wheels_only_near_rest():
         assert t[1] - t[0] == pytest.approx(ts * (1.0 + share), abs=1e-12)
         assert t[0] + t[1] == pytest.approx(0.0, abs=1e-12)
     assert PIVOT_SPEED == 0.2
+    controller.pivot_clear = False  # the loop's clearance check says no: no pivot share
+    t = controller.allocate(wanted, _at((0, 0), 0.0, speed=0.0))
+    assert t[1] - t[0] == pytest.approx(ts, abs=1e-12)
+    controller.pivot_clear = True
     controller.pivot_speed = None  # off: one stall torque of differential at rest too
     t = controller.allocate(wanted, _at((0, 0), 0.0, speed=0.0))
     assert t[1] - t[0] == pytest.approx(ts, abs=1e-12)

@@ -97,3 +97,35 @@ def test_k12_turns_the_rover_at_rest_out_of_the_unmapped_patch():
     freed = run_experiment(config).metrics
     assert freed["failure"] is None and freed["collisions"] == 0
     assert freed["recoveries"] == 0
+
+
+def test_a_pivot_keeps_its_clearance():
+    """K12's clearance check against a second method: the footprint circle about the C.G.
+    turned about the rear axle's midpoint through every angle (sampled every 0.05 deg),
+    its least distance to the obstacle surfaces, at rest and beside moving obstacles; the
+    check lets a pivot start only where no angle of the turn touches."""
+    from types import SimpleNamespace
+
+    from terramj.experiment.recovery import pivot_allowed, pivot_clearance
+    from terramj.vehicle.rover import ROVER
+    from terramj.world.obstacles import Obstacle, World
+
+    cg, heading = np.array([20.0, 30.0]), 0.7
+    axle = StallMonitor.behind(cg, heading, ROVER.rear_axle)
+    turns = np.radians(np.arange(-180.0, 180.0, 0.05))
+    rot = np.stack([np.cos(turns), -np.sin(turns), np.sin(turns), np.cos(turns)], -1)
+    swept = axle + (rot.reshape(-1, 2, 2) @ (cg - axle))  # the C.G. over the whole turn
+    verdicts = set()
+    for bearing in (0.0, 1.2, 2.5, -2.0):
+        for gap in (1.5, 1.35, 1.25, 1.0, 0.7):
+            centre = cg + (gap + 0.4) * np.array([np.cos(bearing), np.sin(bearing)])
+            world = World(obstacles=(Obstacle(tuple(centre - (0.3, 0.0)), 0.4, (0.15, 0.0)),))
+            t = 2.0  # the obstacle has moved 0.3 m: the check reads the surfaces at t
+            second = float(world.clearance(swept, t).min()) - ROVER.footprint_radius
+            assert pivot_clearance(world, cg, heading, t) == pytest.approx(second, abs=1e-6)
+            m = SimpleNamespace(position=cg, heading=heading, velocity=(0.05, 0.0), t=t)
+            assert pivot_allowed(world, m, 0.2) == (second >= 0.0)
+            verdicts.add(second >= 0.0)
+            fast = SimpleNamespace(position=cg, heading=heading, velocity=(0.25, 0.0), t=t)
+            assert pivot_allowed(world, fast, 0.2)  # no pivot share at 0.2 m/s and faster
+    assert verdicts == {True, False}  # the placements test both answers

@@ -126,6 +126,7 @@ class Controller:
         self.max_error = float(max_error)
         self.escape = ESCAPE  # K11: progress before heading when stuck steering (None: off)
         self.pivot_speed = PIVOT_SPEED  # K12: counter-driving for steering below it (None: off)
+        self.pivot_clear = True  # K12's clearance check: the loop sets it each control step
         self.saturated = False  # the last command was cut by the motor or slip limits
         self.derivative_filter = float(derivative_filter)  # s, time constant of y_d'
         self.reference = None
@@ -233,8 +234,9 @@ class Controller:
         """K12: how far allocation may counter-drive the wheels for steering, 0 (not at all)
         at |v_x| >= ``pivot_speed`` m/s, forward or backward (or with ``pivot_speed`` None),
         rising linearly to 1 (a pivot: the wheels at full torque in opposite directions) at
-        rest."""
-        if self.pivot_speed is None:
+        rest; 0 while ``pivot_clear`` is False (the loop's clearance check: a turn on the spot
+        would sweep the footprint onto an obstacle)."""
+        if self.pivot_speed is None or not self.pivot_clear:
             return 0.0
         return min(max(1.0 - abs(float(m.velocity[0])) / self.pivot_speed, 0.0), 1.0)
 

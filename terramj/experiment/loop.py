@@ -33,7 +33,7 @@ from terramj.control import make
 from terramj.experiment.config import ExperimentConfig, ExperimentResult
 from terramj.experiment.metrics import metrics
 from terramj.experiment.recorder import Recorder
-from terramj.experiment.recovery import StallMonitor
+from terramj.experiment.recovery import StallMonitor, pivot_allowed
 from terramj.experiment.schedule import CLEARANCE, Schedule
 from terramj.physics.soil import SoilMap
 from terramj.physics.soil import get as get_soil
@@ -334,6 +334,8 @@ def run_experiment(
                 controller.reference = schedule.reference
         if schedule.follow(m, here):
             controller.reference = schedule.reference
+        if controller.pivot_speed is not None:  # K12's clearance check
+            controller.pivot_clear = pivot_allowed(world, m, controller.pivot_speed)
         tic = time.perf_counter()
         backing, backed = monitor.command() if monitor is not None else (None, False)
         action = controller(m) if backing is None else backing  # R5: backing off

@@ -24,7 +24,9 @@ import math
 
 import numpy as np
 
-__all__ = ["StallMonitor", "RecoveryOptions"]
+from terramj.vehicle.rover import ROVER
+
+__all__ = ["StallMonitor", "RecoveryOptions", "pivot_clearance", "pivot_allowed"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,3 +92,26 @@ class StallMonitor:
         return np.asarray(position[:2]) - distance * np.array(
             [math.cos(heading), math.sin(heading)]
         )
+
+
+def pivot_clearance(world, position, heading: float, t: float) -> float:
+    """K12's clearance check (docs/model.md K12), m: how far the footprint swept by a turn on
+    the spot stays off the nearest obstacle surface at time t. The rover turns about the
+    midpoint of its driven rear axle, ``ROVER.rear_axle`` behind the C.G. at ``position``
+    facing ``heading``: over every angle of the turn its footprint circle
+    (``ROVER.footprint_radius`` about the C.G.) stays inside the circle of radius
+    footprint + rear_axle about that point, and touches its edge at some angle, so this is
+    that point's distance to the surfaces less that radius (< 0: some angle of the turn
+    touches an obstacle)."""
+    axle = StallMonitor.behind(position, heading, ROVER.rear_axle)
+    return float(world.clearance(axle, t)) - (ROVER.footprint_radius + ROVER.rear_axle)
+
+
+def pivot_allowed(world, m, pivot_speed: float) -> bool:
+    """K12's check of a control step: counter-driving the wheels may start or go on (the
+    controller's ``pivot_clear``) when the rover moves at ``pivot_speed`` or faster (K12
+    gives no pivot share then) or the turn's swept footprint keeps off every obstacle
+    (:func:`pivot_clearance` >= 0 at the measured C.G., heading and time)."""
+    if abs(float(m.velocity[0])) >= pivot_speed:
+        return True
+    return pivot_clearance(world, m.position, m.heading, m.t) >= 0.0
