@@ -14,6 +14,8 @@ stall. On a stall the loop
      and adaptive weights reset (they wound up during the standstill).
 
 At most ``limit`` recoveries a run; each is counted in ``metrics.json`` (``recoveries``).
+K12's turn on the spot (the allocation's counter-driving near rest) has its clearance check
+here too (:func:`pivot_clearance`, :func:`pivot_allowed`): the loop asks it every control step.
 """
 
 from __future__ import annotations
