@@ -28,13 +28,14 @@ F_hat = m a_meas - sum_i R(delta_i) f_i, in the body frame, low-pass filtered (0
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from terramj.physics.soil import PARAM_FIELDS, Soil
 from terramj.physics.terramechanics import DEFAULT_POINTS, forces_into, gauss_legendre
 from terramj.util.small import clip
 from terramj.vehicle.rover import GRAVITY, ROVER, RoverParams
-from terramj.vehicle.sensing import wheel_kinematics
+from terramj.vehicle.sensing import np_maximum, np_minimum, wheel_kinematics
 
 __all__ = ["SoilEstimator", "DisturbanceEstimator", "wheel_loads", "CG_HEIGHT"]
 
@@ -46,29 +47,37 @@ CG_HEIGHT = (
 def wheel_loads(m, rover: RoverParams = ROVER) -> np.ndarray:
     """Quasi-static wheel loads (N) with longitudinal and lateral load transfer."""
     front, rear = rover.static_wheel_load
-    wheelbase = rover.front_axle + rover.rear_axle
-    weight = rover.mass * GRAVITY
-    dx = rover.mass * m.acceleration[0] * CG_HEIGHT / wheelbase / 2  # per wheel
-    dy_front = (
-        rover.mass
-        * m.acceleration[1]
-        * CG_HEIGHT
-        / (2 * rover.half_track)
-        * rover.rear_axle
-        / wheelbase
+    out = np.empty(4)
+    _loads_into(
+        out,
+        m.acceleration[0],
+        m.acceleration[1],
+        rover.mass,
+        rover.front_axle + rover.rear_axle,
+        rover.half_track,
+        rover.front_axle,
+        rover.rear_axle,
+        front,
+        rear,
+        rover.mass * GRAVITY,
     )
-    dy_rear = (
-        rover.mass
-        * m.acceleration[1]
-        * CG_HEIGHT
-        / (2 * rover.half_track)
-        * rover.front_axle
-        / wheelbase
-    )
-    loads = np.array(
-        [rear + dx - dy_rear, rear + dx + dy_rear, front - dx - dy_front, front - dx + dy_front]
-    )
-    return np.maximum(loads, 0.05 * weight / 4)  # np.clip's lower bound
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _loads_into(
+    out, ax, ay, mass, wheelbase, half_track, front_axle, rear_axle, front, rear, weight
+):
+    dx = mass * ax * CG_HEIGHT / wheelbase / 2  # per wheel
+    dy_front = mass * ay * CG_HEIGHT / (2 * half_track) * rear_axle / wheelbase
+    dy_rear = mass * ay * CG_HEIGHT / (2 * half_track) * front_axle / wheelbase
+    out[0] = rear + dx - dy_rear
+    out[1] = rear + dx + dy_rear
+    out[2] = front - dx - dy_front
+    out[3] = front - dx + dy_front
+    floor = 0.05 * weight / 4
+    for i in range(4):
+        out[i] = np_maximum(out[i], floor)
 
 
 _N, _C = PARAM_FIELDS.index("n"), PARAM_FIELDS.index("c")
@@ -173,25 +182,101 @@ class SoilEstimator:
         torque_meas = direction[:2] * (
             rover.gear_ratio * m.motor_torque - rover.wheel_inertia * self._accel
         )
-        # the residuals at theta and at its two finite-difference steps, in one evaluation
-        steps = self._steps
-        thetas = self.theta + self._offsets
-        f = self._model.forces(thetas, h, slip, 0.0)
-        r = (f[:, :, 2] - loads) / loads
+        # the residuals at theta and at its two finite-difference steps, in one evaluation,
+        # and the filter's step: one compiled call
+        model = self._model
+        self.theta, self.P = _filter_step(
+            self.theta,
+            self.P,
+            self.Q,
+            self._offsets,
+            self._steps,
+            h,
+            slip,
+            loads,
+            torque_meas,
+            bool(use_torque),
+            self._Rm[bool(use_torque)],
+            self.torque_scale,
+            model.rows,
+            model.out,
+            model.x,
+            model.w,
+            model.radius,
+            model.width,
+        )
+
+
+@numba.njit(cache=True, nogil=True)
+def _filter_step(
+    theta,
+    P,
+    Q,
+    offsets,
+    steps,
+    h,
+    slip,
+    loads,
+    torque_meas,
+    use_torque,
+    Rm,
+    scale,
+    rows,
+    out,
+    x,
+    w,
+    radius,
+    width,
+):
+    """X1's damped Gauss-Newton step of (theta, P): the residuals of the vertical balance (and
+    the axle torques, ``use_torque``) at theta and at its two finite-difference steps (the
+    wheel kernel on the 3 x 4 wheels), their Jacobian, the gain and the update. numpy's
+    expressions of the same shapes (their matrix products and solve call the same BLAS and
+    LAPACK routines), so the same bits."""
+    thetas = theta + offsets
+    k, wheels = thetas.shape[0], h.shape[0]
+    for v in range(k):
+        for i in range(wheels):
+            rows[v * wheels + i, _N] = thetas[v, 0]
+            rows[v * wheels + i, _C] = np_maximum(thetas[v, 1], 0.0)
+    n = k * wheels
+    sinkage, slips, angles = np.empty(n), np.empty(n), np.zeros(n)
+    for v in range(k):
+        sinkage[v * wheels : (v + 1) * wheels] = h
+        slips[v * wheels : (v + 1) * wheels] = slip
+    forces_into(out, sinkage, slips, angles, rows, radius, width, x, w)
+    f = out.reshape(k, wheels, 4)
+    cols = wheels + (2 if use_torque else 0)
+    r = np.empty((k, cols))
+    for v in range(k):
+        for i in range(wheels):
+            r[v, i] = (f[v, i, 2] - loads[i]) / loads[i]
         if use_torque:
-            r = np.concatenate((r, (f[:, :2, 3] - torque_meas) / self.torque_scale), axis=1)
-        r0 = r[0]
-        J = ((r[1:] - r0) / steps[:, None]).T
-        Rm = self._Rm[bool(use_torque)]
-        P = self.P + self.Q
-        S = J @ P @ J.T + Rm
-        K = P @ J.T @ np.linalg.solve(S, self._eye[len(r0)])
-        delta = -K @ r0
-        delta[0] = min(max(float(delta[0]), -0.1), 0.1)
-        self.theta = self.theta + delta
-        self.theta[0] = min(max(float(self.theta[0]), 0.2), 3.0)
-        self.theta[1] = min(max(float(self.theta[1]), 0.0), 2e4)
-        self.P = (self._eye[2] - K @ J) @ P
+            for j in range(2):
+                r[v, wheels + j] = (f[v, j, 3] - torque_meas[j]) / scale
+    r0 = r[0]
+    J = ((r[1:] - r0) / steps.reshape(-1, 1)).T
+    P = P + Q
+    S = J @ P @ J.T + Rm
+    K = P @ J.T @ np.linalg.solve(S, np.eye(cols))
+    delta = -K @ r0
+    delta[0] = _python_min(_python_max(delta[0], -0.1), 0.1)
+    theta = theta + delta
+    theta[0] = _python_min(_python_max(theta[0], 0.2), 3.0)
+    theta[1] = _python_min(_python_max(theta[1], 0.0), 2e4)
+    return theta, (np.eye(2) - K @ J) @ P
+
+
+@numba.njit(inline="always")
+def _python_max(a, b):
+    """Python's ``max(a, b)`` of two floats: a unless b > a."""
+    return b if b > a else a
+
+
+@numba.njit(inline="always")
+def _python_min(a, b):
+    """Python's ``min(a, b)`` of two floats: a unless b < a."""
+    return b if b < a else a
 
 
 class DisturbanceEstimator:
@@ -216,11 +301,63 @@ class DisturbanceEstimator:
         if seen is not m or self.soil.rover is not rover:
             kinematics = wheel_kinematics(m, rover)
         slip, alpha, steer, direction = kinematics
-        theta = (self.soil.n, self.soil.c)
-        f = self._model.forces(theta, h, slip, clip(alpha, -1.5, 1.5))[0]
-        fx, fy = direction * f[:, 0], f[:, 1]
-        c, s = np.cos(steer), np.sin(steer)
-        total = np.array([np.sum(c * fx - s * fy), np.sum(s * fx + c * fy)])
-        raw = rover.mass * np.asarray(m.acceleration) - total
-        self.force += self.alpha * (raw - self.force)
+        model = self._model
+        _disturbance_step(
+            self.force,
+            self.alpha,
+            self.soil.theta,
+            h,
+            slip,
+            alpha,
+            steer,
+            direction,
+            rover.mass,
+            np.asarray(m.acceleration, dtype=np.float64),
+            model.rows,
+            model.out,
+            model.x,
+            model.w,
+            model.radius,
+            model.width,
+        )
         return self.force.copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def _disturbance_step(
+    force,
+    gain,
+    theta,
+    h,
+    slip,
+    alpha,
+    steer,
+    direction,
+    mass,
+    accel,
+    rows,
+    out,
+    x,
+    w,
+    radius,
+    width,
+):
+    """X3's filtered force (in place): the soil forces of each wheel at theta = (n, c),
+    turned by its steering angle and summed, subtracted from m a_meas."""
+    wheels = h.shape[0]
+    for i in range(wheels):
+        rows[i, _N] = theta[0]
+        rows[i, _C] = np_maximum(theta[1], 0.0)
+    angles = np.empty(wheels)
+    for i in range(wheels):
+        angles[i] = np_minimum(np_maximum(alpha[i], -1.5), 1.5)
+    forces_into(out, h, slip, angles, rows, radius, width, x, w)
+    along = 0.0  # numpy's sum of four: in order, from 0.0
+    across = 0.0
+    for i in range(wheels):
+        fx, fy = direction[i] * out[i, 0], out[i, 1]
+        c, s = np.cos(steer[i]), np.sin(steer[i])
+        along += c * fx - s * fy
+        across += s * fx + c * fy
+    force[0] += gain * (mass * accel[0] - along - force[0])
+    force[1] += gain * (mass * accel[1] - across - force[1])

@@ -13,10 +13,10 @@ import dataclasses
 import functools
 import math
 
+import numba
 import numpy as np
 
 from terramj.physics.stresses import slip_terms
-from terramj.util.small import clip
 from terramj.vehicle.rover import ROVER, RoverParams
 
 __all__ = ["Measurement", "measure", "wheel_kinematics", "wheel_centre_velocity"]
@@ -24,7 +24,6 @@ __all__ = ["Measurement", "measure", "wheel_kinematics", "wheel_centre_velocity"
 #: Below this speed (m/s) the slip estimated from encoders and velocity is regularized
 #: (linear in the slip velocity), as a sensor-side estimate must be at rest.
 DEFAULT_SLIP_SPEED = 0.1
-_FIXED = np.zeros(2)
 
 
 def measure(physics) -> Measurement:
@@ -91,19 +90,58 @@ def wheel_centre_velocity(m, rover: RoverParams) -> np.ndarray:
 def wheel_kinematics(m, rover: RoverParams = ROVER, v0: float = DEFAULT_SLIP_SPEED):
     """Slip (E6, the coupling's law: ``terramechanics.slip_terms``, its reference speed
     floored at ``v0`` m/s, as a sensor-side estimate without memory must be at rest) and slip
-    angle (E5) of each wheel.
+    angle (E5) of each wheel: (slip, alpha, steer, direction), four wheels each.
 
     Wheel-centre velocity = body velocity + r x position, in each wheel's own frame (casters
-    turned by their steering angle); rim speed R omega from the wheel encoders.
+    turned by their steering angle); rim speed R omega from the wheel encoders. One compiled
+    call (:func:`kinematics_into`): numpy's operations on the four wheels, the same bits.
     """
-    v = wheel_centre_velocity(m, rover)
-    steer = np.concatenate((_FIXED, m.steer))  # the driven wheels do not steer
-    c, s = np.cos(steer), np.sin(steer)
-    v_long = c * v[0] + s * v[1]
-    v_lat = -s * v[0] + c * v[1]
-    rim = rover.wheel_radius * m.wheel_speed
-    direction = np.where(rim + v_long >= 0, 1.0, -1.0)
-    slip_velocity, reference_speed = slip_terms(rim, v_long)
-    slip = clip(direction * slip_velocity / np.maximum(reference_speed, v0), -1.0, 1 - 1e-9)
-    alpha = np.arctan2(v_lat, np.maximum(np.abs(v_long), v0))
-    return slip, alpha, steer, direction
+    out = np.empty((4, 4))
+    kinematics_into(
+        out,
+        m.velocity[0],
+        m.velocity[1],
+        m.yaw_rate,
+        np.asarray(m.wheel_speed, dtype=np.float64),
+        np.asarray(m.steer, dtype=np.float64),
+        _wheel_positions(rover),
+        rover.wheel_radius,
+        v0,
+    )
+    return out[0], out[1], out[2], out[3]
+
+
+@numba.njit(inline="always")
+def np_maximum(a, b):
+    """``np.maximum`` of two floats: a where a >= b or a is nan, else b (so -0.0 vs 0.0 and
+    nan come out as numpy's do)."""
+    return a if (a >= b or a != a) else b
+
+
+@numba.njit(inline="always")
+def np_minimum(a, b):
+    """``np.minimum`` of two floats: a where a <= b or a is nan, else b."""
+    return a if (a <= b or a != a) else b
+
+
+@numba.njit(cache=True, nogil=True)
+def kinematics_into(out, vx, vy, r, wheel_speed, steer, positions, radius, v0):
+    """``out`` (4, 4) = (slip, alpha, steer, direction) of each wheel (rear_l, rear_r,
+    front_l, front_r) from the body velocity (vx, vy) m/s, yaw rate r rad/s, spin rates
+    (rad/s), the casters' steering angles (2,) and the wheel centres (4, 2) m: the
+    operations of numpy's four-wheel expressions, one wheel at a time."""
+    for i in range(4):
+        u = vx - r * positions[i, 1]  # wheel-centre velocity, body frame
+        v = vy + r * positions[i, 0]
+        st = 0.0 if i < 2 else steer[i - 2]  # the driven wheels do not steer
+        c, s = np.cos(st), np.sin(st)
+        v_long = c * u + s * v
+        v_lat = -s * u + c * v
+        rim = radius * wheel_speed[i]
+        direction = 1.0 if rim + v_long >= 0 else -1.0
+        slip_velocity, reference_speed = slip_terms(rim, v_long)
+        ratio = direction * slip_velocity / np_maximum(reference_speed, v0)
+        out[0, i] = np_minimum(np_maximum(ratio, -1.0), 1 - 1e-9)
+        out[1, i] = np.arctan2(v_lat, np_maximum(np.abs(v_long), v0))
+        out[2, i] = st
+        out[3, i] = direction
