@@ -98,10 +98,20 @@ def _numpy_kinematics(m, rover=ROVER, v0=0.1):
 
 def _numpy_filter_step(est, h, slip, loads, torque_meas, use_torque):
     """X1's step as numpy expressions (as it was written): (theta, P) after it."""
-    from terramj.vehicle.estimation import _WheelModel
+    from terramj.physics.soil import PARAM_FIELDS
+    from terramj.physics.terramechanics import DEFAULT_POINTS, forces_into, gauss_legendre
 
-    model = _WheelModel(est.prior, est.rover, variants=3)
-    f = model.forces(est.theta + est._offsets, h, slip, 0.0)
+    thetas = est.theta + est._offsets
+    rows = np.repeat(est.prior.params(), 12, axis=0).reshape(3, 4, -1)
+    rows[:, :, PARAM_FIELDS.index("n")] = thetas[:, :1]
+    rows[:, :, PARAM_FIELDS.index("c")] = np.maximum(thetas[:, 1:], 0.0)
+    inputs = np.empty((3, 3, 4))
+    inputs[0], inputs[1], inputs[2] = h, slip, 0.0
+    out = np.empty((12, 4))
+    wheel = est.rover.wheel
+    x, w = gauss_legendre(DEFAULT_POINTS)
+    forces_into(out, *inputs.reshape(3, -1), rows.reshape(12, -1), wheel.radius, wheel.width, x, w)
+    f = out.reshape(3, 4, 4)
     r = (f[:, :, 2] - loads) / loads
     if use_torque:
         r = np.concatenate((r, (f[:, :2, 3] - torque_meas) / est.torque_scale), axis=1)

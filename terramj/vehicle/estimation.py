@@ -84,39 +84,16 @@ _N, _C = PARAM_FIELDS.index("n"), PARAM_FIELDS.index("c")
 
 
 class _WheelModel:
-    """``wheel_forces`` of the prior soil at several (n, c) in one kernel call: the estimators'
-    per-step evaluations (the same kernel and quadrature, without the per-call validation:
+    """The buffers of the estimators' wheel-kernel calls: the prior soil's rows (n and c
+    written per call), the forces out, the quadrature and the wheel (``forces_into``, the
+    same kernel and quadrature as ``wheel_forces`` without its per-call validation:
     sinkage, slip and slip angle come clipped to the model's range)."""
 
     def __init__(self, prior: Soil, rover: RoverParams, variants: int, wheels: int = 4):
         self.rows = np.repeat(prior.params(), variants * wheels, axis=0)
         self.out = np.empty((variants * wheels, 4))
-        self.inputs = np.empty((3, variants, wheels))  # sinkage, slip, slip angle per variant
         self.x, self.w = gauss_legendre(DEFAULT_POINTS)
-        self.variants, self.wheels = variants, wheels
         self.radius, self.width = rover.wheel.radius, rover.wheel.width
-
-    def forces(self, thetas, sinkage, slip, slip_angle) -> np.ndarray:
-        """(variants, wheels, 4) of (fx, fy, fz, torque) for each theta = (n, c) row."""
-        k, w = self.variants, self.wheels
-        thetas = np.asarray(thetas, dtype=np.float64).reshape(k, 2)
-        rows = self.rows.reshape(k, w, -1)
-        rows[:, :, _N] = thetas[:, :1]
-        rows[:, :, _C] = np.maximum(thetas[:, 1:], 0.0)
-        inputs = self.inputs
-        inputs[0], inputs[1], inputs[2] = sinkage, slip, slip_angle
-        forces_into(
-            self.out,
-            inputs[0].reshape(-1),
-            inputs[1].reshape(-1),
-            inputs[2].reshape(-1),
-            self.rows,
-            self.radius,
-            self.width,
-            self.x,
-            self.w,
-        )
-        return self.out.reshape(k, self.wheels, 4)
 
 
 class SoilEstimator:
