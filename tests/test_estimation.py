@@ -187,3 +187,18 @@ def test_compiled_filter_step_gives_numpy_s_bits(use_torque):
         assert _same_bits(got[0], want[0]) and _same_bits(got[1], want[1])
         est.theta, est.P = got
     assert est.theta[0] != 0.8  # the filter moved: the comparison covered real steps
+
+
+def test_numpy_s_choices_on_floats_in_compiled_code():
+    """``util.small.np_maximum``/``np_minimum`` (called from compiled kernels) choose as
+    numpy's ufuncs do on ties of signed zeros, nan and ordinary values."""
+    import numba
+
+    from terramj.util.small import np_maximum, np_minimum
+
+    both = numba.njit(lambda a, b: (np_maximum(a, b), np_minimum(a, b)))
+    values = (-0.0, 0.0, 1.0, -2.5, np.inf, -np.inf, np.nan)
+    for a in values:
+        for b in values:
+            got = both(a, b)
+            assert _same_bits(got[0], np.maximum(a, b)) and _same_bits(got[1], np.minimum(a, b))

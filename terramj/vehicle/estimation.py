@@ -33,9 +33,9 @@ import numpy as np
 
 from terramj.physics.soil import PARAM_FIELDS, Soil
 from terramj.physics.terramechanics import DEFAULT_POINTS, forces_into, gauss_legendre
-from terramj.util.small import clip
+from terramj.util.small import clip, np_maximum, np_minimum
 from terramj.vehicle.rover import GRAVITY, ROVER, RoverParams
-from terramj.vehicle.sensing import np_maximum, np_minimum, wheel_kinematics
+from terramj.vehicle.sensing import wheel_kinematics
 
 __all__ = ["SoilEstimator", "DisturbanceEstimator", "wheel_loads", "CG_HEIGHT"]
 

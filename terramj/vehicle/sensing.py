@@ -17,6 +17,7 @@ import numba
 import numpy as np
 
 from terramj.physics.stresses import slip_terms
+from terramj.util.small import np_maximum, np_minimum
 from terramj.vehicle.rover import ROVER, RoverParams
 
 __all__ = ["Measurement", "measure", "wheel_kinematics", "wheel_centre_velocity"]
@@ -109,19 +110,6 @@ def wheel_kinematics(m, rover: RoverParams = ROVER, v0: float = DEFAULT_SLIP_SPE
         v0,
     )
     return out[0], out[1], out[2], out[3]
-
-
-@numba.njit(inline="always")
-def np_maximum(a, b):
-    """``np.maximum`` of two floats: a where a >= b or a is nan, else b (so -0.0 vs 0.0 and
-    nan come out as numpy's do)."""
-    return a if (a >= b or a != a) else b
-
-
-@numba.njit(inline="always")
-def np_minimum(a, b):
-    """``np.minimum`` of two floats: a where a <= b or a is nan, else b."""
-    return a if (a <= b or a != a) else b
 
 
 @numba.njit(cache=True, nogil=True)
