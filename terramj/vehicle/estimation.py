@@ -94,6 +94,8 @@ class _WheelModel:
         self.out = np.empty((variants * wheels, 4))
         self.x, self.w = gauss_legendre(DEFAULT_POINTS)
         self.radius, self.width = rover.wheel.radius, rover.wheel.width
+        #: the kernel step's last arguments: rows, out, x, w, radius, width
+        self.buffers = (self.rows, self.out, self.x, self.w, self.radius, self.width)
 
 
 class SoilEstimator:
@@ -175,12 +177,7 @@ class SoilEstimator:
             bool(use_torque),
             self._Rm[bool(use_torque)],
             self.torque_scale,
-            model.rows,
-            model.out,
-            model.x,
-            model.w,
-            model.radius,
-            model.width,
+            *model.buffers,
         )
 
 
@@ -290,12 +287,7 @@ class DisturbanceEstimator:
             direction,
             rover.mass,
             np.asarray(m.acceleration, dtype=np.float64),
-            model.rows,
-            model.out,
-            model.x,
-            model.w,
-            model.radius,
-            model.width,
+            *model.buffers,
         )
         return self.force.copy()
 
