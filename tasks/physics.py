@@ -24,6 +24,7 @@ from terramj.tasks.constants import (
     TRACKING_SITE,
     WHEELS,
 )
+from terramj.vehicle import sensing
 from terramj.vehicle.rover import GRAVITY, ROVER
 from terramj.viz.rendering import backend_problem
 from terramj.world import obstacles as obstacles_lib
@@ -298,6 +299,28 @@ class Physics(mujoco.Physics):
     def wheel_slip(self) -> np.ndarray:
         """Slip of each wheel (the coupling's shear state), order of ``WHEELS``."""
         return self.coupling.state[:, SLIP_COLUMN].copy()
+
+    def readings(self) -> np.ndarray:
+        """The sensors' values now in one compiled call (``vehicle.sensing.read_into``: the
+        accessors below, the same values): (x, y), heading, body velocity, yaw rate, spin
+        rates, motor torques, IMU acceleration, caster angles."""
+        d, sensors = self.data.ptr, self._sensors
+        out = np.empty(sensing.READINGS)
+        sensing.read_into(
+            out,
+            d.xpos,
+            d.xmat,
+            d.qvel,
+            d.qpos,
+            d.sensordata,
+            d.actuator_force,
+            self._chassis,
+            sensors.spin,
+            sensors.steer,
+            sensors.imu.start,
+            _GRAVITY,
+        )
+        return out
 
     def chassis_position(self) -> np.ndarray:
         """The chassis's origin (its C.G.) in the world, m."""

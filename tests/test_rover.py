@@ -359,3 +359,33 @@ def test_bad_task_names():
     with pytest.raises(ValueError, match="seed_sand"):
         make_env(soil="quicksand")
     assert ("rover", "drive") in tasks.ALL_TASKS
+
+
+@pytest.mark.parametrize("task,seed", [("navigate_dynamic", 0), ("navigate_terrain", 1)])
+def test_one_call_readings_equal_the_accessors(task, seed):
+    """``measure`` reads the sensors in one compiled call (``Physics.readings``): every field
+    equals, to the last bit (the sign of zero included), what the Physics's accessors give
+    (the second method: numpy's expressions), along 200 steps of random driving on flat
+    ground and on a heightfield."""
+    from types import SimpleNamespace
+
+    from terramj.vehicle.sensing import measure
+
+    env = tasks.load("rover", task, task_kwargs={"random": seed})
+    env.reset()
+    physics = env.physics
+    assert physics.model.nu == 2  # the two motors: the readings hold two torques
+    names = (
+        "chassis_position heading body_velocity yaw_rate wheel_spin_rates motor_torques "
+        "wheel_sinkage imu_acceleration steer_angles"
+    ).split()
+    accessors = SimpleNamespace(data=physics.data, **{n: getattr(physics, n) for n in names})
+    rng = np.random.default_rng(seed)
+    for k in range(200):
+        env.step(rng.uniform(-1.0, 1.0, 2) if k % 50 > 10 else [0.9, 0.3])
+        one, each = measure(physics), measure(accessors)
+        for field in one.__dataclass_fields__:
+            a, b = np.asarray(getattr(one, field)), np.asarray(getattr(each, field))
+            assert a.shape == b.shape and np.array_equal(a, b), field
+            assert np.array_equal(np.signbit(a), np.signbit(b)), field
+    assert abs(one.velocity[0]) + abs(one.yaw_rate) > 0.01  # it moved: real readings

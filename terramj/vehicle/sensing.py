@@ -28,19 +28,63 @@ DEFAULT_SLIP_SPEED = 0.1
 
 
 def measure(physics) -> Measurement:
-    """What the sensors report now: the rover Physics's accessors (``terramj.tasks``)."""
+    """What the sensors report now: the rover Physics's accessors (``terramj.tasks``), read
+    in one compiled call where the Physics offers it (``readings``: the same values)."""
+    if not hasattr(physics, "readings"):
+        return Measurement(
+            t=float(physics.data.ptr.time),
+            position=physics.chassis_position()[:2],
+            heading=physics.heading(),
+            velocity=physics.body_velocity(),
+            yaw_rate=physics.yaw_rate(),
+            wheel_speed=physics.wheel_spin_rates(),
+            motor_torque=physics.motor_torques(),
+            sinkage=physics.wheel_sinkage(),
+            acceleration=physics.imu_acceleration(),
+            steer=physics.steer_angles(),
+        )
+    r = physics.readings()
     return Measurement(
         t=float(physics.data.ptr.time),
-        position=physics.chassis_position()[:2],
-        heading=physics.heading(),
-        velocity=physics.body_velocity(),
-        yaw_rate=physics.yaw_rate(),
-        wheel_speed=physics.wheel_spin_rates(),
-        motor_torque=physics.motor_torques(),
+        position=r[0:2].copy(),
+        heading=float(r[2]),
+        velocity=r[3:5].copy(),
+        yaw_rate=float(r[5]),
+        wheel_speed=r[6:10].copy(),
+        motor_torque=r[10:12].copy(),
         sinkage=physics.wheel_sinkage(),
-        acceleration=physics.imu_acceleration(),
-        steer=physics.steer_angles(),
+        acceleration=r[12:14].copy(),
+        steer=r[14:16].copy(),
     )
+
+
+#: The length of :func:`read_into`'s output.
+READINGS = 16
+
+
+@numba.njit(cache=True, nogil=True)
+def read_into(
+    out, xpos, xmat, qvel, qpos, sensordata, actuator_force, body, spin, steer, imu, gravity
+):
+    """``out`` (READINGS,) = the chassis's (x, y), heading, body velocity (2), yaw rate, the
+    spin rates (4), motor torques (2), IMU acceleration in the heading frame (2) and caster
+    angles (2), from MjData's arrays: the rover Physics's accessors' expressions (the chassis
+    frame's products as numpy's matmul computes them), the same bits."""
+    frame = xmat[body].reshape(3, 3)
+    out[0], out[1] = xpos[body, 0], xpos[body, 1]
+    heading = np.arctan2(frame[1, 0], frame[0, 0])
+    out[2] = heading
+    v = frame.T @ qvel[:3]
+    out[3], out[4] = v[0], v[1]
+    out[5] = (frame @ qvel[3:6])[2]
+    for i in range(4):
+        out[6 + i] = qvel[spin[i]]
+    out[10], out[11] = actuator_force[0], actuator_force[1]
+    a = frame @ sensordata[imu : imu + 3] + gravity
+    c, s = math.cos(heading), math.sin(heading)
+    out[12] = c * a[0] + s * a[1]
+    out[13] = -s * a[0] + c * a[1]
+    out[14], out[15] = qpos[steer[0]], qpos[steer[1]]
 
 
 @dataclasses.dataclass
