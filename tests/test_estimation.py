@@ -189,16 +189,18 @@ def test_compiled_filter_step_gives_numpy_s_bits(use_torque):
     assert est.theta[0] != 0.8  # the filter moved: the comparison covered real steps
 
 
-def test_numpy_s_choices_on_floats_in_compiled_code():
-    """``util.small.np_maximum``/``np_minimum`` (called from compiled kernels) choose as
-    numpy's ufuncs do on ties of signed zeros, nan and ordinary values."""
+def test_numpy_s_choices_on_floats_in_python_and_compiled_code():
+    """``util.small.maximum``/``minimum`` (the controllers' scalar arithmetic) and their
+    compiled forms ``np_maximum``/``np_minimum`` (the kernels') choose as numpy's ufuncs do
+    on ties of signed zeros, nan and ordinary values."""
     import numba
 
-    from terramj.util.small import np_maximum, np_minimum
+    from terramj.util.small import maximum, minimum, np_maximum, np_minimum
 
-    both = numba.njit(lambda a, b: (np_maximum(a, b), np_minimum(a, b)))
+    compiled = numba.njit(lambda a, b: (np_maximum(a, b), np_minimum(a, b)))
     values = (-0.0, 0.0, 1.0, -2.5, np.inf, -np.inf, np.nan)
     for a in values:
         for b in values:
-            got = both(a, b)
-            assert _same_bits(got[0], np.maximum(a, b)) and _same_bits(got[1], np.minimum(a, b))
+            want = np.maximum(a, b), np.minimum(a, b)
+            for got in (compiled(a, b), (maximum(a, b), minimum(a, b))):
+                assert _same_bits(got[0], want[0]) and _same_bits(got[1], want[1])

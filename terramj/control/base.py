@@ -28,10 +28,10 @@ import numpy as np
 
 from terramj.control.gains import Gain
 from terramj.planning.trajectory import Reference
-from terramj.util.small import clip
+from terramj.util.small import maximum, minimum
 from terramj.util.small import norm as vector_norm
 from terramj.vehicle.rover import ROVER, RoverParams
-from terramj.vehicle.sensing import Measurement, wheel_centre_velocity
+from terramj.vehicle.sensing import Measurement
 
 # Measurement (vehicle.sensing) and Reference (planning.trajectory) are re-exported: the
 # controller protocol is written in them
@@ -152,17 +152,13 @@ class Controller:
         rate = self._desired_derivative(desired)
         wanted = self.inner(m, desired, rate)
         torque = self.limit_slip(self.allocate(self.escaped(wanted, m), m), m)
-        self.saturated = bool((np.abs(torque - wanted) > 1e-9).any())
+        t0, t1 = float(torque[0]), float(torque[1])
+        self.saturated = abs(t0 - float(wanted[0])) > 1e-9 or abs(t1 - float(wanted[1])) > 1e-9
         rover = self.rover
-        action = np.array(
-            [
-                rover.motor_action(torque[0], m.wheel_speed[0]),
-                rover.motor_action(torque[1], m.wheel_speed[1]),
-            ]
-        )
-        action = clip(action, -1.0, 1.0)
-        self._effort = 0.5 * (abs(float(action[0])) + abs(float(action[1])))
-        return action
+        a0 = minimum(maximum(rover.motor_action(t0, float(m.wheel_speed[0])), -1.0), 1.0)
+        a1 = minimum(maximum(rover.motor_action(t1, float(m.wheel_speed[1])), -1.0), 1.0)
+        self._effort = 0.5 * (abs(a0) + abs(a1))
+        return np.array([a0, a1])
 
     def escaped(self, torque: np.ndarray, m: Measurement) -> np.ndarray:
         """K11, progress before heading: (T_l, T_r) with the steering part u2 = T_r - T_l
@@ -214,21 +210,37 @@ class Controller:
         holding torque and slows to s*; one below it may take more and spin up. Braking
         torque is not limited.
         """
-        cap, direction = self.traction_cap(m)
-        driving = torque * direction > 0
-        return np.where(driving, direction * np.minimum(np.abs(torque), cap), torque)
+        c0, c1, d0, d1 = self._traction_caps(m)
+        t0, t1 = float(torque[0]), float(torque[1])
+        return np.array(
+            [
+                d0 * minimum(abs(t0), c0) if t0 * d0 > 0 else t0,
+                d1 * minimum(abs(t1), c1) if t1 * d1 > 0 else t1,
+            ]
+        )
 
     def traction_cap(self, m: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """K1's cap on each driven wheel's driving torque (N m at the motor) and the wheel's
         travel direction (+1 forward, -1 backward), from the measurement."""
-        tc = self.traction
-        rover = self.rover
-        v = wheel_centre_velocity(m, rover)[0, :2]  # the driven wheels, forward
-        direction = np.where(m.wheel_speed[:2] >= 0.0, 1.0, -1.0)
-        speed = np.maximum(direction * v, tc.min_speed)
-        omega_star = speed / (rover.wheel_radius * (1.0 - tc.peak_slip))
-        cap = tc.hold_torque + tc.gain * (omega_star - direction * m.wheel_speed[:2])
-        return np.maximum(cap, 0.0) / rover.gear_ratio, direction
+        c0, c1, d0, d1 = self._traction_caps(m)
+        return np.array([c0, c1]), np.array([d0, d1])
+
+    def _traction_caps(self, m: Measurement) -> tuple[float, float, float, float]:
+        """:meth:`traction_cap`'s (cap_l, cap_r, direction_l, direction_r) as floats: the
+        two driven wheels' numpy expressions written out, the same operations."""
+        tc, rover = self.traction, self.rover
+        vx, r, e = float(m.velocity[0]), float(m.yaw_rate), rover.half_track
+        w0, w1 = float(m.wheel_speed[0]), float(m.wheel_speed[1])
+        v0, v1 = vx - r * e, vx + r * e  # the rear wheel centres' forward speed (r x p)
+        d0 = 1.0 if w0 >= 0.0 else -1.0
+        d1 = 1.0 if w1 >= 0.0 else -1.0
+        rim_star = rover.wheel_radius * (1.0 - tc.peak_slip)
+        omega0 = maximum(d0 * v0, tc.min_speed) / rim_star
+        omega1 = maximum(d1 * v1, tc.min_speed) / rim_star
+        cap0 = tc.hold_torque + tc.gain * (omega0 - d0 * w0)
+        cap1 = tc.hold_torque + tc.gain * (omega1 - d1 * w1)
+        gear = rover.gear_ratio
+        return maximum(cap0, 0.0) / gear, maximum(cap1, 0.0) / gear, d0, d1
 
     def pivot_share(self, m: Measurement) -> float:
         """K12: how far allocation may counter-drive the wheels for steering, 0 (not at all)
@@ -251,7 +263,9 @@ class Controller:
         the rover turns rather than speeds up.
         """
         rover = self.rover
-        lo, hi = rover.motor_torque_range(m.wheel_speed[:2])
+        left = rover.motor_torque_range(float(m.wheel_speed[0]))  # (lowest, highest)
+        right = rover.motor_torque_range(float(m.wheel_speed[1]))
+        lo, hi = (left[0], right[0]), (left[1], right[1])  # each bound for (T_l, T_r)
         u1, u2 = torque[0] + torque[1], torque[1] - torque[0]
         # T_l = (u1 - u2)/2 in [lo_l, hi_l], T_r = (u1 + u2)/2 in [lo_r, hi_r]
         cap = rover.motor_stall_torque * (1.0 + self.pivot_share(m))

@@ -10,7 +10,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["norm", "clip", "np_maximum", "np_minimum"]
+__all__ = ["norm", "clip", "maximum", "minimum", "np_maximum", "np_minimum"]
 
 
 def norm(v) -> float:
@@ -26,15 +26,18 @@ def clip(x: np.ndarray, lo, hi) -> np.ndarray:
     return np.minimum(np.maximum(x, lo), hi)
 
 
-@numba.njit(inline="always")
-def np_maximum(a, b):
+def maximum(a, b):
     """``np.maximum`` of two floats as numpy's ufunc chooses: nan if either is nan, the
     larger, and b on a tie (so ``np.maximum(-0.0, 0.0)`` is 0.0 and ``(0.0, -0.0)`` -0.0)."""
     return a if (a > b or a != a) else b
 
 
-@numba.njit(inline="always")
-def np_minimum(a, b):
+def minimum(a, b):
     """``np.minimum`` of two floats as numpy's ufunc chooses: nan if either is nan, the
     smaller, and b on a tie."""
     return a if (a < b or a != a) else b
+
+
+#: :func:`maximum` and :func:`minimum` for compiled kernels (inlined where called)
+np_maximum = numba.njit(inline="always")(maximum)
+np_minimum = numba.njit(inline="always")(minimum)
