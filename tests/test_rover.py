@@ -367,23 +367,31 @@ def test_one_call_readings_equal_the_accessors(task, seed):
     equals, to the last bit (the sign of zero included), what the Physics's accessors give
     (the second method: numpy's expressions), along 200 steps of random driving on flat
     ground and on a heightfield."""
-    from types import SimpleNamespace
-
-    from terramj.vehicle.sensing import measure
+    from terramj.vehicle.sensing import Measurement, measure
 
     env = tasks.load("rover", task, task_kwargs={"random": seed})
     env.reset()
     physics = env.physics
     assert physics.model.nu == 2  # the two motors: the readings hold two torques
-    names = (
-        "chassis_position heading body_velocity yaw_rate wheel_spin_rates motor_torques "
-        "wheel_sinkage imu_acceleration steer_angles"
-    ).split()
-    accessors = SimpleNamespace(data=physics.data, **{n: getattr(physics, n) for n in names})
+
+    def by_accessors():
+        return Measurement(
+            t=float(physics.data.ptr.time),
+            position=physics.chassis_position()[:2],
+            heading=physics.heading(),
+            velocity=physics.body_velocity(),
+            yaw_rate=physics.yaw_rate(),
+            wheel_speed=physics.wheel_spin_rates(),
+            motor_torque=physics.motor_torques(),
+            sinkage=physics.wheel_sinkage(),
+            acceleration=physics.imu_acceleration(),
+            steer=physics.steer_angles(),
+        )
+
     rng = np.random.default_rng(seed)
     for k in range(200):
         env.step(rng.uniform(-1.0, 1.0, 2) if k % 50 > 10 else [0.9, 0.3])
-        one, each = measure(physics), measure(accessors)
+        one, each = measure(physics), by_accessors()
         for field in one.__dataclass_fields__:
             a, b = np.asarray(getattr(one, field)), np.asarray(getattr(each, field))
             assert a.shape == b.shape and np.array_equal(a, b), field

@@ -132,7 +132,6 @@ class SoilEstimator:
             use: np.diag([self.R_load] * 4 + ([self.R_torque] * 2 if use else []))
             for use in (False, True)
         }
-        self._eye = {k: np.eye(k) for k in (2, 4, 6)}
         self.kinematics = (None, None)  # (measurement, wheel_kinematics of it): the last
 
     @property

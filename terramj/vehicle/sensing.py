@@ -28,21 +28,8 @@ DEFAULT_SLIP_SPEED = 0.1
 
 
 def measure(physics) -> Measurement:
-    """What the sensors report now: the rover Physics's accessors (``terramj.tasks``), read
-    in one compiled call where the Physics offers it (``readings``: the same values)."""
-    if not hasattr(physics, "readings"):
-        return Measurement(
-            t=float(physics.data.ptr.time),
-            position=physics.chassis_position()[:2],
-            heading=physics.heading(),
-            velocity=physics.body_velocity(),
-            yaw_rate=physics.yaw_rate(),
-            wheel_speed=physics.wheel_spin_rates(),
-            motor_torque=physics.motor_torques(),
-            sinkage=physics.wheel_sinkage(),
-            acceleration=physics.imu_acceleration(),
-            steer=physics.steer_angles(),
-        )
+    """What the sensors report now, read in one compiled call (the rover Physics's
+    ``readings``: the values of its accessors, ``terramj.tasks``)."""
     r = physics.readings()
     return Measurement(
         t=float(physics.data.ptr.time),
