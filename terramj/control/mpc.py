@@ -42,6 +42,7 @@ import scipy.sparse as sp
 
 from terramj.control.base import Controller
 from terramj.control.gains import Gain
+from terramj.util.small import unwrap
 from terramj.vehicle.sensing import wheel_centre_velocity
 
 __all__ = ["MPCFollower"]
@@ -152,8 +153,15 @@ class MPCFollower(Controller):
         self._dir_entries = np.array([x[0] for x in direction], dtype=np.int64)
         self._dir_wheel = np.array([x[1] for x in direction], dtype=np.int64)
         self._n_rows = n_rows
-        # fixed cost: diagonal state weights, input weight and the tridiagonal rate weight
+        # the bounds that never change: per step the motor lines +-Ts (the first step's are
+        # moved by the measured spin), the tractions' lower bound -inf
         Ts = self.rover.motor_stall_torque
+        self._lo, self._hi = np.zeros(n_rows), np.zeros(n_rows)
+        for k in range(N):
+            r0 = base + 5 * k
+            self._lo[r0 : r0 + 2], self._hi[r0 : r0 + 2] = -Ts, Ts
+            self._lo[r0 + 3 : r0 + 5] = -np.inf
+        # fixed cost: diagonal state weights, input weight and the tridiagonal rate weight
         w_state = np.tile([self.q_position, self.q_position, self.q_heading, self.q_speed, 0.0], N)
         Pz = sp.diags(w_state)
         du = sp.diags([1.0], [0], shape=(N, N)) - sp.diags([1.0], [-1], shape=(N, N))
@@ -295,7 +303,7 @@ class MPCFollower(Controller):
                     math.atan2(d[k, 1], d[k, 0]) - m.heading, 2 * math.pi
                 )
             psi_ref[k] = last
-        psi_ref = np.unwrap(psi_ref)
+        psi_ref = unwrap(psi_ref)
         v_ref = step_len[: N + 1] / h
         target = np.zeros((N, NZ))
         target[:, :2] = p_ref[1 : N + 1]
@@ -315,7 +323,7 @@ class MPCFollower(Controller):
                 zbar[:, j] = np.interp(times[:N], tp, z_prev[:, j])
             zbar[:, :2] -= origin
             zbar[0] = z0
-            zbar[:, 2] = m.heading + np.unwrap(
+            zbar[:, 2] = m.heading + unwrap(
                 np.remainder(zbar[:, 2] - m.heading + math.pi, 2 * math.pi) - math.pi
             )
         return zbar
@@ -338,22 +346,15 @@ class MPCFollower(Controller):
         values[self._a_entries] = -((ja == ca) + h * J[ka, ja, ca])
         values[self._emf_entries] = emf_gain[self._emf_wheel] * self._emf_factor
         values[self._dir_entries] = direction[self._dir_wheel]
-        lo = np.empty(self._n_rows)
-        hi = np.empty(self._n_rows)
+        # the rows' bounds: the motor lines' +-Ts and the tractions' -inf held in a template
+        lo, hi = self._lo.copy(), self._hi.copy()
         lo[: N * NZ] = hi[: N * NZ] = offset.ravel()
         base = N * NZ
         differential = Ts * (1.0 + self.pivot_share(m))  # K12
-        for k in range(N):
-            r0 = base + 5 * k
-            if k == 0:
-                lo[r0 : r0 + 2] = -Ts - kemf * omega0
-                hi[r0 : r0 + 2] = Ts - kemf * omega0
-            else:
-                lo[r0 : r0 + 2] = -Ts
-                hi[r0 : r0 + 2] = Ts
-            lo[r0 + 2], hi[r0 + 2] = -differential, differential
-            lo[r0 + 3 : r0 + 5] = -np.inf
-            hi[r0 + 3 : r0 + 5] = cap
+        lo[base : base + 2] = -Ts - kemf * omega0  # the motor line at the measured spin
+        hi[base : base + 2] = Ts - kemf * omega0
+        lo[base + 2 :: 5], hi[base + 2 :: 5] = -differential, differential
+        hi[base + 3 :: 5], hi[base + 4 :: 5] = cap[0], cap[1]
         return values, lo, hi
 
     def _qp(self, values, q, lo, hi):

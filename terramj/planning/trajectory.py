@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from terramj.util.small import interp_pair, segment_velocity
 from terramj.util.small import norm as vector_norm
 from terramj.world.obstacles import surface_distance
 
@@ -133,7 +134,9 @@ class Reference:
         return float(self.times[-1])
 
     def position(self, t):
-        if np.ndim(t) == 0:  # the closed loop's call, without stacking
+        if isinstance(t, float):  # the closed loop's call: np.interp's bits, compiled
+            return interp_pair(t, self.times, self._x, self._y)
+        if np.ndim(t) == 0:
             return np.array([np.interp(t, self.times, self._x), np.interp(t, self.times, self._y)])
         t = np.asarray(t, dtype=np.float64)
         return np.stack(
@@ -141,6 +144,8 @@ class Reference:
         )
 
     def velocity(self, t: float) -> np.ndarray:
+        if isinstance(t, float):  # the same expression, compiled
+            return segment_velocity(t, self.times, self._x, self._y)
         if t < self.times[0] or t >= self.times[-1]:
             return np.zeros(2)
         k = int(np.searchsorted(self.times, t, side="right") - 1)
