@@ -200,14 +200,14 @@ def test_cmu_sand_reproduces_the_calibration_set(trials):
     drift from what was measured."""
     doc = validate(trials, PRESETS["cmu_sand"], WHEEL)["summary"]
     assert doc["all"]["rows_without_equilibrium"] == 0
-    assert doc["all"]["longitudinal_mae_over_load"] <= 0.21
-    assert doc["all"]["lateral_mae_over_load"] <= 0.255
-    assert doc["all"]["sinkage_mae_over_radius"] <= 0.107
+    assert doc["all"]["longitudinal_mae_over_load"] <= 0.222
+    assert doc["all"]["lateral_mae_over_load"] <= 0.265
+    assert doc["all"]["sinkage_mae_over_radius"] <= 0.11
     zero = doc["by_slip_angle_deg"]["0"]
     assert zero["longitudinal_mae_over_load"] <= 0.09
     # the side face (W15) at 30 deg: the longitudinal error of the side wall's fit was 0.264
-    assert doc["by_slip_angle_deg"]["30"]["longitudinal_mae_over_load"] <= 0.125
-    assert zero["sinkage_mae_over_radius"] <= 0.05  # within the goal at 0 deg
+    assert doc["by_slip_angle_deg"]["30"]["longitudinal_mae_over_load"] <= 0.14
+    assert zero["sinkage_mae_over_radius"] <= 0.055  # within the goal (0.06) at 0 deg
     # against the classic model with the source's values, the fit is a real improvement
     from terramj.physics.soil import EXTENDED_NEUTRAL
     from terramj.singlewheel.calibration import START
@@ -218,13 +218,45 @@ def test_cmu_sand_reproduces_the_calibration_set(trials):
     assert doc["all"]["sinkage_mae_over_radius"] < 0.5 * before["sinkage_mae_over_radius"]
 
 
+def test_cmu_sand_carries_the_load_with_no_fitted_parameter_at_a_bound(trials):
+    """The pressure law of the shipped fit (V1 with V3's load residual): every fitted
+    parameter more than 2 % of its range (log range for kphi) from either bound, and the load
+    carried at the measured sinkage within 37 % of the load at every slip angle (median;
+    0.21 / 0.29 / 0.36 / 0.35 at 0 / 30 / 60 / 90 deg measured; 0.23 / 0.37 / 0.41 / 0.37
+    with the fit before the load residual, n near its bound). Fails if a refit parks a
+    parameter at a bound or the pressure law drifts."""
+    from terramj.singlewheel.calibration import BOUNDS, LOG_PARAMETERS
+
+    doc = json.loads((sw.DATA_DIR / "cmu_sand_fit.json").read_text())
+    assert "phi_rim" not in doc["free"]
+    for name, value in doc["values"].items():
+        lo, hi = BOUNDS[name]
+        if name in LOG_PARAMETERS:
+            lo, hi, value = math.log(lo), math.log(hi), math.log(value)
+        assert lo + 0.02 * (hi - lo) < value < hi - 0.02 * (hi - lo), name
+    by_angle = validate(trials, PRESETS["cmu_sand"], WHEEL)["summary"]["by_slip_angle_deg"]
+    assert set(by_angle) == {"0", "30", "60", "90"}
+    for angle, block in by_angle.items():
+        assert block["load_carried_error_median"] <= 0.37, angle
+
+
 def test_the_load_carried_at_the_predicted_sinkage_is_the_load(trials):
     """normal_load_at_sinkage against the load balance predict solves (fz = W), a second
     method; at the measured sinkage it is what the summary's medians are made of."""
     soil = PRESETS["cmu_sand"]
     predicted = sw.predict(soil, WHEEL, trials)
     at_predicted = sw.normal_load_at_sinkage(soil, WHEEL, trials, predicted["sinkage_mm"])
-    np.testing.assert_allclose(at_predicted, trials.normal_load_N, rtol=1e-6)
+    W = trials.normal_load_N
+    exact = np.isclose(at_predicted, W, rtol=1e-6, atol=0.0)
+    # where fz steps across W (the quadrature's piecewise smoothness: a locked wheel's shear
+    # changes sign between its points, docs/model.md), the root is the step: fz just below
+    # it under W and just above it over W
+    h = predicted["sinkage_mm"][~exact]
+    below = sw.normal_load_at_sinkage(soil, WHEEL, trials.subset(~exact), h - 1e-6)
+    above = sw.normal_load_at_sinkage(soil, WHEEL, trials.subset(~exact), h + 1e-6)
+    assert np.all((below < W[~exact]) & (W[~exact] <= above))
+    assert np.count_nonzero(~exact) <= 2
+    assert np.all(np.abs(at_predicted / W - 1.0) < 0.01)  # such a step is small
     carried = sw.normal_load_at_sinkage(soil, WHEEL, trials)  # at the measured sinkage
     doc = validate(trials, soil, WHEEL)["summary"]
     zero = trials.slip_angle_deg == 0

@@ -7,7 +7,11 @@ the measurement over the row's *repeatability*: the standard deviation, for that
 of the repeated trials of the same condition (slip angle, slip set point), floored at the
 median of those standard deviations so that a condition whose two or three repeats happen
 to agree does not dominate (docs/model.md V1). The model predicts each row from its
-kinematics and measured load only (:func:`terramj.singlewheel.trials.predict`).
+kinematics and measured load only (:func:`terramj.singlewheel.trials.predict`). A fourth
+residual per row fits the pressure law to the sinkage directly: the log of the vertical
+force the model carries at the row's measured sinkage over its load, over
+:data:`LOAD_SCALE` (V3 as a residual: a fit that reaches the right sinkage with a pressure law
+that does not carry the load there pays for it).
 
 Parameter uncertainty is the usual linearized estimate: the covariance
 s^2 (J^T J)^-1 at the optimum, with s^2 the residual variance per degree of freedom.
@@ -41,7 +45,6 @@ FREE_PARAMETERS = (
     "a1",
     "a1_brake",
     "rebound",
-    "phi_rim",
     "rft_scale",
 )
 #: Physical bounds of every fittable parameter (SI units, docs/model.md W1-W15).
@@ -68,16 +71,23 @@ BOUNDS = {
 #: the deepest sinkage the load balance can lose its root), so the step is wide enough to
 #: see the trend rather than the steps.
 DIFF_STEP = 0.02
+#: The scale of the load residual (V1): ln(F_z(z_measured) / W) / LOAD_SCALE, the pressure
+#: law's log error in carrying the row's load at its measured sinkage. 0.1 is the sinkage's
+#: repeatability (0.012 R, 0.7 mm) carried through the pressure law at a typical depth
+#: (F_z grows about as z^(n + 1/2): 2.4 x 0.7 mm / 20 mm = 0.08).
+LOAD_SCALE = 0.1
 #: Parameters fitted on a log scale (they span decades).
 LOG_PARAMETERS = ("kc", "kphi")
 #: The first start of the fit: the calibration set's source's own hand-tuned values for its
 #: smooth wheel (k = 8000 kN/m^(n+2) with no kc term, n0 = 1.46, n1 = 0.01, n2 = 0.55,
 #: c = 1 kPa, K = 0.021 m), the soil's measured friction angle (29 deg) and unit weight
 #: (1330 kg/m^3 x g), and for our other terms a0 = 0.4, a1 = a1_brake = 0.3, no rebound,
-#: the rim's friction angle equal to the soil's, isotropic shear (W10: the fit with W11's
-#: separate lateral modulus was no better, see the README), and the side face of W15 at
-#: zeta = 40 (the generic coefficients' scale over a granular medium's unit weight is of
-#: that order in Li et al.'s tests). phi, the unit weight and kc = 0 are not fitted.
+#: isotropic shear (W10: the fit with W11's separate lateral modulus was no better, see the
+#: README), and the side face of W15 at zeta = 40 (the generic coefficients' scale over a
+#: granular medium's unit weight is of that order in Li et al.'s tests). phi, the unit
+#: weight, kc = 0 and the rim's friction angle are not fitted: the rim's is 2/3 of phi, the
+#: interface angle of a smooth surface on sand (fitted, it was not identified by these
+#: trials and went to its bound, docs/validation.md).
 START = Soil(
     kc=0.0,
     kphi=8.0e6,
@@ -89,7 +99,7 @@ START = Soil(
     n2=0.55,
     a1_brake=0.3,
     unit_weight=1330.0 * 9.80665,
-    phi_rim=math.radians(29.0),
+    phi_rim=2.0 / 3.0 * math.radians(29.0),
     rft_scale=40.0,
     name="cmu_sand_start",
 )
@@ -294,11 +304,17 @@ def calibrate(
     # depth (a continuous stand-in), so that the fit can move out of it
     penalty_depth = tm.MAX_SINKAGE_RATIO
 
+    load = trials.normal_load_N
+    sunk = trials.measured["sinkage_mm"] * 1e-3  # the rows whose measured sinkage the model
+    carries = np.isfinite(sunk) & (sunk <= tm.MAX_SINKAGE_RATIO * wheel.radius)  # can hold
+
     def residuals(z):
         soil = _decode(lo + z * span, free, start)
         p = sw.predict(soil, wheel, trials, clip=True, max_sinkage_ratio=penalty_depth)
         pred = np.concatenate([p[q] for q in keys])
-        return ((pred - measured) / scale)[use]
+        carried = sw.normal_load_at_sinkage(soil, wheel, trials)[carries]
+        ratio = np.maximum(carried, 1e-3 * load[carries]) / load[carries]
+        return np.concatenate([((pred - measured) / scale)[use], np.log(ratio) / LOAD_SCALE])
 
     evaluations = 0
     if generations > 0:
