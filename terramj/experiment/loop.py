@@ -354,7 +354,7 @@ def run_experiment(
             _recover(monitor, backed, m, here, k, schedule, controller)
         if frame_callback is not None:
             frame_callback(physics)
-        to_goal = float(np.linalg.norm(m.position - goal))
+        to_goal = vector_norm(m.position - goal)
         if progress is not None:
             if config.duration is not None:
                 progress(m.t, config.duration)

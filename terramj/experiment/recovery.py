@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from terramj.util.small import norm as vector_norm
 from terramj.vehicle.rover import ROVER
 
 __all__ = ["StallMonitor", "RecoveryOptions", "pivot_clearance", "pivot_allowed"]
@@ -59,14 +60,17 @@ class StallMonitor:
     def observe(self, position, action) -> bool:
         """Record a control step; True when the rover has just stalled (a recovery starts)."""
         self._positions.append(np.array(position[:2], dtype=np.float64))
-        self._efforts.append(float(np.mean(np.abs(action))))
+        if len(action) == 2:  # np.mean(np.abs(action)) of the two motors: the same operations
+            self._efforts.append((abs(float(action[0])) + abs(float(action[1]))) / 2.0)
+        else:
+            self._efforts.append(float(np.mean(np.abs(action))))
         o = self.options
         if self._backing or self.recoveries >= o.limit:
             return False
         full = len(self._positions) == self._positions.maxlen
         if not full:
             return False
-        moved = float(np.linalg.norm(self._positions[-1] - self._positions[0]))
+        moved = vector_norm(self._positions[-1] - self._positions[0])
         if moved < o.distance and float(np.mean(self._efforts)) >= o.effort:
             self.recoveries += 1
             self._positions.clear()

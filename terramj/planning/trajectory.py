@@ -367,7 +367,7 @@ class GovernedReference:
         if rate >= 1.0 and self.delay > 0.0:
             k = self._index(self.tau)
             ref = self.reference
-            speed = float(np.linalg.norm(ref.velocity(self.tau)))
+            speed = vector_norm(ref.velocity(self.tau))
             cap = 1.0 + self.catch_up
             if ref.speed_limit is not None and speed > 1e-9:
                 cap = min(cap, float(ref.speed_limit[k + 1]) / speed)
