@@ -153,14 +153,8 @@ class MPCFollower(Controller):
         self._dir_entries = np.array([x[0] for x in direction], dtype=np.int64)
         self._dir_wheel = np.array([x[1] for x in direction], dtype=np.int64)
         self._n_rows = n_rows
-        # the bounds that never change: per step the motor lines +-Ts (the first step's are
-        # moved by the measured spin), the tractions' lower bound -inf
+        self._lo, self._hi = _bound_template(N, self.rover.motor_stall_torque)
         Ts = self.rover.motor_stall_torque
-        self._lo, self._hi = np.zeros(n_rows), np.zeros(n_rows)
-        for k in range(N):
-            r0 = base + 5 * k
-            self._lo[r0 : r0 + 2], self._hi[r0 : r0 + 2] = -Ts, Ts
-            self._lo[r0 + 3 : r0 + 5] = -np.inf
         # fixed cost: diagonal state weights, input weight and the tridiagonal rate weight
         w_state = np.tile([self.q_position, self.q_position, self.q_heading, self.q_speed, 0.0], N)
         Pz = sp.diags(w_state)
@@ -392,6 +386,19 @@ class MPCFollower(Controller):
             "f_v": float(self.disturbance[0]),
             "f_r": float(self.disturbance[1]),
         }
+
+
+def _bound_template(N: int, Ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """The rows' bounds that never change (the dynamics' rows are written every step): per
+    step the motor lines +-Ts (the first step's are moved by the measured spin), the
+    tractions' lower bound -inf."""
+    base, n_rows = N * NZ, N * NZ + 5 * N
+    lo, hi = np.zeros(n_rows), np.zeros(n_rows)
+    for k in range(N):
+        r0 = base + 5 * k
+        lo[r0 : r0 + 2], hi[r0 : r0 + 2] = -Ts, Ts
+        lo[r0 + 3 : r0 + 5] = -np.inf
+    return lo, hi
 
 
 #: The entries of d f / d z that can be nonzero (row, column), beside the identity.

@@ -267,6 +267,30 @@ def _values_and_std(fit, free, x_fit, span) -> tuple[dict, dict]:
     return values, std
 
 
+def _residuals(trials, wheel, start, free, box, weighted):
+    """V1's weighted residuals as a function of the fitted coordinates z in [0, 1]: each
+    measurement's over its repeatability, then each row's load residual (the log of the load
+    carried at its measured sinkage over the load, over LOAD_SCALE; rows sunk deeper than
+    the model's range have none)."""
+    (lo, span), (measured, scale, use) = box, weighted
+    keys = list(sw.QUANTITIES)
+    load = trials.normal_load_N
+    sunk = trials.measured["sinkage_mm"] * 1e-3
+    carries = np.isfinite(sunk) & (sunk <= tm.MAX_SINKAGE_RATIO * wheel.radius)
+
+    def residuals(z):
+        soil = _decode(lo + z * span, free, start)
+        # a row whose load the model cannot carry below the search depth is scored at that
+        # depth (a continuous stand-in), so that the fit can move out of it
+        p = sw.predict(soil, wheel, trials, clip=True, max_sinkage_ratio=tm.MAX_SINKAGE_RATIO)
+        pred = np.concatenate([p[q] for q in keys])
+        carried = sw.normal_load_at_sinkage(soil, wheel, trials)[carries]
+        ratio = np.maximum(carried, 1e-3 * load[carries]) / load[carries]
+        return np.concatenate([((pred - measured) / scale)[use], np.log(ratio) / LOAD_SCALE])
+
+    return residuals
+
+
 def calibrate(
     trials: sw.Trials,
     wheel: tm.Wheel,
@@ -300,22 +324,7 @@ def calibrate(
     span = hi - lo
     # the fit runs in z = (x - lo)/span, every parameter on [0, 1]
     z0 = np.clip((_encode(start, free) - lo) / span, 0.0, 1.0)
-    # a row whose load the model cannot carry below the search depth is scored at that
-    # depth (a continuous stand-in), so that the fit can move out of it
-    penalty_depth = tm.MAX_SINKAGE_RATIO
-
-    load = trials.normal_load_N
-    sunk = trials.measured["sinkage_mm"] * 1e-3  # the rows whose measured sinkage the model
-    carries = np.isfinite(sunk) & (sunk <= tm.MAX_SINKAGE_RATIO * wheel.radius)  # can hold
-
-    def residuals(z):
-        soil = _decode(lo + z * span, free, start)
-        p = sw.predict(soil, wheel, trials, clip=True, max_sinkage_ratio=penalty_depth)
-        pred = np.concatenate([p[q] for q in keys])
-        carried = sw.normal_load_at_sinkage(soil, wheel, trials)[carries]
-        ratio = np.maximum(carried, 1e-3 * load[carries]) / load[carries]
-        return np.concatenate([((pred - measured) / scale)[use], np.log(ratio) / LOAD_SCALE])
-
+    residuals = _residuals(trials, wheel, start, free, (lo, span), (measured, scale, use))
     evaluations = 0
     if generations > 0:
         z0, evaluations = _global_stage(residuals, z0, int(generations), seed)
