@@ -208,8 +208,8 @@ def bench_video(duration: float = 20.0, repeats: int = 2) -> dict:
 
 
 #: ``terramj bench --quick``: the same measurements, shorter (the test suite's; the docs
-#: quote the full one): closed loop and video over 4 s of simulation, the video's runs once.
-QUICK = {"duration": 4.0, "repeats": 1}
+#: quote the full one): closed loop and video over 2 s of simulation, the video's runs once.
+QUICK = {"duration": 2.0, "repeats": 1}
 
 
 def run_bench(quick: bool = False) -> dict:
