@@ -134,22 +134,17 @@ class Reference:
         return float(self.times[-1])
 
     def position(self, t):
-        if isinstance(t, float):  # the closed loop's call: np.interp's bits, compiled
-            return interp_pair(t, self.times, self._x, self._y)
-        if np.ndim(t) == 0:
-            return np.array([np.interp(t, self.times, self._x), np.interp(t, self.times, self._y)])
+        if isinstance(t, float) or np.ndim(t) == 0:  # one time: np.interp's bits, compiled
+            return interp_pair(float(t), self.times, self._x, self._y)
         t = np.asarray(t, dtype=np.float64)
         return np.stack(
             [np.interp(t, self.times, self._x), np.interp(t, self.times, self._y)], axis=-1
         )
 
     def velocity(self, t: float) -> np.ndarray:
-        if isinstance(t, float):  # the same expression, compiled
-            return segment_velocity(t, self.times, self._x, self._y)
-        if t < self.times[0] or t >= self.times[-1]:
-            return np.zeros(2)
-        k = int(np.searchsorted(self.times, t, side="right") - 1)
-        return (self.waypoints[k + 1] - self.waypoints[k]) / (self.times[k + 1] - self.times[k])
+        """The velocity (m/s) of the segment under ``t``: zero before the start and from the
+        end on (compiled: ``util.small.segment_velocity``)."""
+        return segment_velocity(float(t), self.times, self._x, self._y)
 
 
 def _segment_samples(a, b, spacing):
