@@ -223,7 +223,11 @@ def test_calibrate_refuses_a_set_too_small_for_its_parameters(tmp_path, capsys):
     data = _csv(tmp_path, lambda rows, fields: (rows[:3], fields))
     assert main(["calibrate", "--data", str(data), "--out", str(tmp_path / "f.json")]) == 2
     err = capsys.readouterr().err
-    assert "9 measurements cannot identify 12 free parameters" in err
+    from terramj.singlewheel.calibration import FREE_PARAMETERS
+
+    # 3 rows x 3 quantities; the load residual reuses each row's sinkage, no new measurement
+    assert f"9 measurements cannot identify {len(FREE_PARAMETERS)} free parameters" in err
+    assert len(FREE_PARAMETERS) > 9
     assert not (tmp_path / "f.json").exists()
 
 
