@@ -351,11 +351,20 @@ class KinematicPI(Controller):
         )
 
     def inner(self, m, desired, desired_rate):
-        e = desired - np.array([m.velocity[0], m.yaw_rate])
+        """K7 per channel in floats (numpy's expressions on the two channels written out:
+        the same operations, so the same bits)."""
+        vx, r = float(m.velocity[0]), float(m.yaw_rate)
+        e = (float(desired[0]) - vx, float(desired[1]) - r)
+        integral = self.integral
         if not self.saturated:  # conditional integration (anti-windup)
-            self.integral += e * self.dt
-        a = np.array(self.rover.drift(m.velocity[0], m.yaw_rate))
-        nu = desired_rate - a + self.kp * e + self.ki * self.integral
+            integral[0] += e[0] * self.dt
+            integral[1] += e[1] * self.dt
+        a = self.rover.drift(vx, r)
+        kp, ki = np.broadcast_to(self.kp, 2), np.broadcast_to(self.ki, 2)
+        nu = [
+            float(desired_rate[i]) - a[i] + float(kp[i]) * e[i] + float(ki[i]) * float(integral[i])
+            for i in range(2)
+        ]
         return self.split(nu[0] / self.rover.b_speed, nu[1] / self.rover.b_yaw)
 
     def diagnostics(self):

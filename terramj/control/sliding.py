@@ -29,6 +29,8 @@ and rho the reaching law:
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from terramj.control.approximators import (
@@ -39,7 +41,7 @@ from terramj.control.approximators import (
 )
 from terramj.control.base import Controller
 from terramj.control.gains import Gain
-from terramj.util.small import clip
+from terramj.util.small import maximum, minimum
 from terramj.vehicle.sensing import Measurement
 
 __all__ = ["AdaptiveSlidingMode", "EISMCRBF", "Type2FuzzySMC", "GWNNController"]
@@ -49,8 +51,9 @@ _YAW_SCALE = 1.0  # rad/s: normalizes e_r
 _STATE_RANGE = np.array([1.0, 1.0, 6.0, 2.0])  # |e_v|, |e_r|, v_x, r for the basis inputs
 
 
-def _sat(x):
-    return clip(x, -1.0, 1.0)
+def _sat(x: float) -> float:
+    """sat(x) = x clipped to [-1, 1] (as ``np.clip``: numpy's maximum, then its minimum)."""
+    return minimum(maximum(x, -1.0), 1.0)
 
 
 class AdaptiveSlidingMode(Controller):
@@ -76,6 +79,9 @@ class AdaptiveSlidingMode(Controller):
         self.lam = np.asarray(lam, dtype=np.float64)
         self.k = np.asarray(k, dtype=np.float64)
         self.boundary = np.asarray(boundary, dtype=np.float64)
+        self._lam = tuple(float(x) for x in np.broadcast_to(self.lam, 2))
+        self._k = tuple(float(x) for x in np.broadcast_to(self.k, 2))
+        self._boundary = tuple(float(x) for x in np.broadcast_to(self.boundary, 2))
 
     def reset_inner(self):
         self.integral = np.zeros(2)
@@ -83,25 +89,36 @@ class AdaptiveSlidingMode(Controller):
         self.d_hat = np.zeros(2)
         self.approximator.reset()
 
-    def basis_input(self, m: Measurement, e: np.ndarray) -> np.ndarray:
-        return np.array([e[0], e[1], m.velocity[0] - 3.0, m.yaw_rate]) / _STATE_RANGE
+    def basis_input(self, m: Measurement, e: tuple) -> np.ndarray:
+        """The approximator's input z: (e_v, e_r, v_x - 3 m/s, r) over their ranges."""
+        z = (e[0], e[1], float(m.velocity[0]) - 3.0, float(m.yaw_rate))
+        return np.array([z[i] / float(_STATE_RANGE[i]) for i in range(4)])
 
-    def reaching(self, s: np.ndarray, m: Measurement, e: np.ndarray) -> np.ndarray:
+    def reaching(self, s: tuple, m: Measurement, e: tuple) -> tuple:
+        """rho(s) per channel: floats (s_v, s_r) and (e_v, e_r) to (rho_v, rho_r)."""
         raise NotImplementedError
 
     def inner(self, m, desired, desired_rate):
-        y = np.array([m.velocity[0], m.yaw_rate])
-        e = y - desired
+        """E41 per channel, in floats (numpy's expressions on the two channels written out:
+        the same operations, so the same bits)."""
+        vx, r = float(m.velocity[0]), float(m.yaw_rate)
+        e = (vx - float(desired[0]), r - float(desired[1]))
+        lam, integral, dt = self._lam, self.integral, self.dt
         if not self.saturated:  # conditional integration (anti-windup)
-            self.integral += e * self.dt
-        self.s = e + self.lam * self.integral
+            integral[0] += e[0] * dt
+            integral[1] += e[1] * dt
+        s = (e[0] + lam[0] * float(integral[0]), e[1] + lam[1] * float(integral[1]))
+        self.s[0], self.s[1] = s
         self.d_hat, phi = self.approximator.output(self.basis_input(m, e))
-        a = np.array(self.rover.drift(m.velocity[0], m.yaw_rate))
-        b = np.array([self.rover.b_speed, self.rover.b_yaw])
-        nu = desired_rate - a - self.lam * e - self.d_hat + self.reaching(self.s, m, e)
-        u = nu / b
+        a = self.rover.drift(vx, r)
+        b = (self.rover.b_speed, self.rover.b_yaw)
+        rho = self.reaching(s, m, e)
+        u = [
+            (float(desired_rate[i]) - a[i] - lam[i] * e[i] - float(self.d_hat[i]) + rho[i]) / b[i]
+            for i in range(2)
+        ]
         if not self.saturated:
-            self.approximator.update(phi, self.s, self.dt)
+            self.approximator.update(phi, self.s, dt)
         return self.split(u[0], u[1])
 
     def diagnostics(self):
@@ -112,6 +129,12 @@ class AdaptiveSlidingMode(Controller):
             "d_hat_r": float(self.d_hat[1]),
             "weight_norm": self.approximator.norm,
         }
+
+
+def _constant_plus_proportional(law, s) -> list:
+    """-K sat(s / phi) - k s per channel (``law.gain`` K, ``law.k`` k, ``law.boundary`` phi)."""
+    gain = np.broadcast_to(law.gain, 2)
+    return [-float(gain[i]) * _sat(s[i] / law._boundary[i]) - law._k[i] * s[i] for i in range(2)]
 
 
 class EISMCRBF(AdaptiveSlidingMode):
@@ -137,12 +160,15 @@ class EISMCRBF(AdaptiveSlidingMode):
     def reaching(self, s, m, e):
         s1, s2, s3, s4 = self.sigma
         n_inf = max(abs(e[0]) / _SPEED_SCALE, abs(e[1]) / _YAW_SCALE)
-        a = np.abs(s)
-        return (
-            -s1 * n_inf * np.exp(-s2 * a) * _sat(s / self.boundary)
-            - s3 * n_inf * s * np.exp(s1 * np.minimum(a, self.s_cap)) / s4
-            - self.k * s
-        )
+        rho = []
+        for i in range(2):
+            a = abs(s[i])
+            rho.append(
+                -s1 * n_inf * math.exp(-s2 * a) * _sat(s[i] / self._boundary[i])
+                - s3 * n_inf * s[i] * math.exp(s1 * minimum(a, self.s_cap)) / s4
+                - self._k[i] * s[i]
+            )
+        return rho
 
 
 class Type2FuzzySMC(AdaptiveSlidingMode):
@@ -159,10 +185,10 @@ class Type2FuzzySMC(AdaptiveSlidingMode):
         super().__init__(AdaptiveWeights(IntervalType2Fuzzy(2, sets), theta=theta), **kwargs)
 
     def basis_input(self, m, e):
-        return np.array([self.s[0] / _SPEED_SCALE, self.s[1] / _YAW_SCALE])
+        return np.array([float(self.s[0]) / _SPEED_SCALE, float(self.s[1]) / _YAW_SCALE])
 
     def reaching(self, s, m, e):
-        return -self.gain * _sat(s / self.boundary) - self.k * s
+        return _constant_plus_proportional(self, s)
 
 
 class GWNNController(AdaptiveSlidingMode):
@@ -175,4 +201,4 @@ class GWNNController(AdaptiveSlidingMode):
         super().__init__(AdaptiveWeights(MexicanHatWavelets(4, levels), theta=theta), **kwargs)
 
     def reaching(self, s, m, e):
-        return -self.gain * _sat(s / self.boundary) - self.k * s
+        return _constant_plus_proportional(self, s)

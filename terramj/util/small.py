@@ -17,6 +17,8 @@ __all__ = [
     "minimum",
     "np_maximum",
     "np_minimum",
+    "py_max",
+    "py_min",
     "unwrap",
     "interp_pair",
     "segment_velocity",
@@ -51,6 +53,18 @@ def minimum(a, b):
 #: :func:`maximum` and :func:`minimum` for compiled kernels (inlined where called)
 np_maximum = numba.njit(inline="always")(maximum)
 np_minimum = numba.njit(inline="always")(minimum)
+
+
+@numba.njit(inline="always")
+def py_max(a, b):
+    """Python's ``max(a, b)`` of two floats for compiled kernels: a unless b > a."""
+    return b if b > a else a
+
+
+@numba.njit(inline="always")
+def py_min(a, b):
+    """Python's ``min(a, b)`` of two floats for compiled kernels: a unless b < a."""
+    return b if b < a else a
 
 
 @numba.njit(cache=True, nogil=True)

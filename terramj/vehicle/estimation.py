@@ -33,7 +33,7 @@ import numpy as np
 
 from terramj.physics.soil import PARAM_FIELDS, Soil
 from terramj.physics.terramechanics import DEFAULT_POINTS, forces_into, gauss_legendre
-from terramj.util.small import clip, np_maximum, np_minimum
+from terramj.util.small import clip, np_maximum, np_minimum, py_max, py_min
 from terramj.vehicle.rover import GRAVITY, ROVER, RoverParams
 from terramj.vehicle.sensing import wheel_kinematics
 
@@ -233,23 +233,11 @@ def _filter_step(
     S = J @ P @ J.T + Rm
     K = P @ J.T @ np.linalg.solve(S, np.eye(cols))
     delta = -K @ r0
-    delta[0] = _python_min(_python_max(delta[0], -0.1), 0.1)
+    delta[0] = py_min(py_max(delta[0], -0.1), 0.1)
     theta = theta + delta
-    theta[0] = _python_min(_python_max(theta[0], 0.2), 3.0)
-    theta[1] = _python_min(_python_max(theta[1], 0.0), 2e4)
+    theta[0] = py_min(py_max(theta[0], 0.2), 3.0)
+    theta[1] = py_min(py_max(theta[1], 0.0), 2e4)
     return theta, (np.eye(2) - K @ J) @ P
-
-
-@numba.njit(inline="always")
-def _python_max(a, b):
-    """Python's ``max(a, b)`` of two floats: a unless b > a."""
-    return b if b > a else a
-
-
-@numba.njit(inline="always")
-def _python_min(a, b):
-    """Python's ``min(a, b)`` of two floats: a unless b < a."""
-    return b if b < a else a
 
 
 class DisturbanceEstimator:

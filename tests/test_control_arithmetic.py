@@ -1,0 +1,191 @@
+"""The inner loops' compiled bases and float arithmetic against numpy's expressions of the
+same equations (docs/model.md K5-K7), to the last bit: the closed loop's results must not
+change where they replace numpy."""
+
+import math
+
+import numpy as np
+import pytest
+
+from terramj import tasks
+from terramj.control import Reference, make
+from terramj.control.approximators import (
+    AdaptiveWeights,
+    GaussianRBF,
+    IntervalType2Fuzzy,
+    MexicanHatWavelets,
+    _pairwise_sum,
+)
+from terramj.control.sliding import _STATE_RANGE, EISMCRBF, Type2FuzzySMC
+from terramj.util.small import norm as vector_norm
+from terramj.vehicle.rover import ROVER
+from terramj.vehicle.sensing import measure
+
+
+def _same(a, b) -> bool:
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    return a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
+# numpy's expressions of K6's bases and E39-E40's update ----------------------------------
+def _rbf(b, z):
+    d2 = np.sum((z[None, :] - b.centres) ** 2, axis=1)
+    phi = np.exp(-d2 / (2.0 * b.sigma**2))
+    return phi / max(phi.sum(), 1e-12)
+
+
+def _wavelets(b, z):
+    u2 = np.sum(((z[None, :] - b.centres) / b.dilation) ** 2, axis=1)
+    psi = (1.0 - u2) * np.exp(-0.5 * u2)
+    return psi / max(np.abs(psi).sum(), 1e-12)
+
+
+def _fuzzy(b, z):
+    z = np.clip(z, -1.5, 1.5)
+    upper, lower = b.memberships(z)
+    dims = np.arange(len(z))
+    f_up = np.prod(upper[dims, b.rules], axis=1)
+    f_lo = np.prod(lower[dims, b.rules], axis=1)
+    return (f_up + f_lo) / max(np.sum(f_up + f_lo), 1e-12)
+
+
+def _update(weights, W, phi, s, dt):
+    W = W + dt * weights.theta * (np.outer(phi, s) - weights.nu * vector_norm(s) * W)
+    norm = vector_norm(W)
+    return W * (weights.w_max / norm) if norm > weights.w_max else W
+
+
+def test_pairwise_sum_is_numpy_s_sum_at_every_length():
+    rng = np.random.default_rng(0)
+    for n in [*range(1, 300), 511, 512, 513, 1000, 4097]:
+        for _ in range(5):
+            a = rng.uniform(0.0, 1.0, n) * rng.uniform(0.0, 9.0, n)
+            assert _pairwise_sum(a) == a.sum(), n
+
+
+@pytest.mark.parametrize(
+    "basis,numpy_form",
+    [
+        (GaussianRBF(4, 3), _rbf),
+        (GaussianRBF(4, 4), _rbf),  # 256 neurons: numpy's sum splits in halves
+        (GaussianRBF(2, 3), _rbf),
+        (MexicanHatWavelets(4, 3), _wavelets),
+        (MexicanHatWavelets(3, 4, dilation=0.7), _wavelets),
+        (IntervalType2Fuzzy(2, 5), _fuzzy),
+        (IntervalType2Fuzzy(3, 5), _fuzzy),
+        (IntervalType2Fuzzy(2, 2), _fuzzy),  # 4 rules: numpy sums them in order
+    ],
+)
+def test_each_basis_gives_numpy_s_bits(basis, numpy_form):
+    rng = np.random.default_rng(1)
+    dims = basis.centres.shape[1] if hasattr(basis, "centres") else basis.rules.shape[1]
+    edges = [-1.5, 1.5, 0.0, -0.0, 1.0, -0.9, 1e-300, 40.0]  # the clip, ties, far away
+    for k in range(1500):
+        z = rng.normal(size=dims) * rng.choice([0.01, 0.5, 2.0, 10.0])
+        if k < 4 * len(edges):
+            z[k % dims] = edges[k // 4]
+        assert _same(basis(z), numpy_form(basis, z)), z
+
+
+def test_the_weight_update_and_its_projection_give_numpy_s_bits():
+    rng = np.random.default_rng(2)
+    for k in range(2000):
+        weights = AdaptiveWeights(GaussianRBF(4, 3), theta=rng.uniform(0.1, 10.0))
+        weights.w_max = [0.5, 20.0][k % 2]  # every other one projected
+        weights.W[:] = rng.normal(size=weights.W.shape) * rng.uniform(0.0, 1.0)
+        phi = rng.uniform(0.0, 1.0, 81)
+        phi /= phi.sum()
+        s = rng.normal(size=2) * rng.choice([0.01, 1.0, 100.0])
+        expected = _update(weights, weights.W.copy(), phi, s, 0.02)
+        weights.update(phi, s, 0.02)
+        assert _same(weights.W, expected)
+
+
+# numpy's expressions of K5 (E41 with E33 or the constant-plus-proportional law) and K7 --
+def _sliding_inner(c, m, desired, desired_rate, state):
+    """E41 as numpy arrays, with the controller's gains and its own copy of the state."""
+    y = np.array([m.velocity[0], m.yaw_rate])
+    e = y - desired
+    if not c.saturated:
+        state["integral"] += e * c.dt
+    s = e + c.lam * state["integral"]
+    if isinstance(c, Type2FuzzySMC):
+        z = np.array([s[0], s[1]])
+    else:
+        z = np.array([e[0], e[1], m.velocity[0] - 3.0, m.yaw_rate]) / _STATE_RANGE
+    basis = c.approximator.basis
+    phi = {GaussianRBF: _rbf, MexicanHatWavelets: _wavelets, IntervalType2Fuzzy: _fuzzy}[
+        type(basis)
+    ](basis, z)
+    d_hat = state["W"].T @ phi
+    sat = np.clip(s / c.boundary, -1.0, 1.0)
+    if isinstance(c, EISMCRBF):
+        s1, s2, s3, s4 = c.sigma
+        n_inf = max(abs(e[0]), abs(e[1]))
+        a = np.abs(s)
+        rho = (
+            -s1 * n_inf * np.exp(-s2 * a) * sat
+            - s3 * n_inf * s * np.exp(s1 * np.minimum(a, c.s_cap)) / s4
+            - c.k * s
+        )
+    else:
+        rho = -c.gain * sat - c.k * s
+    a = np.array(c.rover.drift(m.velocity[0], m.yaw_rate))
+    nu = desired_rate - a - c.lam * e - d_hat + rho
+    u = nu / np.array([c.rover.b_speed, c.rover.b_yaw])
+    if not c.saturated:
+        state["W"] = _update(c.approximator, state["W"], phi, s, c.dt)
+    return np.array([0.5 * (u[0] - u[1]), 0.5 * (u[0] + u[1])]), s
+
+
+def _kinematic_inner(c, m, desired, desired_rate, state):
+    """K7 as numpy arrays."""
+    e = desired - np.array([m.velocity[0], m.yaw_rate])
+    if not c.saturated:
+        state["integral"] += e * c.dt
+    a = np.array(c.rover.drift(m.velocity[0], m.yaw_rate))
+    nu = desired_rate - a + c.kp * e + c.ki * state["integral"]
+    u1, u2 = nu[0] / c.rover.b_speed, nu[1] / c.rover.b_yaw
+    return np.array([0.5 * (u1 - u2), 0.5 * (u1 + u2)]), None
+
+
+@pytest.mark.parametrize("name", ["eismc_rbf", "type2_fuzzy", "gwnn", "stanley", "kanayama"])
+def test_the_inner_loop_gives_numpy_s_bits_on_a_driven_rover(name):
+    """The controller drives the rover along a curve under a push; at every control step
+    its inner loop's torques and sliding variables equal numpy's expressions of the same
+    law with the same state, to the last bit (and the motors saturate on the way, so the
+    anti-windup branch is taken too)."""
+    env = tasks.load("rover", "drive", task_kwargs={"random": 3, "time_limit": 30.0})
+    env.reset()
+    physics = env.physics
+    m = measure(physics)
+    p0, psi = m.tracking_point(ROVER.tracking_offset), m.heading
+    a = np.linspace(0.0, 3.0, 121)
+    centre = p0 + 8.0 * np.array([-math.sin(psi), math.cos(psi)])
+    path = np.stack([centre[0] + 8.0 * np.sin(psi + a), centre[1] - 8.0 * np.cos(psi + a)], 1)
+    controller = make(name)
+    controller.reset(Reference.from_path(path, 2.5, 0.5))
+    sliding = hasattr(controller, "approximator")
+    numpy_form = _sliding_inner if sliding else _kinematic_inner
+    chassis = physics.model.name2id("chassis", "body")
+    seen_saturated = 0
+    for k in range(int(12.0 / controller.dt)):
+        m = measure(physics)
+        before = [controller.integral.copy()]
+        if sliding:
+            before.append(controller.approximator.W.copy())
+        state = {"integral": before[0].copy(), "W": before[-1].copy()}
+        desired = controller.desired_speed_and_yaw_rate(m)
+        rate = controller._desired_rate.copy()
+        expected, s = numpy_form(controller, m, desired, rate, state)
+        got = controller.inner(m, desired, rate)
+        assert _same(got, expected), k
+        assert _same(controller.integral, state["integral"]), k
+        if sliding:
+            assert _same(controller.s, s) and _same(controller.approximator.W, state["W"]), k
+            controller.approximator.W[:] = before[1]
+        controller.integral[:] = before[0]  # then the whole step, as the loop runs it
+        seen_saturated += controller.saturated
+        physics.data.xfrc_applied[chassis, :3] = [0.0, 60.0 * math.sin(0.25 * k * 0.02), 0.0]
+        env.step(controller(m))
+    assert seen_saturated > 0
