@@ -189,3 +189,150 @@ def test_the_inner_loop_gives_numpy_s_bits_on_a_driven_rover(name):
         physics.data.xfrc_applied[chassis, :3] = [0.0, 60.0 * math.sin(0.25 * k * 0.02), 0.0]
         env.step(controller(m))
     assert seen_saturated > 0
+
+
+# numpy's expressions of K10's QP data (terramj.control.mpc before mpc_problem) -----------
+def _np_targets(p_ref, heading, h, N):
+    d = np.diff(p_ref, axis=0)
+    step_len = np.linalg.norm(d, axis=1)
+    psi_ref = np.empty(N + 1)
+    last = heading
+    for k in range(N + 1):
+        if step_len[k] > 1e-6:
+            last = heading + math.remainder(math.atan2(d[k, 1], d[k, 0]) - heading, 2 * math.pi)
+        psi_ref[k] = last
+    psi_ref = np.unwrap(psi_ref)
+    target = np.zeros((N, 5))
+    target[:, :2] = p_ref[1 : N + 1]
+    target[:, 2] = psi_ref[1 : N + 1]
+    target[:, 3] = (step_len[: N + 1] / h)[1 : N + 1]
+    return target
+
+
+def _np_linearization_points(z0, origin, times, heading, t_prev, z_prev, N, h):
+    zbar = np.repeat(z0[None, :], N, axis=0)
+    tp = t_prev + h * np.arange(N + 1)
+    for j in range(5):
+        zbar[:, j] = np.interp(times[:N], tp, z_prev[:, j])
+    zbar[:, :2] -= origin
+    zbar[0] = z0
+    zbar[:, 2] = heading + np.unwrap(
+        np.remainder(zbar[:, 2] - heading + math.pi, 2 * math.pi) - math.pi
+    )
+    return zbar
+
+
+def _np_drift_and_jacobian(z, rover):
+    D = rover.rear_axle + rover.tracking_offset
+    k = rover.mass * rover.rear_axle * rover.wheel_radius**2
+    psi, v, r = z[:, 2], z[:, 3], z[:, 4]
+    c, s = np.cos(psi), np.sin(psi)
+    a_v, a_r = rover.drift(v, r)
+    f = np.stack([c * v - D * s * r, s * v + D * c * r, r, a_v, a_r], axis=1)
+    J = np.zeros((len(z), 5, 5))
+    J[:, 0, 2], J[:, 0, 3], J[:, 0, 4] = -s * v - D * c * r, c, -D * s
+    J[:, 1, 2], J[:, 1, 3], J[:, 1, 4] = c * v - D * s * r, s, D * c
+    J[:, 2, 4] = 1.0
+    J[:, 3, 4] = 2 * k * r / rover.d2
+    J[:, 4, 3], J[:, 4, 4] = -k * r / rover.d1, -k * v / rover.d1
+    return f, J
+
+
+def test_ieee_remainder_is_math_remainder():
+    from terramj.control.mpc_problem import ieee_remainder
+
+    rng = np.random.default_rng(4)
+    y = 2 * math.pi
+    x = [*rng.uniform(-60.0, 60.0, 20000), *(k * y / 2 for k in range(-9, 10)), 0.0, -0.0]
+    x += [math.nextafter(y / 2, 0.0), math.nextafter(y / 2, 9.0), 1e-300, -1e-300]
+    assert _same([ieee_remainder(v, y) for v in x], [math.remainder(v, y) for v in x])
+    assert _same([ieee_remainder(v, 1.5) for v in x], [math.remainder(v, 1.5) for v in x])
+
+
+def test_the_mpc_s_qp_data_give_numpy_s_bits():
+    """K10's targets, linearization points, drift and Jacobian on random horizons (straight
+    stretches, turns past +-pi, standing still, a reference ahead of the last prediction's
+    times and behind them) equal numpy's expressions to the last bit."""
+    from terramj.control import mpc_problem as problem
+
+    rng = np.random.default_rng(5)
+    N, h, rover = 15, 0.1, ROVER
+    D = rover.rear_axle + rover.tracking_offset
+    k_drift = rover.mass * rover.rear_axle * rover.wheel_radius**2
+    for trial in range(600):
+        heading = rng.uniform(-12.0, 12.0)
+        turn = np.cumsum(rng.normal(0.0, [0.01, 0.3, 1.0][trial % 3], N + 2)) + heading
+        step = rng.uniform(0.0, 0.4) * (trial % 7 != 0)  # every 7th stands still
+        p_ref = np.cumsum(step * np.stack([np.cos(turn), np.sin(turn)], 1), axis=0)
+        p_ref += rng.normal(0.0, 1.0, 2)
+        assert _same(problem.targets(p_ref, heading, h, N), _np_targets(p_ref, heading, h, N)), (
+            trial
+        )
+        z0 = np.array([0.0, 0.0, heading, rng.uniform(-1, 3), rng.normal()])
+        z_prev = rng.normal(0.0, 2.0, (N + 1, 5))
+        z_prev[:, 2] += heading + np.cumsum(rng.normal(0.0, 1.5, N + 1))
+        t_now = rng.uniform(0.0, 50.0)
+        times = t_now + h * np.arange(N + 2)
+        t_prev = t_now - rng.choice([0.02, 0.0, 0.35, 2.0, -0.05])
+        origin = rng.normal(0.0, 5.0, 2)
+        args = (z0, origin, times, heading, t_prev, z_prev, N, h)
+        zbar = problem.linearization_points(*args)
+        assert _same(zbar, _np_linearization_points(*args)), trial
+        f, J = problem.drift_and_jacobian(zbar, D, k_drift, rover.d1, rover.d2)
+        f_np, J_np = _np_drift_and_jacobian(zbar, rover)
+        assert _same(f, f_np) and _same(J, J_np), trial
+
+
+def _np_constraints(c, m, J, offset, cap, direction):
+    from terramj.vehicle.sensing import wheel_centre_velocity
+
+    rover, N, h = c.rover, c.horizon, c.step
+    Ts = rover.motor_stall_torque
+    omega0 = m.wheel_speed[:2]
+    v_wheel = wheel_centre_velocity(m, rover)[0, :2]
+    rim = rover.wheel_radius * omega0
+    slip = np.clip(1.0 - v_wheel / np.where(np.abs(rim) > 1e-6, rim, 1e-6), 0.0, 0.8)
+    kemf = rover.motor_back_emf * rover.gear_ratio
+    emf_gain = kemf / (rover.wheel_radius * (1.0 - slip))
+    values = c._fixed.copy()
+    ka, ja, ca = c._a_index.T
+    values[c._a_entries] = -((ja == ca) + h * J[ka, ja, ca])
+    values[c._emf_entries] = emf_gain[c._emf_wheel] * c._emf_factor
+    values[c._dir_entries] = direction[c._dir_wheel]
+    lo, hi = c._lo.copy(), c._hi.copy()
+    lo[: N * 5] = hi[: N * 5] = offset.ravel()
+    base = N * 5
+    differential = Ts * (1.0 + c.pivot_share(m))
+    lo[base : base + 2] = -Ts - kemf * omega0
+    hi[base : base + 2] = Ts - kemf * omega0
+    lo[base + 2 :: 5], hi[base + 2 :: 5] = -differential, differential
+    hi[base + 3 :: 5], hi[base + 4 :: 5] = cap[0], cap[1]
+    return values, lo, hi
+
+
+def test_the_mpc_s_constraints_give_numpy_s_bits():
+    """The constraint values and the rows' bounds at random measurements (wheels at rest,
+    spinning, locked and turning backward; at rest and moving) equal numpy's expressions."""
+    from terramj.vehicle.sensing import Measurement
+
+    rng = np.random.default_rng(6)
+    c = make("mpc")
+    for trial in range(500):
+        spin = rng.normal(0.0, 20.0, 4) * rng.choice([0.0, 1e-7, 1.0], 4)
+        m = Measurement(
+            t=0.0,
+            position=np.zeros(2),
+            heading=0.0,
+            velocity=rng.normal(0.0, 1.0, 2) * (trial % 5 != 0),
+            yaw_rate=rng.normal(),
+            wheel_speed=spin,
+            motor_torque=np.zeros(2),
+            sinkage=np.zeros(4),
+            acceleration=np.zeros(2),
+        )
+        J = rng.normal(0.0, 3.0, (c.horizon, 5, 5))
+        offset = rng.normal(0.0, 1.0, (c.horizon, 5))
+        cap, direction = c.traction_cap(m)
+        got = c._constraints(m, J, offset, cap, direction)
+        expected = _np_constraints(c, m, J, offset, cap, direction)
+        assert all(_same(a, b) for a, b in zip(got, expected, strict=True)), trial

@@ -33,21 +33,20 @@ The first input is applied; the solve time of every step is kept (``solve_times`
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from terramj.control import mpc_problem as problem
 from terramj.control.base import Controller
 from terramj.control.gains import Gain
-from terramj.util.small import unwrap
 from terramj.vehicle.sensing import wheel_centre_velocity
 
 __all__ = ["MPCFollower"]
 
-NZ, NU = 5, 2  # state and input sizes
+NZ, NU = problem.NZ, problem.NU  # state and input sizes
 
 
 class MPCFollower(Controller):
@@ -179,29 +178,14 @@ class MPCFollower(Controller):
         self._torque = np.zeros(NU)
 
     # --- model ---------------------------------------------------------------------------
-    def _drift(self, z):
-        """f(z) of the module doc without the inputs and the disturbance, per row of z."""
-        rover = self.rover
-        D = rover.rear_axle + rover.tracking_offset
-        psi, v, r = z[:, 2], z[:, 3], z[:, 4]
-        c, s = np.cos(psi), np.sin(psi)
-        a_v, a_r = rover.drift(v, r)
-        return np.stack([c * v - D * s * r, s * v + D * c * r, r, a_v, a_r], axis=1)
-
-    def _jacobian(self, z):
-        """d f / d z (n, 5, 5) at each row of z (entries outside ``_JACOBIAN_PATTERN`` 0)."""
+    def _drift_and_jacobian(self, zbar):
+        """f(z) of the module doc without the inputs and the disturbance, and d f / d z
+        (entries outside ``_JACOBIAN_PATTERN`` 0), per row of z (compiled:
+        ``mpc_problem.drift_and_jacobian``)."""
         rover = self.rover
         D = rover.rear_axle + rover.tracking_offset
         k = rover.mass * rover.rear_axle * rover.wheel_radius**2
-        psi, v, r = z[:, 2], z[:, 3], z[:, 4]
-        c, s = np.cos(psi), np.sin(psi)
-        J = np.zeros((len(z), NZ, NZ))
-        J[:, 0, 2], J[:, 0, 3], J[:, 0, 4] = -s * v - D * c * r, c, -D * s
-        J[:, 1, 2], J[:, 1, 3], J[:, 1, 4] = c * v - D * s * r, s, D * c
-        J[:, 2, 4] = 1.0
-        J[:, 3, 4] = 2 * k * r / rover.d2
-        J[:, 4, 3], J[:, 4, 4] = -k * r / rover.d1, -k * v / rover.d1
-        return J
+        return problem.drift_and_jacobian(zbar, D, k, rover.d1, rover.d2)
 
     def _update_disturbance(self, m) -> None:
         rover = self.rover
@@ -250,8 +234,7 @@ class MPCFollower(Controller):
         times = m.t + h * np.arange(N + 2)
         targets = self._targets(m, origin, times)
         zbar = self._linearization_points(m, z0, origin, times)
-        f = self._drift(zbar)
-        J = self._jacobian(zbar)
+        f, J = self._drift_and_jacobian(zbar)
         fhat = np.array([0.0, 0.0, 0.0, *self.disturbance])
         # c_k = h (f(z_bar_k) - A_k z_bar_k + f_hat); with z_bar_0 = z_0 the first block is
         # z_1 = z_0 + h (f(z_0) + B u_0 + f_hat)
@@ -284,71 +267,49 @@ class MPCFollower(Controller):
 
     def _targets(self, m, origin, times) -> np.ndarray:
         """(N, NZ) state targets at the horizon's times: the reference's positions (relative
-        to ``origin``), its heading (unwrapped about the rover's) and its speed."""
-        N, h = self.horizon, self.step
+        to ``origin``), its heading (unwrapped about the rover's) and its speed (compiled:
+        ``mpc_problem.targets``)."""
         p_ref = np.asarray(self.reference.position(times)) - origin
-        d = np.diff(p_ref, axis=0)
-        step_len = np.linalg.norm(d, axis=1)
-        psi_ref = np.empty(N + 1)
-        last = m.heading
-        for k in range(N + 1):
-            if step_len[k] > 1e-6:
-                last = m.heading + math.remainder(
-                    math.atan2(d[k, 1], d[k, 0]) - m.heading, 2 * math.pi
-                )
-            psi_ref[k] = last
-        psi_ref = unwrap(psi_ref)
-        v_ref = step_len[: N + 1] / h
-        target = np.zeros((N, NZ))
-        target[:, :2] = p_ref[1 : N + 1]
-        target[:, 2] = psi_ref[1 : N + 1]
-        target[:, 3] = v_ref[1 : N + 1]
-        return target
+        return problem.targets(p_ref, float(m.heading), self.step, self.horizon)
 
     def _linearization_points(self, m, z0, origin, times) -> np.ndarray:
         """z_bar_0 .. z_bar_N-1: the last prediction at this horizon's times, or the state
-        held."""
+        held (compiled: ``mpc_problem.linearization_points``)."""
         N, h = self.horizon, self.step
-        zbar = np.repeat(z0[None, :], N, axis=0)
-        if self._previous is not None:
-            t_prev, z_prev = self._previous
-            tp = t_prev + h * np.arange(N + 1)
-            for j in range(NZ):
-                zbar[:, j] = np.interp(times[:N], tp, z_prev[:, j])
-            zbar[:, :2] -= origin
-            zbar[0] = z0
-            zbar[:, 2] = m.heading + unwrap(
-                np.remainder(zbar[:, 2] - m.heading + math.pi, 2 * math.pi) - math.pi
-            )
-        return zbar
+        if self._previous is None:
+            return np.repeat(z0[None, :], N, axis=0)
+        t_prev, z_prev = self._previous
+        return problem.linearization_points(
+            z0, origin, times, float(m.heading), float(t_prev), z_prev, N, h
+        )
 
     def _constraints(self, m, J, offset, cap, direction):
         """The constraint matrix's values (in the entries' order) and the rows' bounds: the
         dynamics (equalities), the motor line at the predicted back EMF, the differential's
-        stall torque and K1's traction cap."""
+        stall torque and K1's traction cap (compiled: ``mpc_problem``)."""
         rover, N, h = self.rover, self.horizon, self.step
         Ts = rover.motor_stall_torque
-        # wheel spin rates and slips (the motor line's predicted back EMF)
-        omega0 = m.wheel_speed[:2]
-        v_wheel = wheel_centre_velocity(m, rover)[0, :2]
-        rim = rover.wheel_radius * omega0
-        slip = np.clip(1.0 - v_wheel / np.where(np.abs(rim) > 1e-6, rim, 1e-6), 0.0, 0.8)
+        omega0 = np.ascontiguousarray(m.wheel_speed[:2], dtype=np.float64)
+        v_wheel = np.ascontiguousarray(wheel_centre_velocity(m, rover)[0, :2])
         kemf = rover.motor_back_emf * rover.gear_ratio
-        emf_gain = kemf / (rover.wheel_radius * (1.0 - slip))
-        values = self._fixed.copy()
-        ka, ja, ca = self._a_index.T
-        values[self._a_entries] = -((ja == ca) + h * J[ka, ja, ca])
-        values[self._emf_entries] = emf_gain[self._emf_wheel] * self._emf_factor
-        values[self._dir_entries] = direction[self._dir_wheel]
-        # the rows' bounds: the motor lines' +-Ts and the tractions' -inf held in a template
-        lo, hi = self._lo.copy(), self._hi.copy()
-        lo[: N * NZ] = hi[: N * NZ] = offset.ravel()
-        base = N * NZ
+        emf_gain = problem.slip_gain(omega0, v_wheel, rover.wheel_radius, kemf)
+        values = problem.constraint_values(
+            J,
+            h,
+            self._fixed,
+            self._a_entries,
+            self._a_index,
+            self._emf_entries,
+            self._emf_wheel,
+            self._emf_factor,
+            self._dir_entries,
+            self._dir_wheel,
+            emf_gain,
+            np.asarray(direction, dtype=np.float64),
+        )
         differential = Ts * (1.0 + self.pivot_share(m))  # K12
-        lo[base : base + 2] = -Ts - kemf * omega0  # the motor line at the measured spin
-        hi[base : base + 2] = Ts - kemf * omega0
-        lo[base + 2 :: 5], hi[base + 2 :: 5] = -differential, differential
-        hi[base + 3 :: 5], hi[base + 4 :: 5] = cap[0], cap[1]
+        cap = np.asarray(cap, dtype=np.float64)
+        lo, hi = problem.bounds(self._lo, self._hi, offset, N, Ts, kemf, omega0, differential, cap)
         return values, lo, hi
 
     def _qp(self, values, q, lo, hi):
