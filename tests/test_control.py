@@ -181,15 +181,16 @@ def test_stanley_steers_a_lateral_offset_back_by_its_closed_form():
 def test_k11_fades_the_steering_of_a_rover_stuck_steering_and_gives_it_back_once_it_moves():
     """K11 against its closed form: slower than 0.2 m/s under effort while the outer loop
     asks for 0.5 m/s more, the steering share is 1 for the first second, then falls
-    linearly to 0 over the next; creeping below 0.5 m/s holds it; moving at 0.5 m/s
-    restores it. The common part u1 is never touched, and a rover that moves, waits (motors
-    idle) or starts on a ramping reference (little asked) gets its torques back as they
-    were."""
+    linearly to 0 over the next, and the common part u1 rises to (1 - share) 2 T_s where it
+    was less; creeping below 0.5 m/s holds it; moving at 0.5 m/s restores it. A rover that
+    moves, waits (motors idle) or starts on a ramping reference (little asked) gets its
+    torques back as they were; one whose governed clock waits for it while its schedule
+    asks for 2 m/s is stuck as one whose outer loop asks for it."""
     from terramj.control.base import ESCAPE
 
     controller = make("kanayama")
-    dt = controller.dt
-    wanted = np.array([0.2, 1.0])  # u1 = 1.2, u2 = 0.8
+    dt, Ts = controller.dt, controller.rover.motor_stall_torque
+    wanted = np.array([-0.3, 0.5])  # u1 = 0.2, u2 = 0.8
     moving = controller.escaped(wanted, _at((0, 0), 0.0, speed=1.0))
     assert moving is wanted
     controller._effort, controller.desired = 0.0, np.array([2.0, 0.0])  # idle: a yield
@@ -202,14 +203,27 @@ def test_k11_fades_the_steering_of_a_rover_stuck_steering_and_gives_it_back_once
     shares = []
     for k in range(1, 151):
         t = controller.escaped(wanted, _at((0, 0), 0.0, speed=0.05))
-        assert t[0] + t[1] == pytest.approx(1.2)
         shares.append((t[1] - t[0]) / 0.8)
         expected = min(max(1.0 - (k * dt - ESCAPE.after) / ESCAPE.fade, 0.0), 1.0)
         assert shares[-1] == pytest.approx(expected, abs=1e-9)
+        assert t[0] + t[1] == pytest.approx(max(0.2, (1.0 - expected) * 2.0 * Ts), abs=1e-12)
     assert shares[40] == pytest.approx(1.0) and shares[-1] == 0.0
     creeping = controller.escaped(wanted, _at((0, 0), 0.0, speed=0.3))  # held at none
     assert creeping[1] - creeping[0] == pytest.approx(0.0)
     assert controller.escaped(wanted, _at((0, 0), 0.0, speed=0.5)) is wanted
+    # a governed clock that waits: the outer loop asks for 0.1 m/s, the schedule for 2
+    from terramj.planning.trajectory import GovernedReference
+
+    held = GovernedReference(Reference([[0.0, 0.0], [100.0, 0.0]], [0.0, 50.0]))
+    controller.reference, controller.desired = held, np.array([0.1, 0.0])
+    assert held.schedule_speed() == pytest.approx(2.0)
+    for _ in range(int(round((ESCAPE.after + ESCAPE.fade) / dt)) + 1):
+        t = controller.escaped(wanted, _at((0, 0), 0.0, speed=0.05))
+    assert t[1] - t[0] == pytest.approx(0.0) and t[0] + t[1] == pytest.approx(2.0 * Ts)
+    controller.reference = Reference([[0.0, 0.0], [100.0, 0.0]], [0.0, 50.0])  # ungoverned
+    controller.slow_time = 0.0
+    for _ in range(200):  # the outer loop asks for 0.1 m/s: not stuck
+        assert controller.escaped(wanted, _at((0, 0), 0.0, speed=0.05)) is wanted
     controller.escape = None  # off: always the torques it was given
     controller._effort, controller.slow_time = 0.6, 10.0
     assert controller.escaped(wanted, _at((0, 0), 0.0, speed=0.0)) is wanted

@@ -178,7 +178,7 @@ class Controller:
         elif (
             abs(speed) < e.speed
             and self._effort >= e.effort
-            and float(self.desired[0]) - speed >= e.deficit
+            and self._asked_speed() - speed >= e.deficit
         ):
             self.slow_time += self.dt
         elif self.slow_time < e.after:  # not stuck (yet): a slow start or a yield
@@ -187,7 +187,17 @@ class Controller:
         if share >= 1.0:
             return torque
         u1, u2 = torque[0] + torque[1], torque[1] - torque[0]
+        # the common part rises to both motors' full forward torque as the steering fades:
+        # both wheels push as hard as K1's traction control lets them
+        u1 = max(u1, (1.0 - share) * 2.0 * self.rover.motor_stall_torque)
         return self.split(u1, share * u2)
+
+    def _asked_speed(self) -> float:
+        """K11's speed asked for (m/s): the outer loop's, or the schedule's where a governed
+        clock holds it back for a rover that lags (``schedule_speed``), whichever is more."""
+        asked = float(self.desired[0])
+        schedule_speed = getattr(self.reference, "schedule_speed", None)
+        return asked if schedule_speed is None else max(asked, schedule_speed())
 
     def set_soil(self, soil) -> None:
         """The soil the traction control assumes (the survey soil, then the online estimate):

@@ -372,6 +372,11 @@ class GovernedReference:
         self.delay = max(self.delay + (1.0 - rate) * dt, 0.0)
         self.now = t
 
+    def schedule_speed(self) -> float:
+        """The speed (m/s) of the schedule at the clock's point: what the rover would be
+        asked for if the clock did not wait for it."""
+        return vector_norm(self.reference.velocity(self.tau))
+
     def _tau(self, t):
         if isinstance(t, float):
             return self.tau + self.rate * (t - self.now)
