@@ -171,3 +171,22 @@ def test_convergence_is_the_last_thirds_improvement_of_the_best():
     assert not convergence(shipped["history"])["converged"]
     with pytest.raises(ValueError, match="3 evaluations"):
         convergence(rows[:2])
+
+
+def test_gains_at_the_bounds_of_their_ranges_are_named():
+    """A tuned gain within 2 % of its range's ends (in the unit cube: below 0.02, above 0.98)
+    sits at a bound; exactly 0.02 or 0.98 does not."""
+    names = [g.name for g in tuning.SPACES["eismc_rbf"]]
+    assert names == ["k_position", "lam", "k", "theta", "sigma1"]
+    assert tuning.gains_at_bounds("eismc_rbf", [0.99, 0.5, 0.5, 0.01, 0.5]) == [
+        "k_position",
+        "theta",
+    ]
+    assert tuning.gains_at_bounds("eismc_rbf", [0.02, 0.98, 0.5, 0.5, 1.0]) == ["sigma1"]
+    assert tuning.gains_at_bounds("kanayama", [0.5, 0.5, 0.5]) == []
+    # the point of a value: k_position 14.8 of [0.4, 15] is at the bound, 13 is not
+    gain = tuning.SPACES["eismc_rbf"][0]
+    assert tuning.gains_at_bounds("eismc_rbf", [gain.unit(14.8), 0.5, 0.5, 0.5, 0.5]) == [
+        "k_position"
+    ]
+    assert tuning.gains_at_bounds("eismc_rbf", [gain.unit(13.0), 0.5, 0.5, 0.5, 0.5]) == []

@@ -51,6 +51,8 @@ __all__ = [
     "convergence",
     "convergence_figure",
     "CONVERGED_WITHIN",
+    "gains_at_bounds",
+    "AT_BOUND",
 ]
 
 #: Training seeds of the nominal condition (never evaluated by ``terramj compare``).
@@ -62,6 +64,9 @@ POPULATION = 8
 #: A tuning has converged when the last third of its evaluations improved the best
 #: objective found before them by at most this share (the benchmark issue's 2 %).
 CONVERGED_WITHIN = 0.02
+#: A tuned gain within this share of its range from either end sits at a bound: its range
+#: does not hold the optimum (docs/model.md T2).
+AT_BOUND = 0.02
 #: The objective of a run that fails (an error or a contact).
 FAILED_RUN = 10.0
 #: Where the shipped tunings are.
@@ -86,6 +91,16 @@ def default_point(controller: str) -> np.ndarray:
     """The constructor's defaults in the unit cube (clipped to the ranges)."""
     defaults = {n: p.default for n, p in parameters(controller).items() if p.default is not p.empty}
     return np.array([g.unit(defaults[g.name]) for g in _space(controller)])
+
+
+def gains_at_bounds(controller: str, u) -> list[str]:
+    """The names of the gains whose value at the point u of the unit cube lies within
+    AT_BOUND of either end of its range (log-scaled gains in their log scale)."""
+    return [
+        g.name
+        for g, x in zip(_space(controller), u, strict=True)
+        if not AT_BOUND <= x <= 1 - AT_BOUND
+    ]
 
 
 def run_objective(run: dict) -> float:
@@ -176,6 +191,7 @@ def tune(
         "space": [dataclasses.asdict(g) for g in space],
         "history": history.rows,
         "convergence": convergence(history.rows),
+        "at_bounds": gains_at_bounds(controller, best["point"]),
         "wall_time_s": time.perf_counter() - started,
         "scipy_message": str(result.message),
         "command": command,

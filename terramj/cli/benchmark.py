@@ -251,5 +251,9 @@ def _cmd_tune(args) -> int:
         f"converged: {'yes' if c['converged'] else 'no'} (the last third of the evaluations "
         f"improved the best by {100 * c['improvement_in_last_third']:.1f} %)"
     )
+    if result["at_bounds"]:
+        print(
+            "at the bound of its range (widen it and tune again): " + ", ".join(result["at_bounds"])
+        )
     print(f"wrote {out}")
     return DONE

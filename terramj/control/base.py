@@ -96,8 +96,9 @@ class Controller:
 
     #: The documented gains ``terramj tune`` searches, with their ranges (docs/model.md T2).
     GAINS: tuple[Gain, ...] = ()
-    #: K2's position gain (1/s) of the shared outer loop.
-    POSITION_GAIN = Gain("k_position", 0.4, 3.0)
+    #: K2's position gain (1/s) of the shared outer loop (the range holds the tuned optimum:
+    #: docs/model.md T2).
+    POSITION_GAIN = Gain("k_position", 0.4, 15.0)
 
     def __init__(
         self,

@@ -62,7 +62,7 @@ class AdaptiveSlidingMode(Controller):
     GAINS = (
         Controller.POSITION_GAIN,
         Gain("lam", 0.5, 6.0, pair=True),
-        Gain("k", 0.5, 8.0, pair=True),
+        Gain("k", 0.5, 20.0, pair=True),
         Gain("theta", 0.1, 10.0, log=True),
     )
 
