@@ -185,7 +185,8 @@ def test_k11_fades_the_steering_of_a_rover_stuck_steering_and_gives_it_back_once
     was less; creeping below 0.5 m/s holds it; moving at 0.5 m/s restores it. A rover that
     moves, waits (motors idle) or starts on a ramping reference (little asked) gets its
     torques back as they were; one whose governed clock waits for it while its schedule
-    asks for 2 m/s is stuck as one whose outer loop asks for it."""
+    asks for 2 m/s is stuck as one whose outer loop asks for it, unless its outer loop asks
+    it to reverse."""
     from terramj.control.base import ESCAPE
 
     controller = make("kanayama")
@@ -220,6 +221,9 @@ def test_k11_fades_the_steering_of_a_rover_stuck_steering_and_gives_it_back_once
     for _ in range(int(round((ESCAPE.after + ESCAPE.fade) / dt)) + 1):
         t = controller.escaped(wanted, _at((0, 0), 0.0, speed=0.05))
     assert t[1] - t[0] == pytest.approx(0.0) and t[0] + t[1] == pytest.approx(2.0 * Ts)
+    controller.slow_time, controller.desired = 0.0, np.array([-0.5, 0.0])  # asks to reverse
+    for _ in range(200):
+        assert controller.escaped(wanted, _at((0, 0), 0.0, speed=0.05)) is wanted
     controller.reference = Reference([[0.0, 0.0], [100.0, 0.0]], [0.0, 50.0])  # ungoverned
     controller.slow_time = 0.0
     for _ in range(200):  # the outer loop asks for 0.1 m/s: not stuck

@@ -194,11 +194,15 @@ class Controller:
         return self.split(u1, share * u2)
 
     def _asked_speed(self) -> float:
-        """K11's speed asked for (m/s): the outer loop's, or the schedule's where a governed
-        clock holds it back for a rover that lags (``schedule_speed``), whichever is more."""
+        """K11's forward speed asked for (m/s): the outer loop's, or, while that asks to go
+        forward, the schedule's where a governed clock holds it back for a rover that lags
+        (``schedule_speed``), whichever is more (an outer loop that asks to reverse is left
+        to do so)."""
         asked = float(self.desired[0])
         schedule_speed = getattr(self.reference, "schedule_speed", None)
-        return asked if schedule_speed is None else max(asked, schedule_speed())
+        if schedule_speed is None or asked <= 0.0:
+            return asked
+        return max(asked, schedule_speed())
 
     def set_soil(self, soil) -> None:
         """The soil the traction control assumes (the survey soil, then the online estimate):
