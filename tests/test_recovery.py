@@ -85,15 +85,15 @@ def test_k12_turns_the_rover_at_rest_out_of_the_unmapped_patch():
     the first unmapped loose patch with its right wheel in it, the outer loop asking it to
     turn on the spot (yaw rate at its limit, little speed). Without K12 the allocation gives
     the right wheel all the steering torque, which spins at slip 1, and the left none: it
-    stands there through five recoveries and runs out of time (the benchmark before K12;
-    K11's push frees it only after the fifth, too late).
+    stands there through five recoveries and runs out of time (the benchmark before K12).
     With K12 the left wheel is driven backwards in the firm soil: the rover turns on the
     spot and arrives without a recovery (docs/model.md K12)."""
     config = CONDITIONS["soil_mismatch_patchy"].config(
         "eismc_rbf", 3, controller_params=tuned_gains("eismc_rbf") or {}
     )
     stuck = run_experiment(config, pivot=False).metrics
-    assert stuck["failure"] == "timeout" and stuck["recoveries"] == 5
+    assert not stuck["reached_goal"] and stuck["recoveries"] == 5
+    assert stuck["final_distance_m"] > 20
     freed = run_experiment(config).metrics
     assert freed["failure"] is None and freed["collisions"] == 0
     assert freed["recoveries"] == 0
