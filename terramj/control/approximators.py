@@ -25,7 +25,7 @@ Each basis and the update run in one compiled call a control step (``_rbf``, ``_
 ``_fuzzy``, ``_update``): numpy's expressions in
 numpy's order (a row's sum of squares left to right from its first term, a basis vector's
 sum pairwise as numpy sums, W^T phi and the norms through the same BLAS routines), so the
-same bits (tests/test_control.py compares them with numpy's expressions).
+same bits (tests/test_control_arithmetic.py compares them with numpy's expressions).
 """
 
 from __future__ import annotations
