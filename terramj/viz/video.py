@@ -23,10 +23,14 @@ import numpy as np
 WIDTH, HEIGHT, FPS = 640, 480, 30
 MINIMAP = 160
 #: The video's frames: no multisampling (4 samples drew a frame in 29 ms with Mesa's
-#: software renderer, none in 13 ms; edges lose their smoothing, nothing else changes)
-#: and x264's "veryfast" preset (the default "medium" kept a core busy beside the run).
+#: software renderer, none in 13 ms; edges lose their smoothing, nothing else changes),
+#: x264's "ultrafast" preset at imageio-ffmpeg's quality 6 (x264's constant rate factor 20):
+#: 2.7 ms of processor time a frame against "veryfast" at quality 7 (factor 15) 8.6 ms, for
+#: a file 1.5 x the size and frames 43.6 dB from veryfast's against its own 44.2
+#: (docs/performance.md). On 2 cores the encoder's time is taken from the run's.
 OFFSAMPLES = 0
-PRESET = "veryfast"
+PRESET = "ultrafast"
+QUALITY = 6
 TRAIL_COLOUR = (255, 220, 0)
 #: Frames that may wait to be drawn and written while the run goes on (a snapshot of the
 #: state each: about 1 kB on flat ground, 40 kB with a ruts patch); past it the run waits
@@ -137,7 +141,7 @@ class VideoRecorder:
                 fps=fps,
                 codec="libx264",
                 pix_fmt_out="yuv420p",
-                quality=7,
+                quality=QUALITY,
                 macro_block_size=16,
                 output_params=["-f", "mp4", "-preset", PRESET],
                 ffmpeg_log_level="error",
