@@ -194,7 +194,16 @@ class Type2FuzzySMC(AdaptiveSlidingMode):
 class GWNNController(AdaptiveSlidingMode):
     """Adaptive Gaussian-wavelet neural network with a robust term (Nguyen et al. 2019 family)."""
 
-    GAINS = (*AdaptiveSlidingMode.GAINS, Gain("gain", 0.1, 2.0, pair=True))
+    #: The shared ranges, widened where its budget-96 tuning in them bound (docs/model.md
+    #: T2): lam (0.60 of [0.5, 6]) and k (0.72 of [0.5, 20]) sat within 2 % of their lower
+    #: ends, now log-scaled from 0.1; k_position (14.7 of [0.4, 15]) 2.0 % below its top.
+    GAINS = (
+        Gain("k_position", 0.4, 25.0),
+        Gain("lam", 0.1, 6.0, log=True, pair=True),
+        Gain("k", 0.1, 20.0, log=True, pair=True),
+        Gain("theta", 0.1, 10.0, log=True),
+        Gain("gain", 0.1, 2.0, pair=True),
+    )
 
     def __init__(self, gain=(0.5, 0.5), theta=1.0, levels=3, **kwargs):
         self.gain = np.asarray(gain, dtype=np.float64)
