@@ -352,6 +352,8 @@ class KinematicPI(Controller):
         super().__init__(**outer)
         self.kp = np.asarray(kp, dtype=np.float64)
         self.ki = np.asarray(ki, dtype=np.float64)
+        self._kp = tuple(float(x) for x in np.broadcast_to(self.kp, 2))  # per channel, once
+        self._ki = tuple(float(x) for x in np.broadcast_to(self.ki, 2))
 
     def reset_inner(self):
         self.integral = np.zeros(2)
@@ -375,9 +377,9 @@ class KinematicPI(Controller):
             integral[0] += e[0] * self.dt
             integral[1] += e[1] * self.dt
         a = self.rover.drift(vx, r)
-        kp, ki = np.broadcast_to(self.kp, 2), np.broadcast_to(self.ki, 2)
+        kp, ki = self._kp, self._ki
         nu = [
-            float(desired_rate[i]) - a[i] + float(kp[i]) * e[i] + float(ki[i]) * float(integral[i])
+            float(desired_rate[i]) - a[i] + kp[i] * e[i] + ki[i] * float(integral[i])
             for i in range(2)
         ]
         return self.split(nu[0] / self.rover.b_speed, nu[1] / self.rover.b_yaw)

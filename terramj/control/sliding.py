@@ -133,8 +133,8 @@ class AdaptiveSlidingMode(Controller):
 
 def _constant_plus_proportional(law, s) -> list:
     """-K sat(s / phi) - k s per channel (``law.gain`` K, ``law.k`` k, ``law.boundary`` phi)."""
-    gain = np.broadcast_to(law.gain, 2)
-    return [-float(gain[i]) * _sat(s[i] / law._boundary[i]) - law._k[i] * s[i] for i in range(2)]
+    gain = law._gain
+    return [-gain[i] * _sat(s[i] / law._boundary[i]) - law._k[i] * s[i] for i in range(2)]
 
 
 class EISMCRBF(AdaptiveSlidingMode):
@@ -182,6 +182,7 @@ class Type2FuzzySMC(AdaptiveSlidingMode):
 
     def __init__(self, gain=(0.5, 0.5), theta=1.0, sets=5, **kwargs):
         self.gain = np.asarray(gain, dtype=np.float64)
+        self._gain = tuple(float(x) for x in np.broadcast_to(self.gain, 2))  # per channel
         super().__init__(AdaptiveWeights(IntervalType2Fuzzy(2, sets), theta=theta), **kwargs)
 
     def basis_input(self, m, e):
@@ -207,6 +208,7 @@ class GWNNController(AdaptiveSlidingMode):
 
     def __init__(self, gain=(0.5, 0.5), theta=1.0, levels=3, **kwargs):
         self.gain = np.asarray(gain, dtype=np.float64)
+        self._gain = tuple(float(x) for x in np.broadcast_to(self.gain, 2))  # per channel
         super().__init__(AdaptiveWeights(MexicanHatWavelets(4, levels), theta=theta), **kwargs)
 
     def reaching(self, s, m, e):
