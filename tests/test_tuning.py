@@ -66,18 +66,26 @@ def test_the_budget_must_be_whole_generations():
 def test_shipped_tunings_are_complete_and_loaded_by_compare(name):
     doc = json.loads((tuning.TUNED_DIR / f"{name}.json").read_text())
     assert doc["controller"] == name and name in CONTROLLERS
-    assert doc["budget"] == doc["evaluations"] == len(doc["history"]) == 16  # equal budgets
+    budgets = {json.loads((tuning.TUNED_DIR / f"{n}.json").read_text())["budget"] for n in SHIPPED}
+    budget = budgets.pop()
+    assert not budgets  # equal budgets for every shipped tuning
+    assert doc["budget"] == doc["evaluations"] == len(doc["history"]) == budget
     assert doc["training"]["seeds"] == list(tuning.TRAINING_SEEDS)
-    assert doc["command"] == f"terramj tune {name} --budget 16 --out terramj/data/tuned/{name}.json"
+    command = f"terramj tune {name} --budget {budget} --out "
+    assert doc["command"].startswith(command) and doc["command"].endswith(f"{name}.json")
     # the result is the best of its own history, and the first member the defaults
     best = min(h["objective"] for h in doc["history"])
     assert doc["objective"] == best <= doc["default_objective"]
     assert doc["history"][0]["objective"] == doc["default_objective"]
-    # within the search space
+    # within the search space, and not at a bound of its present ranges (T2: they hold the
+    # optimum)
+    point = []
     for g in tuning.SPACES[name]:
         v = doc["gains"][g.name]
         v = v[0] if isinstance(v, list) else v
         assert g.low * (1 - 1e-9) <= v <= g.high * (1 + 1e-9)
+        point.append(g.unit(v))
+    assert tuning.gains_at_bounds(name, point) == []
     params = _gains(name, "tuned")["controller_params"]
     config = ExperimentConfig(controller=name, controller_params=params)
     assert config.controller_params == tuning.tuned_gains(name)
