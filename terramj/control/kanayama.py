@@ -22,7 +22,9 @@ __all__ = ["Kanayama"]
 class Kanayama(KinematicPI):
     """Kanayama et al. (1990) pose-tracking law with PI speed and yaw-rate loops (module doc)."""
 
-    GAINS = (Gain("kx", 0.2, 4.0), Gain("ky", 0.05, 2.0, log=True), Gain("ktheta", 0.5, 6.0))
+    #: ky's range reaches 10: tuned at budget 96 with at most 2, it sat at the top (1.998;
+    #: docs/model.md T2).
+    GAINS = (Gain("kx", 0.2, 4.0), Gain("ky", 0.05, 10.0, log=True), Gain("ktheta", 0.5, 6.0))
 
     def __init__(self, kx=1.0, ky=0.3, ktheta=2.0, **kwargs):
         super().__init__(**kwargs)
