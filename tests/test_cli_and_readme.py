@@ -119,6 +119,8 @@ def test_readme_commands_run(command, tmp_path):
         period = 2.0 / video_lib.FPS
         assert video["video_frames"] == round(QUICK["duration"] / period) + 1
         assert video["video_over_no_video"] > 1.0
+        # the frames and their encoding cost processor time of their own (ffmpeg counted)
+        assert video["run_with_video_processor_s"] > video["run_without_video_processor_s"]
 
 
 def test_every_subpackage_is_packaged():

@@ -168,6 +168,17 @@ def bench_pixels(frames: int = 10) -> dict:
     return out
 
 
+def _processor_time() -> float:
+    """s of processor time (user and system) of this process and of its waited-for
+    children."""
+    import resource
+
+    own, children = (
+        resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)
+    )
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
 def bench_video(duration: float = 20.0, repeats: int = 2) -> dict:
     """``terramj run --duration 20`` in this process with and without its video (the same
     run: planning, simulation, figures, and the frames), and the ratio of their medians
@@ -188,19 +199,25 @@ def bench_video(duration: float = 20.0, repeats: int = 2) -> dict:
     def timed(config, video):
         with tempfile.TemporaryDirectory() as folder:
             clear_plan_cache()  # each run plans, as a run of its own would
-            tic = time.perf_counter()
+            cpu, tic = _processor_time(), time.perf_counter()
             metrics = run_job(folder, config, video=video, stream=io.StringIO())
-            return time.perf_counter() - tic, metrics
+            return time.perf_counter() - tic, _processor_time() - cpu, metrics
 
     timed(ExperimentConfig(duration=1.0), True)
-    config, seconds = ExperimentConfig(duration=duration), {False: [], True: []}
+    config = ExperimentConfig(duration=duration)
+    seconds, processor = {False: [], True: []}, {False: [], True: []}
     for _ in range(repeats):
         for video in (False, True):
-            wall, metrics = timed(config, video)
+            wall, cpu, metrics = timed(config, video)
             seconds[video].append(wall)
+            processor[video].append(cpu)
     out = {
         "run_without_video_s": float(np.median(seconds[False])),
         "run_with_video_s": float(np.median(seconds[True])),
+        # processor time of the process and of the children it waited for (ffmpeg): what
+        # the video's work adds, which bounds the ratio on a machine's cores
+        "run_without_video_processor_s": float(np.median(processor[False])),
+        "run_with_video_processor_s": float(np.median(processor[True])),
         "video_frames": metrics["video"]["frames"],
     }
     out["video_over_no_video"] = out["run_with_video_s"] / out["run_without_video_s"]
