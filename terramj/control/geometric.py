@@ -60,10 +60,12 @@ class _PathFollower(KinematicPI):
 class PurePursuit(_PathFollower):
     """Pure pursuit from the rear axle (module doc): L_d = max(L_min, k_L v)."""
 
+    #: Tuned at budget 96 in lookahead_min 0.5-4 and k_speed 0.3-3, lookahead_min sat at the
+    #: bottom (0.545) and k_speed near the top (2.85): both reach further (docs/model.md T2).
     GAINS = (
-        Gain("lookahead_min", 0.5, 4.0),
+        Gain("lookahead_min", 0.1, 4.0, log=True),
         Gain("lookahead_gain", 0.2, 2.0),
-        Gain("k_speed", 0.3, 3.0),
+        Gain("k_speed", 0.3, 6.0),
     )
 
     def __init__(self, lookahead_min=1.5, lookahead_gain=0.8, **kwargs):
