@@ -10,7 +10,6 @@ import pytest
 
 from terramj.benchmark.compare import TIMING_FIELDS, paired_test, run_comparison, summarize
 from terramj.benchmark.conditions import CONDITIONS, PATCHES, PUSH_LIMIT_SHARE, resolve, run_one
-from terramj.benchmark.tuning import tuned_gains
 from terramj.vehicle.mobility import envelope
 from terramj.world.disturbance import DISTURBANCES
 
@@ -263,7 +262,7 @@ _BLIND = {"iterations": 1, "restarts": 1, "max_restarts": 1, "n_particles": 2, "
 
 
 @pytest.mark.slow
-def test_each_failure_cause_is_produced_on_purpose_and_recorded_as_such():
+def test_each_failure_cause_is_produced_on_purpose_and_recorded_as_such(traced_gains):
     """Every cause of comparison.json's `failure`, made to happen: the blind planner's
     unsafe path driven into an obstacle (collision), no safe first plan (planning), a
     gain that does not exist (error), a run cut short while moving (timeout), a rover held
@@ -282,7 +281,7 @@ def test_each_failure_cause_is_produced_on_purpose_and_recorded_as_such():
                 "recovery": False,
                 "escape": False,
                 "pivot": False,
-                "controller_params": tuned_gains("stanley"),
+                "controller_params": traced_gains["stanley"],
             },
         ),
     ]

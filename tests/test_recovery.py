@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from terramj.benchmark.conditions import CONDITIONS
-from terramj.benchmark.tuning import tuned_gains
 from terramj.experiment import run_experiment
 from terramj.experiment.recovery import RecoveryOptions, StallMonitor
 
@@ -46,13 +45,13 @@ def test_waiting_moving_or_blocked_behind_is_no_back_off():
 
 
 @pytest.mark.slow
-def test_the_standstill_the_150_N_push_makes_is_recovered_and_the_goal_reached():
+def test_the_standstill_the_150_N_push_makes_is_recovered_and_the_goal_reached(traced_gains):
     """Stanley on seed 0 of `reference`: the push carries the rover 0.6 m off its path, the
     yaw demand spins one wheel at slip 1 and holds the other (docs/benchmark.md). Without
     R5 it stands there to the give-up time; with it, it backs off, re-plans and arrives
     (K11 and K12 off: they free this standstill before R5 is needed)."""
     config = CONDITIONS["reference"].config(
-        "stanley", 0, controller_params=tuned_gains("stanley") or {}, escape=False, pivot=False
+        "stanley", 0, controller_params=traced_gains["stanley"], escape=False, pivot=False
     )
     stuck = run_experiment(config, recovery=False).metrics
     assert stuck["failure"] == "stall" and stuck["final_distance_m"] > 100
@@ -63,14 +62,14 @@ def test_the_standstill_the_150_N_push_makes_is_recovered_and_the_goal_reached()
 
 
 @pytest.mark.slow
-def test_k11_frees_the_steering_standstill_before_r5_is_needed():
-    """eismc_rbf on seed 1 of `reference` (tuned): without R5 and K11 the push carries the
-    rover off its path and the yaw demand digs the wheel that should turn it in (a stall,
-    as the benchmark recorded before K11); with K11 it reaches the goal, without R5's
-    help: no recovery was started (docs/model.md K11). K12 off (its pivot frees this one
-    too)."""
+def test_k11_frees_the_steering_standstill_before_r5_is_needed(traced_gains):
+    """eismc_rbf on seed 1 of `reference` (the budget-16 tuning's gains): without R5 and K11 the
+    push carries the rover off its path and the yaw demand digs the wheel that should turn it in
+    (a stall, as the benchmark recorded before K11); with K11 it reaches the goal, without R5's
+    help: no recovery was started (docs/model.md K11). K12 off (its pivot frees this one too).
+    """
     config = CONDITIONS["reference"].config(
-        "eismc_rbf", 1, controller_params=tuned_gains("eismc_rbf") or {}, pivot=False
+        "eismc_rbf", 1, controller_params=traced_gains["eismc_rbf"], pivot=False
     )
     stuck = run_experiment(config, recovery=False, escape=False).metrics
     assert stuck["failure"] == "stall" and stuck["final_distance_m"] > 50
@@ -80,16 +79,17 @@ def test_k11_frees_the_steering_standstill_before_r5_is_needed():
 
 
 @pytest.mark.slow
-def test_k12_turns_the_rover_at_rest_out_of_the_unmapped_patch():
-    """eismc_rbf on seed 3 of `soil_mismatch_patchy` (tuned): the rover stops at the edge of
-    the first unmapped loose patch with its right wheel in it, the outer loop asking it to
-    turn on the spot (yaw rate at its limit, little speed). Without K12 the allocation gives
-    the right wheel all the steering torque, which spins at slip 1, and the left none: it
-    stands there through five recoveries and runs out of time (the benchmark before K12).
-    With K12 the left wheel is driven backwards in the firm soil: the rover turns on the
-    spot and arrives without a recovery (docs/model.md K12)."""
+def test_k12_turns_the_rover_at_rest_out_of_the_unmapped_patch(traced_gains):
+    """eismc_rbf on seed 3 of `soil_mismatch_patchy` (the budget-16 tuning's gains): the rover
+    stops at the edge of the first unmapped loose patch with its right wheel in it, the outer
+    loop asking it to turn on the spot (yaw rate at its limit, little speed). Without K12 the
+    allocation gives the right wheel all the steering torque, which spins at slip 1, and the
+    left none: it stands there through five recoveries and runs out of time (the benchmark
+    before K12). With K12 the left wheel is driven backwards in the firm soil: the rover turns
+    on the spot and arrives without a recovery (docs/model.md K12).
+    """
     config = CONDITIONS["soil_mismatch_patchy"].config(
-        "eismc_rbf", 3, controller_params=tuned_gains("eismc_rbf") or {}
+        "eismc_rbf", 3, controller_params=traced_gains["eismc_rbf"]
     )
     stuck = run_experiment(config, pivot=False).metrics
     assert not stuck["reached_goal"] and stuck["recoveries"] == 5
