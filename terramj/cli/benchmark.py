@@ -86,8 +86,8 @@ def _tune_parser(sub) -> None:
     tun.add_argument(
         "--budget",
         type=types.budget,
-        default=16,
-        help="objective evaluations (a multiple of 8, >= 16; default 16: the shipped tunings)",
+        default=96,
+        help="objective evaluations (a multiple of 8, >= 16; default 96: the shipped tunings)",
     )
     tun.add_argument(
         "--seeds",

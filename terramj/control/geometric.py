@@ -94,11 +94,12 @@ class Stanley(_PathFollower):
     """Stanley's law at the front axle (module doc)."""
 
     #: Tuned at budget 96 in k_cross 0.2-5 and soft_speed 0.1-2, k_cross sat at the top
-    #: (4.88) and soft_speed near the bottom (0.131): both reach further (docs/model.md T2).
+    #: (4.88) and soft_speed near the bottom (0.131): both reach further. Tuned again in
+    #: those, k_speed sat at the top of 0.3-3 (2.995): it reaches 10 (docs/model.md T2).
     GAINS = (
         Gain("k_cross", 0.2, 25.0, log=True),
         Gain("soft_speed", 0.02, 2.0, log=True),
-        Gain("k_speed", 0.3, 3.0),
+        Gain("k_speed", 0.3, 10.0, log=True),
     )
 
     def __init__(self, k_cross=1.0, soft_speed=0.5, max_steer=1.2, **kwargs):
