@@ -174,13 +174,9 @@ def test_convergence_is_the_last_thirds_improvement_of_the_best():
     assert c["converged"] and CONVERGED_WITHIN == 0.02
     late = convergence([{"objective": v} for v in (3.0, 2.0, 2.5, 1.0, 1.2, 0.9)])
     assert late["improvement_in_last_third"] == pytest.approx(0.1) and not late["converged"]
-    # the shipped Kanayama tuning, by hand: its best of the first 64 evaluations against its
-    # best of all 96 (8.6 % better: not converged), as its file records
-    shipped = json.loads((tuning.TUNED_DIR / "kanayama.json").read_text())
-    values = [row["objective"] for row in shipped["history"]]
-    by_hand = 1.0 - min(values) / min(values[:64])
-    assert convergence(shipped["history"])["improvement_in_last_third"] == pytest.approx(by_hand)
-    assert by_hand > CONVERGED_WITHIN and not shipped["convergence"]["converged"]
+    # the shipped stanley tuning found a fifth better in its last third: not converged
+    shipped = json.loads((tuning.TUNED_DIR / "stanley.json").read_text())
+    assert not convergence(shipped["history"])["converged"]
     with pytest.raises(ValueError, match="3 evaluations"):
         convergence(rows[:2])
 

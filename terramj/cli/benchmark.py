@@ -87,7 +87,7 @@ def _tune_parser(sub) -> None:
         "--budget",
         type=types.budget,
         default=96,
-        help="objective evaluations (a multiple of 8, >= 16; default 96: the shipped tunings)",
+        help="objective evaluations (a multiple of 8, >= 16; default 96)",
     )
     tun.add_argument(
         "--seeds",
