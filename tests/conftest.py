@@ -12,13 +12,11 @@ def closed_loop():
 @pytest.fixture(scope="session")
 def traced_gains():
     """The gains at which the recovery tests' standstills were traced (tests/data/
-    traced_gains.json: the budget-16 tunings), by controller, as ``tuned_gains`` gives them."""
-    import json
+    traced_gains/NAME.json: the budget-16 tunings), by controller, as ``tuned_gains`` gives
+    the shipped ones."""
     import pathlib
 
-    doc = json.loads((pathlib.Path(__file__).parent / "data" / "traced_gains.json").read_text())
-    return {
-        name: {k: tuple(v) if isinstance(v, list) else v for k, v in gains.items()}
-        for name, gains in doc.items()
-        if name != "about"
-    }
+    from terramj.benchmark.tuning import tuned_gains
+
+    folder = pathlib.Path(__file__).parent / "data" / "traced_gains"
+    return {name: tuned_gains(name, folder) for name in ("eismc_rbf", "stanley")}

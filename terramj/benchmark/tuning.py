@@ -304,9 +304,10 @@ def check_budget(budget) -> None:
         )
 
 
-def tuned_gains(controller: str) -> dict:
-    """The shipped tuned gains of ``controller`` ({} where none is shipped)."""
-    path = TUNED_DIR / f"{controller}.json"
+def tuned_gains(controller: str, directory=TUNED_DIR) -> dict:
+    """The shipped tuned gains of ``controller`` ({} where none is shipped), or those of a
+    tuning file ``NAME.json`` in ``directory``."""
+    path = pathlib.Path(directory) / f"{controller}.json"
     if not path.exists():
         return {}
     gains = json.loads(path.read_text())["gains"]
