@@ -98,20 +98,36 @@ def reference_forces(soil, h, u, vx, vy):
             base = math.cos(te - (th - tr) / (tm_ - tr) * (te - tm_)) - math.cos(te)
         return ks * max(base, 0.0) ** n
 
-    def shear(th):
-        tmax = soil.c + sigma(th) * math.tan(soil.phi_rim or soil.phi)
+    tan_rim = math.tan(soil.phi_rim or soil.phi)
+
+    def displacement(th):
         jx = R * ((te - th) - vx / u * (math.sin(te) - math.sin(th)))
-        jy = R * vy / u * (te - th)
+        return jx, R * vy / u * (te - th)
+
+    def mobilized(th):
+        """W10's mobilized fraction (or W11's two), of the displacement at th."""
+        jx, jy = displacement(th)
         if soil.K_lat > 0:
-            return (
-                math.copysign(tmax * (1 - math.exp(-abs(jx) / soil.K)), jx),
-                math.copysign(tmax * (1 - math.exp(-abs(jy) / soil.K_lat)), jy),
-            )
+            return 1 - math.exp(-abs(jx) / soil.K), 1 - math.exp(-abs(jy) / soil.K_lat)
+        return (1 - math.exp(-math.hypot(jx, jy) / soil.K),)
+
+    def stress(th):
+        """W7's normal stress with W16's inclination factor."""
+        if soil.inclination == 0:
+            return sigma(th)
+        lean = math.atan(min(math.hypot(*mobilized(th)), 1.0) * tan_rim)
+        return sigma(th) * max(1 - lean / soil.phi, 0.0) ** soil.inclination
+
+    def shear(th):
+        tmax = soil.c + stress(th) * tan_rim
+        jx, jy = displacement(th)
+        m = mobilized(th)
+        if soil.K_lat > 0:
+            return math.copysign(tmax * m[0], jx), math.copysign(tmax * m[1], jy)
         j = math.hypot(jx, jy)
         if j == 0:
             return 0.0, 0.0
-        t = tmax * (1 - math.exp(-j / soil.K)) / j
-        return t * jx, t * jy
+        return tmax * m[0] * jx / j, tmax * m[0] * jy / j
 
     beta = math.atan2(vy, vx)
     proj = math.cos(beta) if soil.unit_weight > 0 and vy != 0 else 1.0
@@ -121,7 +137,7 @@ def reference_forces(soil, h, u, vx, vy):
         * b
         * (
             integrate.quad(lambda t: shear(t)[0] * math.cos(t), tr, te, **q)[0]
-            - proj * integrate.quad(lambda t: sigma(t) * math.sin(t), tr, te, **q)[0]
+            - proj * integrate.quad(lambda t: stress(t) * math.sin(t), tr, te, **q)[0]
         )
     )
     fy = -R * b * integrate.quad(lambda t: shear(t)[1], tr, te, **q)[0]
@@ -135,9 +151,9 @@ def reference_forces(soil, h, u, vx, vy):
     fz = (
         R
         * b
-        * integrate.quad(lambda t: sigma(t) * math.cos(t) + shear(t)[0] * math.sin(t), tr, te, **q)[
-            0
-        ]
+        * integrate.quad(
+            lambda t: stress(t) * math.cos(t) + shear(t)[0] * math.sin(t), tr, te, **q
+        )[0]
     )
     if soil.unit_weight > 0 and vy != 0:
         xc = math.pi / 4 - soil.phi / 2
@@ -163,6 +179,11 @@ FULL = BASE.replace(
     rebound=0.2,
     phi_rim=math.radians(18.0),
 )
+#: W16 on (it refuses W12's side wall: no unit weight), with either shear law
+LEANING = [
+    BASE.replace(n1=0.3, n2=0.6, a1_brake=0.2, rebound=0.2, phi_rim=math.radians(18.0), **lean)
+    for lean in (dict(inclination=2.0), dict(inclination=1.5, K_lat=0.03))
+]
 
 
 @pytest.mark.parametrize(
@@ -177,11 +198,12 @@ FULL = BASE.replace(
     ],
 )
 def test_kernel_matches_independent_adaptive_quadrature(h, u, vx, vy):
-    fx, fy, fz = contact(FULL, h, u, vx, vy, points=32)[:3]
-    ref = reference_forces(FULL, h, u, vx, vy)
-    scale = abs(ref[2])
-    for got, want in zip((fx, fy, fz), ref):
-        assert got == pytest.approx(want, abs=2e-3 * scale)
+    for soil in (FULL, *LEANING):
+        fx, fy, fz = contact(soil, h, u, vx, vy, points=32)[:3]
+        ref = reference_forces(soil, h, u, vx, vy)
+        scale = abs(ref[2])
+        for got, want in zip((fx, fy, fz), ref):
+            assert got == pytest.approx(want, abs=2e-3 * scale)
 
 
 @pytest.mark.parametrize(
@@ -196,10 +218,46 @@ def test_kernel_matches_independent_adaptive_quadrature(h, u, vx, vy):
     ],
 )
 def test_quadrature_converged_with_the_new_terms(h, u, vx, vy):
-    coarse = contact(FULL, h, u, vx, vy)
-    fine = contact(FULL, h, u, vx, vy, points=64)
-    scale = abs(fine[2])
-    np.testing.assert_allclose(coarse[:3], fine[:3], atol=5e-3 * scale)
+    for soil in (FULL, *LEANING):
+        coarse = contact(soil, h, u, vx, vy)
+        fine = contact(soil, h, u, vx, vy, points=64)
+        scale = abs(fine[2])
+        np.testing.assert_allclose(coarse[:3], fine[:3], atol=5e-3 * scale)
+
+
+def test_inclination_vanishes_in_its_limits_and_scales_a_sliding_rim_exactly():
+    """W16: the neutral exponent is the model without it (bit for bit); a frictionless rim
+    leans no stress; a locked wheel mobilizes the whole strength (mob = 1 everywhere), so
+    on a cohesionless soil every rim stress, and with them fx, fy, fz and the torque, is
+    Meyerhof's factor (1 - phi_rim/phi)^q of the upright one (closed form)."""
+    lean = BASE.replace(phi_rim=math.radians(18.0), inclination=2.0)
+    upright = lean.replace(inclination=0.0)
+    assert lean.model == "extended" and upright.model == "extended"  # phi_rim stays on
+    for kin in [(1.0, 0.7, 0.3), (0.4, 1.0, 0.0), (1.0, 0.0, 1.0)]:
+        np.testing.assert_array_equal(
+            contact(upright, 0.02, *kin),
+            contact(BASE.replace(phi_rim=math.radians(18.0)), 0.02, *kin),
+        )
+        assert np.max(np.abs(contact(lean, 0.02, *kin) - contact(upright, 0.02, *kin))) > 1e-2
+        slick = lean.replace(phi_rim=1e-9)
+        np.testing.assert_allclose(
+            contact(slick, 0.02, *kin),
+            contact(slick.replace(inclination=0.0), 0.02, *kin),
+            rtol=1e-7,
+            atol=1e-9,
+        )
+    dry = lean.replace(c=0.0)
+    factor = (1.0 - math.radians(18.0) / dry.phi) ** 2
+    for h, vy in [(0.02, 0.0), (0.035, 0.4)]:
+        got = contact(dry, h, 0.0, 1.0, vy)[:4]
+        np.testing.assert_allclose(
+            got,
+            factor * contact(dry.replace(inclination=0.0), h, 0.0, 1.0, vy)[:4],
+            rtol=1e-12,
+            atol=1e-12,
+        )
+    with pytest.raises(ValueError, match="inclination"):
+        lean.replace(unit_weight=GAMMA)
 
 
 def test_side_wall_force_is_odd_and_grows_with_slip_angle():

@@ -2,7 +2,7 @@
 
 A :class:`Soil` is an immutable record in SI units. ``PRESETS`` holds the soils terramj ships.
 
-Units (docs/model.md W1-W15)
+Units (docs/model.md W1-W16)
 ----------------------------
 ==========  ======================  ==============================================
 field       unit                    meaning
@@ -32,6 +32,9 @@ phi_rim     rad or None             rim-soil interface friction angle (W2b)
 rft_scale   -                       zeta of the leading side face in resistive force
                                     theory, stress unit_weight x zeta x alpha x depth;
                                     > 0: W15 in place of W12 (needs unit_weight > 0)
+inclination -                       exponent q of the bearing reduction
+                                    (1 - delta/phi)^q of the rim's stress leaned by
+                                    its shear (Meyerhof; W16); not with W12
 ==========  ======================  ==============================================
 
 Compaction (docs/model.md G4; off at precompaction 0, the virgin soil)
@@ -121,9 +124,10 @@ PARAM_FIELDS = (
     "reload_modulus",
     "precompaction",
     "rft_scale",
+    "inclination",
 )
 #: The fields of the extended model terms and their neutral values: at these values each
-#: term vanishes and the wheel model is the classic Wong-Reece model (docs/model.md W2b-W15).
+#: term vanishes and the wheel model is the classic Wong-Reece model (docs/model.md W2b-W16).
 EXTENDED_NEUTRAL = {
     "n1": 0.0,
     "n2": 0.0,
@@ -133,6 +137,7 @@ EXTENDED_NEUTRAL = {
     "phi_rim": None,
     "precompaction": 0.0,
     "rft_scale": 0.0,
+    "inclination": 0.0,
 }
 #: A_u (N/m^4) of every preset: the order of Wong's measurements of repetitive loading on
 #: sand and sandy loam (Theory of Ground Vehicles, 4th ed., 2.4), not measured for these
@@ -164,6 +169,7 @@ class Soil:
     reload_modulus: float = RELOAD_MODULUS
     precompaction: float = 0.0
     rft_scale: float = 0.0
+    inclination: float = 0.0
     name: str = dataclasses.field(default="", compare=False)
 
     def __post_init__(self):
@@ -199,7 +205,7 @@ class Soil:
             raise ValueError(f"Soil.rebound must be in [0, 1], got {self.rebound!r}")
         if self.reload_modulus <= 0.0:
             raise ValueError(f"Soil.reload_modulus must be > 0 N/m^4, got {self.reload_modulus!r}")
-        for field in ("K_lat", "unit_weight", "precompaction", "rft_scale"):
+        for field in ("K_lat", "unit_weight", "precompaction", "rft_scale", "inclination"):
             if getattr(self, field) < 0.0:
                 raise ValueError(f"Soil.{field} must be >= 0, got {getattr(self, field)!r}")
         if self.phi_rim is not None and not 0.0 < self.phi_rim < math.pi / 2:
@@ -209,6 +215,11 @@ class Soil:
         if self.rft_scale > 0.0 and self.unit_weight == 0.0:
             raise ValueError(
                 "Soil.rft_scale needs Soil.unit_weight > 0 (the face stress is its multiple)"
+            )
+        if self.inclination > 0.0 and self.unit_weight > 0.0 and self.rft_scale == 0.0:
+            raise ValueError(
+                "Soil.inclination needs W15's face (Soil.rft_scale > 0) or no side wall "
+                "(Soil.unit_weight = 0): W12's turned compaction resistance has no W16"
             )
         if self.n + min(self.n1, 0.0) + min(self.n2, 0.0) <= 0.0:
             raise ValueError("Soil.n + Soil.n1 and Soil.n + Soil.n2 must stay > 0")

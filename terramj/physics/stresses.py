@@ -1,4 +1,4 @@
-"""The compiled wheel-soil kernel (docs/model.md W1-W14): the stresses around the rim of a
+"""The compiled wheel-soil kernel (docs/model.md W1-W16): the stresses around the rim of a
 rigid wheel and their Gauss-Legendre integrals, the forces of :mod:`terramj.terramechanics`.
 
 Geometry. The contact angle theta is measured from the vertical under the axle, positive
@@ -28,6 +28,8 @@ Extended terms, each switched on by a ``Soil`` field away from its neutral value
         resolved along the travel
   * W15 ``rft_scale``: the leading side face in resistive force theory, in place of W12
         (:mod:`terramj.physics.side_face`)
+  * W16 ``inclination``: the bearing reduction of the rim's stress leaned by its shear
+        (Meyerhof's inclination factor on the mobilized friction)
 
 Forces on the wheel, wheel frame (x forward, y to the wheel's left, z up), W13
   * fx = R b int (tau_x cos theta - sigma sin theta) dtheta   (drawbar pull, E11)
@@ -132,6 +134,16 @@ def _sigma(base, ks, n, zr, der, kur):
 
 
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline="always")
+def _bearing(mob, tan_rim, phi, q):
+    """W16's bearing factor of an inclined contact stress (Meyerhof's inclination factor,
+    i = (1 - delta/phi)^q): the rim's shear leans the stress on the soil by
+    delta = atan(mob tan(phi_rim)) from the rim's normal, mob = tau / tau_max (the
+    frictional part: cohesion left out of the lean), and the soil under it yields at
+    i of the pressure that a normal stress reaches at that depth."""
+    return max(1.0 - math.atan(mob * tan_rim) / phi, 0.0) ** q
+
+
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline="always")
 def _shear_integrals(
     separate,
     te,
@@ -152,6 +164,8 @@ def _shear_integrals(
     R,
     inv_uk,
     inv_ukl,
+    phi,
+    q_incl,
     x,
     w,
 ):
@@ -171,28 +185,30 @@ def _shear_integrals(
         for k in range(npts):
             th, wt, cth, sth, base = _node(region, k, te, tm, tr, cos_e, x, w)
             sigma = _sigma(base, ks, n, zr, der, kur)
-            tmax = c + sigma * tan_rim
             # shear displacements times u (W3): j = (u (te - th) - vx (sin te - sin th), ...)
             jxs = R * (u * (te - th) - vx * (sin_e - sth))
             jys = R * vy * (te - th)
             if separate:
                 # W11: separate longitudinal and lateral shear, each its own modulus
+                mx = 0.0
+                my = 0.0
                 if jxs != 0.0:
                     mx = 1.0 - math.exp(-abs(jxs) * inv_uk) if u > 0.0 else 1.0
-                    tx = math.copysign(tmax * mx, jxs)
-                else:
-                    tx = 0.0
                 if jys != 0.0:
                     my = 1.0 - math.exp(-abs(jys) * inv_ukl) if u > 0.0 else 1.0
-                    ty = math.copysign(tmax * my, jys)
-                else:
-                    ty = 0.0
+                if q_incl > 0.0:  # W16 on the mobilized fraction of the strength
+                    sigma *= _bearing(min(math.sqrt(mx * mx + my * my), 1.0), tan_rim, phi, q_incl)
+                tmax = c + sigma * tan_rim
+                tx = math.copysign(tmax * mx, jxs) if jxs != 0.0 else 0.0
+                ty = math.copysign(tmax * my, jys) if jys != 0.0 else 0.0
             else:
                 # W10: one shear along the total displacement (E2-E4)
                 js = math.sqrt(jxs * jxs + jys * jys) if jys != 0.0 else abs(jxs)
                 if js > 0.0:
                     mob = 1.0 - math.exp(-js * inv_uk) if u > 0.0 else 1.0
-                    tau = tmax * mob / js
+                    if q_incl > 0.0:  # W16
+                        sigma *= _bearing(mob, tan_rim, phi, q_incl)
+                    tau = (c + sigma * tan_rim) * mob / js
                     tx = tau * jxs
                     ty = tau * jys
                 else:
@@ -237,7 +253,7 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     kc, kphi, n0, c, phi, K, a0, a1, lam = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8]
     n1, n2, k_lat, a1b, gamma, phi_rim = p[9], p[10], p[11], p[12], p[13], p[14]
-    a_u, zp, zeta = p[15], p[16], p[17]
+    a_u, zp, zeta, q_incl = p[15], p[16], p[17], p[18]
     # slip (W5): E6 on the longitudinal velocity, for the peak-stress angle (W8)
     slip = (u - vx) / max(u, vx) if max(u, vx) > 0.0 else 0.0
     # slip-sinkage (W9): the rim's slip velocity relative to the soil, (u - vx, -vy), over
@@ -293,6 +309,8 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
             R,
             inv_uk,
             1.0 / (u * k_lat) if u > 0.0 else 0.0,
+            phi,
+            q_incl,
             x,
             w,
         )
@@ -317,6 +335,8 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
             R,
             inv_uk,
             0.0,
+            phi,
+            q_incl,
             x,
             w,
         )

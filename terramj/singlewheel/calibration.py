@@ -65,6 +65,7 @@ BOUNDS = {
     "unit_weight": (0.0, 3e4),
     "phi_rim": (math.radians(3), math.radians(45)),
     "rft_scale": (0.0, 200.0),
+    "inclination": (0.0, 4.0),
 }
 #: Relative finite-difference step of the Jacobian. The residuals are piecewise smooth only
 #: (a locked wheel's shear changes sign inside the contact, between quadrature points; near
