@@ -200,14 +200,17 @@ def test_cmu_sand_reproduces_the_calibration_set(trials):
     drift from what was measured."""
     doc = validate(trials, PRESETS["cmu_sand"], WHEEL)["summary"]
     assert doc["all"]["rows_without_equilibrium"] == 0
-    assert doc["all"]["longitudinal_mae_over_load"] <= 0.222
-    assert doc["all"]["lateral_mae_over_load"] <= 0.265
-    assert doc["all"]["sinkage_mae_over_radius"] <= 0.11
+    # measured 0.206 / 0.235 / 0.104; 0.218 / 0.260 / 0.108 before W16
+    assert doc["all"]["longitudinal_mae_over_load"] <= 0.21
+    assert doc["all"]["lateral_mae_over_load"] <= 0.24
+    assert doc["all"]["sinkage_mae_over_radius"] <= 0.106
     zero = doc["by_slip_angle_deg"]["0"]
     assert zero["longitudinal_mae_over_load"] <= 0.09
     # the side face (W15) at 30 deg: the longitudinal error of the side wall's fit was 0.264
-    assert doc["by_slip_angle_deg"]["30"]["longitudinal_mae_over_load"] <= 0.14
-    assert zero["sinkage_mae_over_radius"] <= 0.055  # within the goal (0.06) at 0 deg
+    assert doc["by_slip_angle_deg"]["30"]["longitudinal_mae_over_load"] <= 0.13
+    # W16 at 60 deg: the lateral error was 0.219 without it
+    assert doc["by_slip_angle_deg"]["60"]["lateral_mae_over_load"] <= 0.14
+    assert zero["sinkage_mae_over_radius"] <= 0.062  # 0.060 (0.051 before W16; goal 0.06)
     # against the classic model with the source's values, the fit is a real improvement
     from terramj.physics.soil import EXTENDED_NEUTRAL
     from terramj.singlewheel.calibration import START
@@ -221,10 +224,10 @@ def test_cmu_sand_reproduces_the_calibration_set(trials):
 def test_cmu_sand_carries_the_load_with_no_fitted_parameter_at_a_bound(trials):
     """The pressure law of the shipped fit (V1 with V3's load residual): every fitted
     parameter more than 2 % of its range (log range for kphi) from either bound, and the load
-    carried at the measured sinkage within 37 % of the load at every slip angle (median;
-    0.21 / 0.29 / 0.36 / 0.35 at 0 / 30 / 60 / 90 deg measured; 0.23 / 0.37 / 0.41 / 0.37
-    with the fit before the load residual, n near its bound). Fails if a refit parks a
-    parameter at a bound or the pressure law drifts."""
+    carried at the measured sinkage within 35 % of the load at every slip angle (median;
+    0.29 / 0.29 / 0.29 / 0.34 at 0 / 30 / 60 / 90 deg measured; 0.21 / 0.29 / 0.36 / 0.35
+    before W16, 0.23 / 0.37 / 0.41 / 0.37 with the fit before the load residual, n near its
+    bound). Fails if a refit parks a parameter at a bound or the pressure law drifts."""
     from terramj.singlewheel.calibration import BOUNDS, LOG_PARAMETERS
 
     doc = json.loads((sw.DATA_DIR / "cmu_sand_fit.json").read_text())
@@ -237,7 +240,7 @@ def test_cmu_sand_carries_the_load_with_no_fitted_parameter_at_a_bound(trials):
     by_angle = validate(trials, PRESETS["cmu_sand"], WHEEL)["summary"]["by_slip_angle_deg"]
     assert set(by_angle) == {"0", "30", "60", "90"}
     for angle, block in by_angle.items():
-        assert block["load_carried_error_median"] <= 0.37, angle
+        assert block["load_carried_error_median"] <= 0.35, angle
 
 
 def test_the_load_carried_at_the_predicted_sinkage_is_the_load(trials):

@@ -55,12 +55,10 @@ def bench_wheel_forces(batch: int = 4096, seed: int = 0) -> dict:
     }
 
 
-def bench_physics(steps: int = 2000) -> dict:
-    """Bare mj_step of the rover scene vs the step with soil coupling, and the drive task.
-
-    Both steps run from the same resting state on seed_sand; the bare step keeps the resting
-    soil forces frozen in xfrc_applied (so the rover stays put and the work is comparable).
-    """
+def _resting_drive_scene():
+    """The drive task's rover at rest on seed_sand: (env, restore), ``restore()`` putting
+    back that state with the resting soil forces frozen in xfrc_applied (so that bare
+    ``mj_step`` keeps the rover put and its work is comparable with the coupled step's)."""
     import mujoco
 
     from terramj import tasks
@@ -69,17 +67,37 @@ def bench_physics(steps: int = 2000) -> dict:
     env.reset()
     for _ in range(50):
         env.step([0.0, 0.0])
-    physics = env.physics
-    model, data = physics.model.ptr, physics.data.ptr
-    coupling = physics.coupling
+    model, data = env.physics.model.ptr, env.physics.data.ptr
     state = (data.qpos.copy(), data.qvel.copy(), data.xfrc_applied.copy())
 
     def restore():
         data.qpos[:], data.qvel[:], data.xfrc_applied[:] = state
         mujoco.mj_forward(model, data)
 
+    return env, restore
+
+
+def _bare_step_seconds(scene, steps: int = 2000, repeats: int = 7) -> float:
+    """s of one bare ``mj_step`` of the resting drive scene (median of ``repeats``)."""
+    import mujoco
+
+    env, restore = scene
+    model, data = env.physics.model.ptr, env.physics.data.ptr
     restore()
-    bare = _median_seconds(lambda: mujoco.mj_step(model, data, steps), 1) / steps
+    return _median_seconds(lambda: mujoco.mj_step(model, data, steps), 1, repeats) / steps
+
+
+def bench_physics(steps: int = 2000) -> dict:
+    """Bare mj_step of the rover scene vs the step with soil coupling, and the drive task.
+
+    Both steps run from the same resting state on seed_sand (:func:`_resting_drive_scene`).
+    """
+    scene = _resting_drive_scene()
+    env, restore = scene
+    physics = env.physics
+    model, data = physics.model.ptr, physics.data.ptr
+    coupling = physics.coupling
+    bare = _bare_step_seconds(scene, steps)
     restore()
     coupled = _median_seconds(lambda: stepping.step(model, data, coupling, steps), 1) / steps
     restore()
@@ -104,25 +122,38 @@ def bench_physics(steps: int = 2000) -> dict:
     }
 
 
-def bench_closed_loop(duration: float = 20.0) -> dict:
+def bench_closed_loop(duration: float = 20.0, repeats: int = 3) -> dict:
     """The closed loop without video (``run_experiment``, default scenario, seed 0) on one
     core: simulated over wall time for ``duration`` s, and the runs per core-minute that
     rate gives a whole default run (its nominal schedule). The envelope (cached) and the
-    planner's time are left out."""
+    planner's time are left out. Each of ``repeats`` runs is paired with bare ``mj_step``
+    of the rover measured just before and just after it (their mean, as a real-time factor
+    at 1 kHz), so that a shared machine's changing load shifts both sides of the ratio
+    alike; the medians over the repeats are reported, of the ratio too."""
     from terramj.experiment import run_experiment
     from terramj.experiment.loop import clear_plan_cache
 
+    scene = _resting_drive_scene()
     run_experiment(seed=0, duration=0.1)  # compilation, the envelope's cache
-    clear_plan_cache()  # the timed run plans (its planner's time is then subtracted)
-    t0 = time.perf_counter()
-    result = run_experiment(seed=0, duration=duration)
-    wall = time.perf_counter() - t0 - result.metrics["planner_time_s"]
-    factor = float(result.log["t"][-1]) / wall
+    factors, bares, ratios = [], [], []
+    for _ in range(repeats):
+        before = _bare_step_seconds(scene, repeats=3)
+        clear_plan_cache()  # the timed run plans (its planner's time is then subtracted)
+        t0 = time.perf_counter()
+        result = run_experiment(seed=0, duration=duration)
+        wall = time.perf_counter() - t0 - result.metrics["planner_time_s"]
+        bare = 1e-3 / (0.5 * (before + _bare_step_seconds(scene, repeats=3)))  # x real time
+        factors.append(float(result.log["t"][-1]) / wall)
+        bares.append(bare)
+        ratios.append(factors[-1] / bare)
+    factor = statistics.median(factors)
     # the MPC follower's QP (K10) on the same run: its solve time per 20 ms control step
     mpc = run_experiment(seed=0, duration=duration, controller="mpc")
     solve = mpc.log["ctl_solve_ms"]
     return {
         "closed_loop_real_time_factor": factor,
+        "bare_physics_real_time_factor": statistics.median(bares),
+        "loop_over_bare_physics": statistics.median(ratios),
         "closed_loop_runs_per_core_minute": 60.0 * factor / result.metrics["nominal_time_s"],
         "mpc_solve_ms_median": float(np.median(solve)),
         "mpc_solve_ms_p99": float(np.percentile(solve, 99)),
@@ -231,14 +262,12 @@ QUICK = {"duration": 2.0, "repeats": 1}
 
 def run_bench(quick: bool = False) -> dict:
     """Every rate, each beside the bare-physics rate it is measured against: the rover's
-    scene stepped by ``mj_step`` alone (``physics.bare_mj_step_us``), as a real-time factor.
+    scene stepped by ``mj_step`` alone (``physics.bare_mj_step_us``; for the closed loop,
+    measured beside each of its runs), as a real-time factor.
     ``quick``: the closed loop and the video over :data:`QUICK`'s shorter runs."""
     duration = QUICK["duration"] if quick else 20.0
     physics = bench_physics()
-    bare = 1.0 / (physics["bare_mj_step_us"] * 1e-6 * physics["physics_hz"])  # x real time
-    loop = bench_closed_loop(duration)
-    loop["bare_physics_real_time_factor"] = bare
-    loop["loop_over_bare_physics"] = loop["closed_loop_real_time_factor"] / bare
+    loop = bench_closed_loop(duration, QUICK["repeats"] if quick else 3)
     suite = bench_suite()
     pixels = bench_pixels()
     return {

@@ -237,18 +237,16 @@ def _with_face(face, fx, fy, fz, torque, fx_normal, my_lat, mz_lat):
 
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
 def _contact(h, u, vx, vy, p, R, b, x, w):
-    """Soil forces on one wheel from its kinematics (docs/model.md, W1-W15).
-
-    u = R omega (rim speed), vx, vy = the axle's longitudinal and lateral velocity in the
-    wheel frame, all three scaled by one common positive factor (only their ratios matter;
-    u >= 0 and vx >= 0: the caller mirrors a wheel rolling backward). p = soil row
-    (``soil.PARAM_FIELDS`` order). Returns (fx, fy, fz, torque, fx_normal, my_lat, mz_lat):
-    fx_normal = -R b int sigma sin(theta), the part of fx due to the normal stress
-    (compaction / bulldozing resistance; fx - fx_normal is the shear thrust); my_lat and
-    mz_lat = the moments of the lateral force about the axle centre, int x dfy and int z dfy
-    (N m), with x = R sin(theta) forward and z = -R cos(theta) up: fy acts at
-    (my_lat/fy, mz_lat/fy) from the axle in the wheel's (forward, up) plane.
-    """
+    """Soil forces on one wheel from its kinematics (docs/model.md, W1-W16). u = R omega
+    (rim speed), vx, vy = the axle's longitudinal and lateral velocity in the wheel frame,
+    all three scaled by one common positive factor (only their ratios matter; u >= 0 and
+    vx >= 0: the caller mirrors a wheel rolling backward). p = soil row (``PARAM_FIELDS``
+    order). Returns (fx, fy, fz, torque, fx_normal, my_lat, mz_lat): fx_normal = -R b int
+    sigma sin(theta), the part of fx due to the normal stress (compaction / bulldozing
+    resistance; fx - fx_normal is the shear thrust); my_lat and mz_lat = the moments of the
+    lateral force about the axle centre, int x dfy and int z dfy (N m), with x = R sin(theta)
+    forward and z = -R cos(theta) up: fy acts at (my_lat/fy, mz_lat/fy) from the axle in the
+    wheel's (forward, up) plane."""
     if h <= 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     kc, kphi, n0, c, phi, K, a0, a1, lam = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8]

@@ -46,6 +46,7 @@ FREE_PARAMETERS = (
     "a1_brake",
     "rebound",
     "rft_scale",
+    "inclination",
 )
 #: Physical bounds of every fittable parameter (SI units, docs/model.md W1-W15).
 BOUNDS = {
@@ -84,8 +85,9 @@ LOG_PARAMETERS = ("kc", "kphi")
 #: c = 1 kPa, K = 0.021 m), the soil's measured friction angle (29 deg) and unit weight
 #: (1330 kg/m^3 x g), and for our other terms a0 = 0.4, a1 = a1_brake = 0.3, no rebound,
 #: isotropic shear (W10: the fit with W11's separate lateral modulus was no better, see the
-#: README), and the side face of W15 at zeta = 40 (the generic coefficients' scale over a
-#: granular medium's unit weight is of that order in Li et al.'s tests). phi, the unit
+#: README), the side face of W15 at zeta = 40 (the generic coefficients' scale over a
+#: granular medium's unit weight is of that order in Li et al.'s tests) and W16's
+#: inclination exponent at Meyerhof's q = 2. phi, the unit
 #: weight, kc = 0 and the rim's friction angle are not fitted: the rim's is 2/3 of phi, the
 #: interface angle of a smooth surface on sand (fitted, it was not identified by these
 #: trials and went to its bound, docs/validation.md).
@@ -102,6 +104,7 @@ START = Soil(
     unit_weight=1330.0 * 9.80665,
     phi_rim=2.0 / 3.0 * math.radians(29.0),
     rft_scale=40.0,
+    inclination=2.0,
     name="cmu_sand_start",
 )
 

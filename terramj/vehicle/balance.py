@@ -197,7 +197,7 @@ class _PushBalance:
         _, _, zp = self.point
         sl, sr, beta, q = (float(v) for v in z)
         if not (
-            -0.95 <= sl <= 0.95 and -0.95 <= sr <= 0.95 and abs(beta) < 1.2 and -0.5 <= q <= 1.5
+            -0.95 <= sl <= 0.95 and -0.95 <= sr <= 0.95 and abs(beta) < 1.2 and -1.5 <= q <= 2.5
         ):
             return None
         rear, front, tilt = r.rear, r.front, 0.0
