@@ -80,12 +80,13 @@ Presets
     ``terramj calibrate --out FILE`` (the default data and options: seed 0, 100 generations);
     the preset is read from that command's output, ``terramj/data/single_wheel/
     cmu_sand_fit.json``, with its residuals and uncertainties. The extended
-    model: slip-sinkage exponent, braking peak rule, rim friction and the leading side face
-    in resistive force theory (W2b-W11, W15; the face replaces W12's side wall); phi (29
-    deg, the measured angle of repose), the unit weight (1330 kg/m^3 x g) and kc = 0 are the
-    source's, not fitted. n ends near the top of its bound and kphi with it (2.8 and 6e9,
-    kphi's uncertainty larger than itself): the pressure-sinkage law is stretched to give
-    the sinkage that slip and slip angle cause.
+    model: slip-sinkage exponent, braking peak rule, rim friction, the leading side face
+    in resistive force theory and the bearing reduction of the leaned rim stress (W2b-W11,
+    W15, W16; the face replaces W12's side wall); phi (29 deg, the measured angle of
+    repose), the unit weight (1330 kg/m^3 x g), kc = 0 and the rim's friction angle (2/3 of
+    phi) are not fitted. The fit carries the load at the measured sinkage as a residual of
+    its own (docs/model.md V1); no fitted parameter ends within 2 % of a bound (n 2.2,
+    kphi 6.6e8, q 1.7).
     Meant for wheels like the rig's; the README gives its errors.
 
 a0 = 0.4 and a1 = 0.3 (Wong-Reece's commonly used values, also Table 1's scenario) are used
