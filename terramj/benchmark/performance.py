@@ -147,7 +147,9 @@ def bench_closed_loop(duration: float = 20.0, repeats: int = 3) -> dict:
         bares.append(bare)
         ratios.append(factors[-1] / bare)
     factor = statistics.median(factors)
-    # the MPC follower's QP (K10) on the same run: its solve time per 20 ms control step
+    # the MPC follower's QP (K10) on the same run: its solve time per 20 ms control step,
+    # after a short run that pays its first-call costs (compiling its kernels: seconds)
+    run_experiment(seed=0, duration=0.1, controller="mpc")
     mpc = run_experiment(seed=0, duration=duration, controller="mpc")
     solve = mpc.log["ctl_solve_ms"]
     return {
