@@ -178,6 +178,28 @@ def test_stanley_steers_a_lateral_offset_back_by_its_closed_form():
     assert desired[1] == pytest.approx(expected, rel=1e-9)
 
 
+@pytest.mark.parametrize("k_position,offset", [(1.2, 0.2), (1.2, 1.5), (14.0, 0.3), (14.0, 5.0)])
+def test_k2_bounds_the_correction_by_the_catch_up_speed(k_position, offset):
+    """K2 against its closed form: the reference at rest ahead on the heading's left, the
+    rover at rest facing +x: P'_d = k_p e, e saturated at min(2 m, 1 m/s / k_p), so
+    (v_x, r)_d = (P'_x, P'_y / (d + d_o)) within the speed and yaw-rate limits: a small
+    error keeps k_p e, a large one asks the catch-up speed along it, never more."""
+    controller = make("eismc_rbf", k_position=k_position)
+    d, d_o = ROVER.rear_axle, ROVER.tracking_offset
+    target = np.array([d_o + offset * 0.6, offset * 0.8])  # |e| = offset from the point
+    controller.reset(Reference(np.array([target, target + [1e-9, 0.0]]), [0.0, 1e9]))
+    desired = controller.desired_speed_and_yaw_rate(_at((0.0, 0.0), 0.0, speed=0.0))
+    e = target - np.array([d_o, 0.0])
+    bound = min(2.0, 1.0 / k_position)
+    p_dot = k_position * (e if offset <= bound else e * bound / offset)
+    vmax = float(np.linalg.norm(controller.reference.velocity(0.0))) + 1.0
+    expected_v = min(max(p_dot[0], -vmax), vmax)
+    expected_r = min(max(p_dot[1] / (d + d_o), -2.0), 2.0)
+    assert desired[0] == pytest.approx(expected_v, rel=1e-9, abs=1e-9)
+    assert desired[1] == pytest.approx(expected_r, rel=1e-9, abs=1e-9)
+    assert float(np.linalg.norm(p_dot)) <= 1.0 + 1e-12  # the correction's speed
+
+
 def test_k11_fades_the_steering_of_a_rover_stuck_steering_and_gives_it_back_once_it_moves():
     """K11 against its closed form: slower than 0.2 m/s under effort while the outer loop
     asks for 0.5 m/s more, the steering share is 1 for the first second, then falls

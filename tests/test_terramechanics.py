@@ -103,8 +103,13 @@ def test_quadrature_convergence(name):
             assert np.all(np.abs(coarse - ref) <= 1e-3 * np.abs(ref) + 1e-9), key
         else:
             # the extended model's braking shear changes sign inside the contact (a kink):
-            # converged to 1e-4 of the load, 0.5 % of a force that crosses zero there
-            assert np.all(np.abs(coarse - ref) <= 1e-4 * np.abs(fine.fz) + 5e-3 * np.abs(ref)), key
+            # converged to 1e-4 of the load, 0.5 % of a force that crosses zero there. With
+            # W16 the normal stress follows the shear's mobilization, so the kink is in sigma
+            # too: 8 points are within 0.7 % of the load (measured worst: h 0.06 m, S -0.1,
+            # fz 10582 N against 10514 at 16 points and 10520 at 32), 1 % allowed
+            load_share = 1e-2 if soil.inclination > 0.0 else 1e-4
+            tol = load_share * np.abs(fine.fz) + 5e-3 * np.abs(ref)
+            assert np.all(np.abs(coarse - ref) <= tol), key
 
 
 @pytest.mark.parametrize("n", [0.7, 1.1, 2.1])

@@ -297,11 +297,16 @@ class Controller:
         return self.reference.position(m.t) - m.tracking_point(self.rover.tracking_offset)
 
     def _bounded_error(self, m: Measurement) -> np.ndarray:
-        """Tracking error saturated at ``max_error`` m: far behind its reference, the rover
-        heads for it instead of turning hard at every small change of direction."""
+        """Tracking error saturated at ``max_error`` m and where its correction k_p e would
+        exceed ``catch_up_speed`` (K2): far behind its reference, the rover heads for it
+        instead of turning hard at every small change of direction, and a high position
+        gain does not ask the yaw-rate limit for a few decimetres of error (a limit cycle
+        at 3 m/s, tuning/README.md)."""
         e = self.tracking_error(m)
         norm = vector_norm(e)
-        return e if norm <= self.max_error else e * (self.max_error / norm)
+        k = self.k_position
+        bound = min(self.max_error, self.catch_up_speed / k) if k > 0.0 else self.max_error
+        return e if norm <= bound else e * (bound / norm)
 
     def desired_speed_and_yaw_rate(self, m: Measurement) -> np.ndarray:
         """(v_x, r) that drive the tracking point onto the reference (E18-E19 inverted)."""
