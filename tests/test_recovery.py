@@ -80,23 +80,29 @@ def test_k11_frees_the_steering_standstill_before_r5_is_needed(traced_gains):
 
 @pytest.mark.slow
 def test_k12_turns_the_rover_at_rest_out_of_the_unmapped_patch(traced_gains):
-    """eismc_rbf on seed 3 of `soil_mismatch_patchy` (the budget-16 tuning's gains): the rover
-    stops at the edge of the first unmapped loose patch with its right wheel in it, the outer
-    loop asking it to turn on the spot (yaw rate at its limit, little speed). Without K12 the
-    allocation gives the right wheel all the steering torque, which spins at slip 1, and the
-    left none: it stands there through five recoveries and runs out of time (the benchmark
-    before K12). With K12 the left wheel is driven backwards in the firm soil: the rover turns
-    on the spot and arrives without a recovery (docs/model.md K12).
+    """eismc_rbf on seed 26 of `soil_mismatch_patchy` (the budget-16 tuning's gains): the rover
+    stops at the edge of the third unmapped loose patch (8 m from its centre) with its right
+    wheel in it, the outer loop asking it to turn on the spot (yaw rate near its 2 rad/s
+    limit, little speed). Without K12 the allocation gives the right wheel all the steering
+    torque, which spins at slip 1, and the left none: it stands there for about 25 s through
+    two recoveries. With K12 the left wheel is driven backwards in the firm soil: the rover
+    turns on the spot and arrives without a recovery, 25 s sooner (docs/model.md K12). (Seed 3
+    staged it before K2's correction bound; with the bound that standstill is shorter.)
     """
     config = CONDITIONS["soil_mismatch_patchy"].config(
-        "eismc_rbf", 3, controller_params=traced_gains["eismc_rbf"]
+        "eismc_rbf", 26, controller_params=traced_gains["eismc_rbf"]
     )
-    stuck = run_experiment(config, pivot=False).metrics
-    assert not stuck["reached_goal"] and stuck["recoveries"] == 5
-    assert stuck["final_distance_m"] > 20
+    run = run_experiment(config, pivot=False)
+    stuck = run.metrics
+    assert stuck["recoveries"] >= 2
+    log = run.log
+    standing = (np.abs(log["velocity"][:, 0]) < 0.1) & (log["t"] > 50.0)
+    assert np.count_nonzero(standing) * 0.02 > 15.0  # s standing at the patch
+    assert np.median(log["slip"][standing, 1]) > 0.9  # the right wheel spinning in it
     freed = run_experiment(config).metrics
     assert freed["failure"] is None and freed["collisions"] == 0
     assert freed["recoveries"] == 0
+    assert freed["time_to_goal_s"] < stuck["time_to_goal_s"] - 15.0
 
 
 def test_a_pivot_keeps_its_clearance():
