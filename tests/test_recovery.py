@@ -84,7 +84,7 @@ def test_k12_turns_the_rover_at_rest_out_of_the_unmapped_patch(traced_gains):
     stops at the edge of the third unmapped loose patch (8 m from its centre) with its right
     wheel in it, the outer loop asking it to turn on the spot (yaw rate near its 2 rad/s
     limit, little speed). Without K12 the allocation gives the right wheel all the steering
-    torque, which spins at slip 1, and the left none: it stands there for about 25 s through
+    torque, which spins at slip 1, and the left none: it stands there for about 20 s through
     two recoveries. With K12 the left wheel is driven backwards in the firm soil: the rover
     turns on the spot and arrives without a recovery, 25 s sooner (docs/model.md K12). (Seed 3
     staged it before K2's correction bound; with the bound that standstill is shorter.)
