@@ -197,7 +197,8 @@ def test_k2_bounds_the_correction_by_the_catch_up_speed(k_position, offset):
     expected_r = min(max(p_dot[1] / (d + d_o), -2.0), 2.0)
     assert desired[0] == pytest.approx(expected_v, rel=1e-9, abs=1e-9)
     assert desired[1] == pytest.approx(expected_r, rel=1e-9, abs=1e-9)
-    assert float(np.linalg.norm(p_dot)) <= 1.0 + 1e-12  # the correction's speed
+    # the correction's speed, from the commands: never more than the catch-up speed
+    assert math.hypot(desired[0], desired[1] * (d + d_o)) <= 1.0 + 1e-9
 
 
 def test_k11_fades_the_steering_of_a_rover_stuck_steering_and_gives_it_back_once_it_moves():

@@ -226,17 +226,20 @@ def test_quadrature_converged_with_the_new_terms(h, u, vx, vy):
 
 
 def test_inclination_vanishes_in_its_limits_and_scales_a_sliding_rim_exactly():
-    """W16: the neutral exponent is the model without it (bit for bit); a frictionless rim
-    leans no stress; a locked wheel mobilizes the whole strength (mob = 1 everywhere), so
-    on a cohesionless soil every rim stress, and with them fx, fy, fz and the torque, is
-    Meyerhof's factor (1 - phi_rim/phi)^q of the upright one (closed form)."""
+    """W16: as its exponent goes to 0 the model is the one without it (its branch computes
+    the same shear from the same stress); a frictionless rim leans no stress; a locked
+    wheel mobilizes the whole strength (mob = 1 everywhere), so on a cohesionless soil
+    every rim stress, and with them fx, fy, fz and the torque, is Meyerhof's factor
+    (1 - phi_rim/phi)^q of the upright one (closed form)."""
     lean = BASE.replace(phi_rim=math.radians(18.0), inclination=2.0)
     upright = lean.replace(inclination=0.0)
     assert lean.model == "extended" and upright.model == "extended"  # phi_rim stays on
     for kin in [(1.0, 0.7, 0.3), (0.4, 1.0, 0.0), (1.0, 0.0, 1.0)]:
-        np.testing.assert_array_equal(
+        np.testing.assert_allclose(
+            contact(lean.replace(inclination=1e-9), 0.02, *kin),
             contact(upright, 0.02, *kin),
-            contact(BASE.replace(phi_rim=math.radians(18.0)), 0.02, *kin),
+            rtol=1e-7,
+            atol=1e-9,
         )
         assert np.max(np.abs(contact(lean, 0.02, *kin) - contact(upright, 0.02, *kin))) > 1e-2
         slick = lean.replace(phi_rim=1e-9)

@@ -68,10 +68,10 @@ def _resting_drive_scene():
     for _ in range(50):
         env.step([0.0, 0.0])
     model, data = env.physics.model.ptr, env.physics.data.ptr
-    state = (data.qpos.copy(), data.qvel.copy(), data.xfrc_applied.copy())
+    state = (data.qpos.copy(), data.qvel.copy(), data.xfrc_applied.copy(), data.ctrl.copy())
 
-    def restore():
-        data.qpos[:], data.qvel[:], data.xfrc_applied[:] = state
+    def restore():  # the motors' commands too: the drive task's timing leaves its last one
+        data.qpos[:], data.qvel[:], data.xfrc_applied[:], data.ctrl[:] = state
         mujoco.mj_forward(model, data)
 
     return env, restore
@@ -87,12 +87,13 @@ def _bare_step_seconds(scene, steps: int = 2000, repeats: int = 7) -> float:
     return _median_seconds(lambda: mujoco.mj_step(model, data, steps), 1, repeats) / steps
 
 
-def bench_physics(steps: int = 2000) -> dict:
+def bench_physics(steps: int = 2000, scene=None) -> dict:
     """Bare mj_step of the rover scene vs the step with soil coupling, and the drive task.
 
-    Both steps run from the same resting state on seed_sand (:func:`_resting_drive_scene`).
+    Both steps run from the same resting state on seed_sand (``scene``, default a new
+    :func:`_resting_drive_scene`).
     """
-    scene = _resting_drive_scene()
+    scene = scene or _resting_drive_scene()
     env, restore = scene
     physics = env.physics
     model, data = physics.model.ptr, physics.data.ptr
@@ -122,18 +123,19 @@ def bench_physics(steps: int = 2000) -> dict:
     }
 
 
-def bench_closed_loop(duration: float = 20.0, repeats: int = 3) -> dict:
+def bench_closed_loop(duration: float = 20.0, repeats: int = 3, scene=None) -> dict:
     """The closed loop without video (``run_experiment``, default scenario, seed 0) on one
     core: simulated over wall time for ``duration`` s, and the runs per core-minute that
     rate gives a whole default run (its nominal schedule). The envelope (cached) and the
     planner's time are left out. Each of ``repeats`` runs is paired with bare ``mj_step``
     of the rover measured just before and just after it (their mean, as a real-time factor
     at 1 kHz), so that a shared machine's changing load shifts both sides of the ratio
-    alike; the medians over the repeats are reported, of the ratio too."""
+    alike (``scene``: the resting drive scene of :func:`_resting_drive_scene`, default a
+    new one); the medians over the repeats are reported, of the ratio too."""
     from terramj.experiment import run_experiment
     from terramj.experiment.loop import clear_plan_cache
 
-    scene = _resting_drive_scene()
+    scene = scene or _resting_drive_scene()
     run_experiment(seed=0, duration=0.1)  # compilation, the envelope's cache
     factors, bares, ratios = [], [], []
     for _ in range(repeats):
@@ -268,8 +270,9 @@ def run_bench(quick: bool = False) -> dict:
     measured beside each of its runs), as a real-time factor.
     ``quick``: the closed loop and the video over :data:`QUICK`'s shorter runs."""
     duration = QUICK["duration"] if quick else 20.0
-    physics = bench_physics()
-    loop = bench_closed_loop(duration, QUICK["repeats"] if quick else 3)
+    scene = _resting_drive_scene()  # bare physics' scene, for both of them
+    physics = bench_physics(scene=scene)
+    loop = bench_closed_loop(duration, QUICK["repeats"] if quick else 3, scene)
     suite = bench_suite()
     pixels = bench_pixels()
     return {

@@ -48,7 +48,7 @@ FREE_PARAMETERS = (
     "rft_scale",
     "inclination",
 )
-#: Physical bounds of every fittable parameter (SI units, docs/model.md W1-W15).
+#: Physical bounds of every fittable parameter (SI units, docs/model.md W1-W16).
 BOUNDS = {
     "kc": (0.0, 1e7),
     "kphi": (1e4, 1e10),
