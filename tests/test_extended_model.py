@@ -1,10 +1,10 @@
-"""The extended wheel-soil terms (docs/model.md W8b-W15): limits, an independent quadrature."""
+"""The extended wheel-soil terms (docs/model.md W8b-W17): limits, an independent quadrature."""
 
 import math
 
 import numpy as np
 import pytest
-from scipy import integrate
+from scipy import integrate, optimize
 
 from terramj.physics import stresses
 from terramj.physics import terramechanics as tm
@@ -111,15 +111,23 @@ def reference_forces(soil, h, u, vx, vy):
             return 1 - math.exp(-abs(jx) / soil.K), 1 - math.exp(-abs(jy) / soil.K_lat)
         return (1 - math.exp(-math.hypot(jx, jy) / soil.K),)
 
+    def inclined(th, s):
+        """A normal stress s at th with W16's inclination factor."""
+        if soil.inclination == 0:
+            return s
+        lean = math.atan(min(math.hypot(*mobilized(th)), 1.0) * tan_rim)
+        return s * max(1 - lean / soil.phi, 0.0) ** soil.inclination
+
     def stress(th):
         """W7's normal stress with W16's inclination factor."""
-        if soil.inclination == 0:
-            return sigma(th)
-        lean = math.atan(min(math.hypot(*mobilized(th)), 1.0) * tan_rim)
-        return sigma(th) * max(1 - lean / soil.phi, 0.0) ** soil.inclination
+        return inclined(th, sigma(th))
 
     def shear(th):
-        tmax = soil.c + stress(th) * tan_rim
+        return sheared(th, stress(th))
+
+    def sheared(th, s):
+        """The shear stress (tau_x, tau_y) at th on a normal stress s (W10 or W11)."""
+        tmax = soil.c + s * tan_rim
         jx, jy = displacement(th)
         m = mobilized(th)
         if soil.K_lat > 0:
@@ -129,6 +137,7 @@ def reference_forces(soil, h, u, vx, vy):
             return 0.0, 0.0
         return tmax * m[0] * jx / j, tmax * m[0] * jy / j
 
+    swept = swept_forces(soil, h, u, vx, vy, te, tr, stress_at=inclined, shear_at=sheared)
     beta = math.atan2(vy, vx)
     proj = math.cos(beta) if soil.unit_weight > 0 and vy != 0 else 1.0
     q = dict(points=[tm_], limit=200, epsabs=1e-10)
@@ -167,7 +176,60 @@ def reference_forces(soil, h, u, vx, vy):
             )
 
         fy -= math.copysign(math.sin(beta) ** 2, vy) * integrate.quad(wall, tr, te, **q)[0]
-    return fx, fy, fz
+    return fx + swept[0], fy + swept[1], fz + swept[2]
+
+
+def swept_forces(soil, h, u, vx, vy, te, tr, stress_at, shear_at):
+    """W17's swept rear (-theta_e..theta_r) by quadrature over the rim angle and across the
+    width: the soil column a distance s from the leading side face entered the rim at
+    sin(theta_in) = sin(theta) + s V_x / (R |V_y|); it is in contact while the rim here is
+    deeper than (1 - lambda) of the depth where it entered (root-found), with a stress
+    falling linearly from virgin soil's at s = 0 to nothing at that limit."""
+    R, b = WHEEL.radius, WHEEL.width
+    if not soil.swept_exit or vy == 0 or tr <= -te:
+        return 0.0, 0.0, 0.0
+    lam, cos_e = soil.rebound, math.cos(te)
+    ks = (soil.kc / b + soil.kphi) * R**soil.n  # (W9 off in these soils' swept checks)
+
+    def depth(th):
+        return R * (math.cos(th) - cos_e)
+
+    def reach(th):  # s* (m): where the entry point is (1 - lambda) too shallow... or inf
+        if vx == 0:
+            return math.inf
+
+        def gap(s):
+            entry = math.asin(max(min(math.sin(th) + s * vx / (R * abs(vy)), 1.0), -1.0))
+            return (1 - lam) * depth(min(entry, 0.0)) - depth(th)
+
+        top = R * abs(vy) / vx * (abs(math.sin(th)) + 1e-12)  # the entry at the bottom
+        return optimize.brentq(gap, 0.0, top, xtol=1e-14) if gap(top) > 0 else top
+
+    def across(th, part):
+        """R b^-1 int over the width in contact of the integrand part(stress) (s: m)."""
+        star = reach(th)
+        virgin = ks * max(math.cos(th) - cos_e, 0.0) ** soil.n
+        width = min(b, star)
+
+        def local(s):
+            return part(th, stress_at(th, virgin * (1 - s / star) if star < math.inf else virgin))
+
+        return integrate.quad(local, 0.0, width, epsabs=1e-12)[0] / b
+
+    def fx_part(th, s):
+        return shear_at(th, s)[0] * math.cos(th) - s * math.sin(th)
+
+    def fy_part(th, s):
+        return -shear_at(th, s)[1]
+
+    def fz_part(th, s):
+        return s * math.cos(th) + shear_at(th, s)[0] * math.sin(th)
+
+    q = dict(limit=200, epsabs=1e-10)
+    return tuple(
+        R * b * integrate.quad(lambda t, f=f: across(t, f), -te, tr, **q)[0]
+        for f in (fx_part, fy_part, fz_part)
+    )
 
 
 FULL = BASE.replace(
@@ -184,6 +246,11 @@ LEANING = [
     BASE.replace(n1=0.3, n2=0.6, a1_brake=0.2, rebound=0.2, phi_rim=math.radians(18.0), **lean)
     for lean in (dict(inclination=2.0), dict(inclination=1.5, K_lat=0.03))
 ]
+#: W17 on, with W16 and either shear law (the slip-sinkage exponents off: ``swept_forces``)
+SWEPT = [
+    BASE.replace(rebound=0.5, phi_rim=math.radians(18.0), swept_exit=1.0, **lean)
+    for lean in (dict(inclination=2.0), dict(K_lat=0.03))
+]
 
 
 @pytest.mark.parametrize(
@@ -198,7 +265,7 @@ LEANING = [
     ],
 )
 def test_kernel_matches_independent_adaptive_quadrature(h, u, vx, vy):
-    for soil in (FULL, *LEANING):
+    for soil in (FULL, *LEANING, *SWEPT):
         fx, fy, fz = contact(soil, h, u, vx, vy, points=32)[:3]
         ref = reference_forces(soil, h, u, vx, vy)
         scale = abs(ref[2])
@@ -218,7 +285,7 @@ def test_kernel_matches_independent_adaptive_quadrature(h, u, vx, vy):
     ],
 )
 def test_quadrature_converged_with_the_new_terms(h, u, vx, vy):
-    for soil in (FULL, *LEANING):
+    for soil in (FULL, *LEANING, *SWEPT):
         coarse = contact(soil, h, u, vx, vy)
         fine = contact(soil, h, u, vx, vy, points=64)
         scale = abs(fine[2])
@@ -261,6 +328,44 @@ def test_inclination_vanishes_in_its_limits_and_scales_a_sliding_rim_exactly():
         )
     with pytest.raises(ValueError, match="inclination"):
         lean.replace(unit_weight=GAMMA)
+
+
+def test_swept_exit_vanishes_in_its_limits_and_matches_a_closed_form():
+    """W17: without a slip angle, with full rebound (theta_r = -theta_e) or with none (no
+    column can be in contact behind theta_r) the swept rear adds nothing; with W12's side
+    wall it is refused. A locked wheel sliding sideways (V_x = 0: every column behind
+    theta_r entered at its own angle, so the whole width touches virgin soil) on n = 1 adds
+    R b ks int (cos theta - cos theta_e) (cos theta, -sin theta) over -theta_e..theta_r to
+    (fz, fx), and -R b int (c + sigma tan phi) to fy (the locked rim's shear lies along the
+    sliding): closed forms."""
+    soil = BASE.replace(n=1.0, rebound=0.5, swept_exit=1.0)
+    off = soil.replace(swept_exit=0.0)
+    for kin in [(1.0, 0.7, 0.0), (0.3, 1.0, 0.0)]:
+        np.testing.assert_array_equal(contact(soil, 0.03, *kin), contact(off, 0.03, *kin))
+    for lam in (0.0, 1.0):
+        np.testing.assert_allclose(
+            contact(soil.replace(rebound=lam), 0.03, 1.0, 0.7, 0.4),
+            contact(off.replace(rebound=lam), 0.03, 1.0, 0.7, 0.4),
+            rtol=1e-12,
+            atol=1e-12,
+        )
+    with pytest.raises(ValueError, match="swept_exit"):
+        soil.replace(unit_weight=GAMMA)
+    R, b, h = WHEEL.radius, WHEEL.width, 0.03
+    ks = (soil.kc / b + soil.kphi) * R
+    te = math.acos(1 - h / R)
+    tr = -math.acos(1 - soil.rebound * h / R)
+    ce = math.cos(te)
+
+    def span(f):
+        return f(tr) - f(-te)
+
+    dfz = R * b * ks * span(lambda t: t / 2 + math.sin(2 * t) / 4 - ce * math.sin(t))
+    dfx = -R * b * ks * span(lambda t: -(math.cos(t) ** 2) / 2 + ce * math.cos(t))
+    dfy = -R * b * span(lambda t: soil.c * t + ks * math.tan(soil.phi) * (math.sin(t) - ce * t))
+    got = contact(soil, h, 0.0, 0.0, 1.0, points=32) - contact(off, h, 0.0, 0.0, 1.0, points=32)
+    np.testing.assert_allclose(got[:4], [dfx, dfy, dfz, 0.0], rtol=1e-9, atol=1e-9)
+    assert abs(dfz) > 0.05 and abs(dfy) > 0.05
 
 
 def test_side_wall_force_is_odd_and_grows_with_slip_angle():

@@ -2,7 +2,7 @@
 
 A :class:`Soil` is an immutable record in SI units. ``PRESETS`` holds the soils terramj ships.
 
-Units (docs/model.md W1-W16)
+Units (docs/model.md W1-W17)
 ----------------------------
 ==========  ======================  ==============================================
 field       unit                    meaning
@@ -35,6 +35,9 @@ rft_scale   -                       zeta of the leading side face in resistive f
 inclination -                       exponent q of the bearing reduction
                                     (1 - delta/phi)^q of the rim's stress leaned by
                                     its shear (Meyerhof; W16); not with W12
+swept_exit  - (0 or 1)              1: at a slip angle the rim behind the exit angle
+                                    touches the soil that entered across the leading
+                                    side face (W17)
 ==========  ======================  ==============================================
 
 Compaction (docs/model.md G4; off at precompaction 0, the virgin soil)
@@ -126,9 +129,10 @@ PARAM_FIELDS = (
     "precompaction",
     "rft_scale",
     "inclination",
+    "swept_exit",
 )
 #: The fields of the extended model terms and their neutral values: at these values each
-#: term vanishes and the wheel model is the classic Wong-Reece model (docs/model.md W2b-W16).
+#: term vanishes and the wheel model is the classic Wong-Reece model (docs/model.md W2b-W17).
 EXTENDED_NEUTRAL = {
     "n1": 0.0,
     "n2": 0.0,
@@ -139,6 +143,7 @@ EXTENDED_NEUTRAL = {
     "precompaction": 0.0,
     "rft_scale": 0.0,
     "inclination": 0.0,
+    "swept_exit": 0.0,
 }
 #: A_u (N/m^4) of every preset: the order of Wong's measurements of repetitive loading on
 #: sand and sandy loam (Theory of Ground Vehicles, 4th ed., 2.4), not measured for these
@@ -171,6 +176,7 @@ class Soil:
     precompaction: float = 0.0
     rft_scale: float = 0.0
     inclination: float = 0.0
+    swept_exit: float = 0.0
     name: str = dataclasses.field(default="", compare=False)
 
     def __post_init__(self):
@@ -209,6 +215,8 @@ class Soil:
         for field in ("K_lat", "unit_weight", "precompaction", "rft_scale", "inclination"):
             if getattr(self, field) < 0.0:
                 raise ValueError(f"Soil.{field} must be >= 0, got {getattr(self, field)!r}")
+        if self.swept_exit not in (0.0, 1.0):
+            raise ValueError(f"Soil.swept_exit must be 0 or 1, got {self.swept_exit!r}")
         if self.phi_rim is not None and not 0.0 < self.phi_rim < math.pi / 2:
             raise ValueError(f"Soil.phi_rim must be in (0, pi/2) rad or None, got {self.phi_rim!r}")
         if self.a1_brake is not None and not 0.0 <= self.a1_brake <= 1.0:
@@ -221,6 +229,11 @@ class Soil:
             raise ValueError(
                 "Soil.inclination needs W15's face (Soil.rft_scale > 0) or no side wall "
                 "(Soil.unit_weight = 0): W12's turned compaction resistance has no W16"
+            )
+        if self.swept_exit > 0.0 and self.unit_weight > 0.0 and self.rft_scale == 0.0:
+            raise ValueError(
+                "Soil.swept_exit needs W15's face (Soil.rft_scale > 0) or no side wall "
+                "(Soil.unit_weight = 0): W12's turned compaction resistance has no W17"
             )
         if self.n + min(self.n1, 0.0) + min(self.n2, 0.0) <= 0.0:
             raise ValueError("Soil.n + Soil.n1 and Soil.n + Soil.n2 must stay > 0")

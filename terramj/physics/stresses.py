@@ -1,4 +1,4 @@
-"""The compiled wheel-soil kernel (docs/model.md W1-W16): the stresses around the rim of a
+"""The compiled wheel-soil kernel (docs/model.md W1-W17): the stresses around the rim of a
 rigid wheel and their Gauss-Legendre integrals, the forces of :mod:`terramj.terramechanics`.
 
 Geometry. The contact angle theta is measured from the vertical under the axle, positive
@@ -91,24 +91,27 @@ def gauss_legendre(points: int) -> tuple[np.ndarray, np.ndarray]:
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline="always")
 def _node(region, k, te, tm, tr, cos_e, x, w):
     """Quadrature node k of a stress region (0: front, theta_m..theta_e; 1: rear,
-    theta_r..theta_m): (theta, weight, cos theta, sin theta, the base of W7's power).
+    theta_r..theta_m; 2: W17's swept rear, -theta_e..theta_r): (theta, weight, cos theta,
+    sin theta, the base of W7's power, in region 2 the rim's depth below the surface / R).
 
     Each region is mapped from t in [0, 1] with theta quadratic in t, clustered at the edge
     where the stress vanishes like (theta_e - theta)^n (theta_e in front, theta_r in the
-    rear): the integrand in t is smooth even for n << 1.
+    rear, -theta_e in the swept rear): the integrand in t is smooth even for n << 1.
     """
     if region == 0:
         edge, span = te, tm - te
-    else:
+    elif region == 1:
         edge, span = tr, tm - tr
+    else:
+        edge, span = -te, tr + te
     t = 0.5 * (x[k] + 1.0)
     tt = t * t
     th = edge + span * tt
     cth = math.cos(th)
-    if region == 0:
-        base = cth - cos_e
-    else:
+    if region == 1:
         base = math.cos(te - (te - tm) / (tm - tr) * span * tt) - cos_e
+    else:
+        base = cth - cos_e
     return th, abs(span) * t * w[k], cth, math.sin(th), base
 
 
@@ -144,33 +147,34 @@ def _bearing(mob, tan_rim, phi, q):
 
 
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline="always")
-def _shear_integrals(
-    separate,
-    te,
-    tm,
-    tr,
-    cos_e,
-    sin_e,
-    ks,
-    n,
-    zr,
-    der,
-    kur,
-    c,
-    tan_rim,
-    u,
-    vx,
-    vy,
-    R,
-    inv_uk,
-    inv_ukl,
-    phi,
-    q_incl,
-    x,
-    w,
-):
-    """The stress integrals of W13 and W14 over the two regions (``separate``: W11 shear,
-    else W10); a compile-time flag, so that each variant is a loop without the branch."""
+def _swept_share(cth, sth, cos_e, lam, R, b, vx, vy):
+    """W17 at a rim point behind theta_r (cos, sin of theta): the share of the width in
+    contact and the mean stress there over virgin soil's at that depth, (f, g). A soil
+    column that crossed the leading side face a distance u from it entered x = u V_x/|V_y|
+    ahead of this point; it was compressed no deeper than d/(1 - lambda) (d: the rim's
+    depth here, so still within its rebound) if it entered behind the point theta* where
+    the rim is that deep: u < u* = R (sin theta* - sin theta) |V_y|/V_x. The stress falls
+    from virgin soil's at u = 0 to nothing at u*, linearly: f = min(1, u*/b), and the mean
+    stress over the part in contact is 1 - f b/(2 u*) of virgin soil's."""
+    cos_star = min(cos_e + (cth - cos_e) / (1.0 - lam), 1.0)
+    reach = R * abs(-math.sqrt(1.0 - cos_star * cos_star) - sth) * abs(vy)  # u* V_x
+    if reach <= 0.0:
+        return 0.0, 0.5
+    if reach >= b * vx:
+        return 1.0, 1.0 - 0.5 * b * vx / reach
+    return reach / (b * vx), 0.5
+
+
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline="always")
+def _shear_integrals(separate, common, tail):
+    """The stress integrals of W13 and W14 over the two regions, three with W17's swept
+    rear (``swept``, at a slip angle; ``separate``: W11 shear, else W10, a compile-time
+    flag, so that each variant is a loop without the branch). ``common``: (theta_e,
+    theta_m, theta_r, cos theta_e, sin theta_e, K_s, n, G4's z_p/R, d_e/R and k_u R, c,
+    tan phi_rim, u, V_x, V_y, R, 1/(u K)); ``tail``: (1/(u K_lat), phi, q, W17 on,
+    lambda, b, nodes, weights)."""
+    te, tm, tr, cos_e, sin_e, ks, n, zr, der, kur, c, tan_rim, u, vx, vy, R, inv_uk = common
+    inv_ukl, phi, q_incl, swept, lam, b, x, w = tail
     ix = 0.0
     ixn = 0.0
     iy = 0.0
@@ -179,12 +183,17 @@ def _shear_integrals(
     imx = 0.0
     imz = 0.0
     npts = x.shape[0]
-    for region in range(2):
-        if (tm - te if region == 0 else tm - tr) == 0.0:
+    regions = 3 if swept and vy != 0.0 and tr > -te else 2
+    for region in range(regions):
+        if region < 2 and (tm - te if region == 0 else tm - tr) == 0.0:
             continue
         for k in range(npts):
             th, wt, cth, sth, base = _node(region, k, te, tm, tr, cos_e, x, w)
             sigma = _sigma(base, ks, n, zr, der, kur)
+            if region == 2:  # W17: the width in contact, and its mean stress
+                share, mean = _swept_share(cth, sth, cos_e, lam, R, b, vx, vy)
+                wt *= share
+                sigma *= mean
             # shear displacements times u (W3): j = (u (te - th) - vx (sin te - sin th), ...)
             jxs = R * (u * (te - th) - vx * (sin_e - sth))
             jys = R * vy * (te - th)
@@ -237,7 +246,7 @@ def _with_face(face, fx, fy, fz, torque, fx_normal, my_lat, mz_lat):
 
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
 def _contact(h, u, vx, vy, p, R, b, x, w):
-    """Soil forces on one wheel from its kinematics (docs/model.md, W1-W16). u = R omega
+    """Soil forces on one wheel from its kinematics (docs/model.md, W1-W17). u = R omega
     (rim speed), vx, vy = the axle's longitudinal and lateral velocity in the wheel frame,
     all three scaled by one common positive factor (only their ratios matter; u >= 0 and
     vx >= 0: the caller mirrors a wheel rolling backward). p = soil row (``PARAM_FIELDS``
@@ -251,7 +260,7 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     kc, kphi, n0, c, phi, K, a0, a1, lam = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8]
     n1, n2, k_lat, a1b, gamma, phi_rim = p[9], p[10], p[11], p[12], p[13], p[14]
-    a_u, zp, zeta, q_incl = p[15], p[16], p[17], p[18]
+    a_u, zp, zeta, q_incl, swept = p[15], p[16], p[17], p[18], p[19]
     # slip (W5): E6 on the longitudinal velocity, for the peak-stress angle (W8)
     slip = (u - vx) / max(u, vx) if max(u, vx) > 0.0 else 0.0
     # slip-sinkage (W9): the rim's slip velocity relative to the soil, (u - vx, -vy), over
@@ -286,58 +295,14 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
         tm = (a0 + a1 * slip) * te  # W8 (Wong-Reece)
     tm = min(max(tm, tr), te)
     inv_uk = 1.0 / (u * K) if u > 0.0 else 0.0
-    if k_lat > 0.0:
-        ix, ixn, iy, iz, it, imx, imz = _shear_integrals(
-            True,
-            te,
-            tm,
-            tr,
-            cos_e,
-            sin_e,
-            ks,
-            n,
-            zr,
-            der,
-            kur,
-            c,
-            tan_rim,
-            u,
-            vx,
-            vy,
-            R,
-            inv_uk,
-            1.0 / (u * k_lat) if u > 0.0 else 0.0,
-            phi,
-            q_incl,
-            x,
-            w,
-        )
+    common = (te, tm, tr, cos_e, sin_e, ks, n, zr, der, kur, c, tan_rim, u, vx, vy, R, inv_uk)
+    inv_ukl = 1.0 / (u * k_lat) if u > 0.0 and k_lat > 0.0 else 0.0
+    tail = (inv_ukl, phi, q_incl, swept > 0.0, lam, b, x, w)
+    if k_lat > 0.0:  # W11 (a compiled variant of its own)
+        integrals = _shear_integrals(True, common, tail)
     else:
-        ix, ixn, iy, iz, it, imx, imz = _shear_integrals(
-            False,
-            te,
-            tm,
-            tr,
-            cos_e,
-            sin_e,
-            ks,
-            n,
-            zr,
-            der,
-            kur,
-            c,
-            tan_rim,
-            u,
-            vx,
-            vy,
-            R,
-            inv_uk,
-            0.0,
-            phi,
-            q_incl,
-            x,
-            w,
-        )
+        integrals = _shear_integrals(False, common, tail)
+    ix, ixn, iy, iz, it, imx, imz = integrals
     npts = x.shape[0]
     rb_ = R * b
     fy = -rb_ * iy
