@@ -55,6 +55,44 @@ def test_training_seeds_never_overlap_the_benchmark_seeds():
     assert len(tuning.TRAINING_SEEDS) == 20
 
 
+def test_the_training_set_is_the_nominal_seeds_then_each_extra_condition(monkeypatch):
+    """``--also``: the runs in order, repeats dropped; the objective is the mean of T1 over
+    all of them (synthetic runs whose contour rms says which run they are: closed form)."""
+    got = tuning.training_set((100, 101), (("fast", (100,)), ("reference", (3, 3))))
+    assert got == (("nominal", 100), ("nominal", 101), ("fast", 100), ("reference", 3))
+    with pytest.raises(ValueError, match="condition"):
+        tuning.training_set((100,), (("fastest", (1,)),))
+    with pytest.raises(ValueError, match="seed"):
+        tuning.training_set(())
+
+    def fake(function, tasks, **runner):
+        return [
+            {"status": "ok", "collisions": 0, "contour_rms_m": 0.05 * (s + (c == "fast"))}
+            | {"governor_delay_s": 0.0, "control_effort": 0.0}
+            for c, _, s, _ in tasks
+        ]
+
+    monkeypatch.setattr(tuning, "run_tasks", fake)
+    (value,) = tuning.objective("kanayama", [{}], seeds=got)
+    assert value == pytest.approx((100 + 101 + 101 + 3) / 4)
+    from types import SimpleNamespace
+
+    from terramj.cli.args import seed_list
+    from terramj.cli.benchmark import _tune_command
+
+    args = SimpleNamespace(
+        controller="kanayama",
+        budget=96,
+        out="k.json",
+        seeds=tuning.TRAINING_SEEDS,
+        also=[("fast", seed_list("100-102"))],
+        duration=tuning.TRAINING_DURATION,
+    )
+    assert _tune_command(args) == (
+        "terramj tune kanayama --budget 96 --out k.json --also fast=100,101,102"
+    )
+
+
 def test_the_budget_must_be_whole_generations():
     for bad in (8, 20, 0, 16.0):
         with pytest.raises(ValueError, match="budget"):
@@ -103,6 +141,8 @@ def test_controller_params_are_checked_by_name():
         (["tune", "pid", "--out", "x.json"], "pure_pursuit"),
         (["tune", "kanayama", "--budget", "12", "--out", "x.json"], "multiple of 8"),
         (["tune", "kanayama", "--out", "/no/such/folder/x.json"], "cannot write"),
+        (["tune", "kanayama", "--also", "bogus=1", "--out", "x.json"], "valid conditions"),
+        (["tune", "kanayama", "--also", "fast", "--out", "x.json"], "CONDITION=SEEDS"),
     ],
 )
 def test_bad_tune_arguments_exit_2(args, message, capsys, tmp_path, monkeypatch):

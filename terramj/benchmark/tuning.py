@@ -4,7 +4,8 @@ same budget and the same objective, on training seeds the benchmark never evalua
 
   * Training set: the ``nominal`` condition, seeds 100-119 (``TRAINING_SEEDS``; the
     benchmark evaluates seeds 0-9), each run for its first ``TRAINING_DURATION`` = 25 s
-    (the standing start, the obstacle cluster near the start and its turns, the push).
+    (the standing start, the obstacle cluster near the start and its turns, the push);
+    ``extra`` adds runs of other conditions on seeds of their own (``training_set``).
   * Objective (T1), per run: J = contour_rms / 0.05 m + governor_delay / 5 s +
     control_effort / (1 N^2 m^2); a run that fails (an error, or a contact with an
     obstacle) scores ``FAILED_RUN`` = 10. The objective is the mean over the training seeds.
@@ -53,6 +54,7 @@ __all__ = [
     "CONVERGED_WITHIN",
     "gains_at_bounds",
     "AT_BOUND",
+    "training_set",
 ]
 
 #: Training seeds of the nominal condition (never evaluated by ``terramj compare``).
@@ -110,12 +112,29 @@ def run_objective(run: dict) -> float:
     return run["contour_rms_m"] / 0.05 + run["governor_delay_s"] / 5.0 + run["control_effort"] / 1.0
 
 
-def _tasks(controller, gains_list, seeds, duration):
+def training_set(seeds=TRAINING_SEEDS, extra=()) -> tuple[tuple[str, int], ...]:
+    """The training runs' (condition, seed): the ``nominal`` condition's ``seeds`` (or
+    (condition, seed) pairs, kept), then each (condition, seeds) of ``extra``; ValueError
+    naming an unknown condition or an empty set."""
+    from terramj.benchmark.conditions import CONDITIONS
+
+    runs = [("nominal", int(s)) if np.ndim(s) == 0 else (str(s[0]), int(s[1])) for s in seeds]
+    for condition, condition_seeds in extra:
+        check_name("condition", condition, CONDITIONS)
+        runs.extend((condition, int(s)) for s in condition_seeds)
+    for condition, _ in runs:
+        check_name("condition", condition, CONDITIONS)
+    if not runs:
+        raise ValueError("seeds must name at least one training seed")
+    return tuple(dict.fromkeys(runs))
+
+
+def _tasks(controller, gains_list, training, duration):
     extra = {"duration": duration}
     return [
-        ("nominal", controller, int(seed), {**extra, "controller_params": gains})
+        (condition, controller, seed, {**extra, "controller_params": gains})
         for gains in gains_list
-        for seed in seeds
+        for condition, seed in training
     ]
 
 
@@ -126,10 +145,12 @@ def objective(
     duration: float = TRAINING_DURATION,
     **runner,
 ) -> list[float]:
-    """The training objective (mean of T1 over the training seeds) of each gains dict, the
-    runs spread over ``runner``'s workers (``executor.run_tasks`` keywords)."""
-    runs = run_tasks(run_one, _tasks(controller, gains_list, seeds, duration), **runner)
-    n = len(seeds)
+    """The training objective (mean of T1 over the training runs: the nominal condition's
+    ``seeds``, or (condition, seed) pairs) of each gains dict, the runs spread over
+    ``runner``'s workers (``executor.run_tasks`` keywords)."""
+    training = training_set(seeds)
+    runs = run_tasks(run_one, _tasks(controller, gains_list, training, duration), **runner)
+    n = len(training)
     return [
         float(np.mean([run_objective(r) for r in runs[i * n : (i + 1) * n]]))
         for i in range(len(gains_list))
@@ -147,20 +168,24 @@ def tune(
     progress=None,
     command: str = "",
     journal=None,
+    extra=(),
 ) -> dict:
     """T2 with ``budget`` objective evaluations (a multiple of POPULATION, >= 2 of them) on
     the nominal condition's ``seeds``, each run for ``duration`` s (default: T1's training
     set, which the shipped tunings use). ``journal``: a ``benchmark.journal.Journal`` that
-    records every training run as it finishes (and holds those an interrupted tuning ran)."""
+    records every training run as it finishes (and holds those an interrupted tuning ran);
+    ``extra``: (condition, seeds) pairs of further training runs (``training_set``)."""
     space = _space(controller)
     check_budget(budget)
     seeds = tuple(int(s) for s in seeds)
     if not seeds:
         raise ValueError("seeds must name at least one training seed")
+    extra = tuple((str(c), tuple(int(s) for s in ss)) for c, ss in extra)
+    training = training_set(seeds, extra)
     backend = choose_backend(backend, address)
     started = time.perf_counter()
     runner = dict(workers=workers, backend=backend, address=address, journal=journal)
-    history = _History(controller, budget, seeds, duration, runner, progress)
+    history = _History(controller, budget, training, duration, runner, progress)
     init = qmc.LatinHypercube(d=len(space), seed=0).random(POPULATION)
     init[0] = default_point(controller)
     generations = budget // POPULATION - 1
@@ -184,8 +209,9 @@ def tune(
         "training": {
             "condition": "nominal",
             "seeds": list(seeds),
+            "extra": {c: list(ss) for c, ss in extra},
             "duration_s": float(duration),
-            "objective": "mean over seeds of contour_rms/0.05 m + governor_delay/5 s + "
+            "objective": "mean over the runs of contour_rms/0.05 m + governor_delay/5 s + "
             f"control_effort/(1 N^2 m^2); {FAILED_RUN} for a failed run",
         },
         "space": [dataclasses.asdict(g) for g in space],

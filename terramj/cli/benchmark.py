@@ -97,6 +97,15 @@ def _tune_parser(sub) -> None:
         "tunings'; compare evaluates 0-9)",
     )
     tun.add_argument(
+        "--also",
+        type=_condition_seeds,
+        action="append",
+        default=[],
+        metavar="CONDITION=SEEDS",
+        help="further training runs: a condition and its seeds, e.g. fast=100-103 "
+        "(repeatable; the objective is the mean over every training run)",
+    )
+    tun.add_argument(
         "--duration",
         type=types.positive_float,
         default=TRAINING_DURATION,
@@ -112,6 +121,18 @@ def _tune_parser(sub) -> None:
     )
     types.backend_options(tun, "the training runs")
     tun.set_defaults(func=_cmd_tune)
+
+
+def _condition_seeds(text: str):
+    """argparse type of --also: CONDITION=SEEDS (a condition of ``terramj compare``)."""
+    import argparse
+
+    from terramj.benchmark.conditions import CONDITIONS
+
+    condition, sep, seeds = text.partition("=")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"expected CONDITION=SEEDS, got {text!r}")
+    return types.choice(list(CONDITIONS), "condition")(condition), types.seed_list(seeds)
 
 
 def _ray_available(args, command) -> bool:
@@ -188,6 +209,8 @@ def _tune_command(args) -> str:
     command = f"terramj tune {args.controller} --budget {args.budget} --out {args.out}"
     if tuple(args.seeds) != TRAINING_SEEDS:
         command += " --seeds " + ",".join(map(str, args.seeds))
+    for condition, seeds in args.also:
+        command += f" --also {condition}=" + ",".join(map(str, seeds))
     if args.duration != TRAINING_DURATION:
         command += f" --duration {args.duration:g}"
     return command
@@ -229,6 +252,7 @@ def _cmd_tune(args) -> int:
             progress=progress,
             command=_tune_command(args),
             journal=journal,
+            extra=args.also,
         )
     except (KeyboardInterrupt, SystemError) as exc:
         signal = interruption(exc)
