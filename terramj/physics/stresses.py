@@ -150,14 +150,14 @@ def _bearing(mob, tan_rim, phi, q):
 def _swept_share(cth, sth, cos_e, lam, R, b, vx, vy):
     """W17 at a rim point behind theta_r (cos, sin of theta): the share of the width in
     contact and the mean stress there over virgin soil's at that depth, (f, g). A soil
-    column that crossed the leading side face a distance u from it entered x = u V_x/|V_y|
+    column that crossed the leading side face a distance s from it entered x = s V_x/|V_y|
     ahead of this point; it was compressed no deeper than d/(1 - lambda) (d: the rim's
     depth here, so still within its rebound) if it entered behind the point theta* where
-    the rim is that deep: u < u* = R (sin theta* - sin theta) |V_y|/V_x. The stress falls
-    from virgin soil's at u = 0 to nothing at u*, linearly: f = min(1, u*/b), and the mean
-    stress over the part in contact is 1 - f b/(2 u*) of virgin soil's."""
+    the rim is that deep: s < s* = R |sin theta* - sin theta| |V_y|/V_x. The stress falls
+    from virgin soil's at s = 0 to nothing at s*, linearly: f = min(1, s*/b), and the mean
+    stress over the part in contact is 1 - f b/(2 s*) of virgin soil's."""
     cos_star = min(cos_e + (cth - cos_e) / (1.0 - lam), 1.0)
-    reach = R * abs(-math.sqrt(1.0 - cos_star * cos_star) - sth) * abs(vy)  # u* V_x
+    reach = R * abs(-math.sqrt(1.0 - cos_star * cos_star) - sth) * abs(vy)  # s* V_x
     if reach <= 0.0:
         return 0.0, 0.5
     if reach >= b * vx:
