@@ -8,7 +8,7 @@ same budget and the same objective, on training seeds the benchmark never evalua
     ``extra`` adds runs of other conditions on seeds of their own (``training_set``).
   * Objective (T1), per run: J = contour_rms / 0.05 m + governor_delay / 5 s +
     control_effort / (1 N^2 m^2); a run that fails (an error, or a contact with an
-    obstacle) scores ``FAILED_RUN`` = 10. The objective is the mean over the training seeds.
+    obstacle) scores ``FAILED_RUN`` = 10. The objective is the mean over the training runs.
   * Optimizer (T2): scipy's differential evolution (best1bin, mutation (0.5, 1),
     recombination 0.7, seed 0) in the unit cube of each controller's ``SPACES`` (log-scaled
     where a gain spans decades), a population of ``POPULATION`` = 8 whose first member is
@@ -120,7 +120,6 @@ def training_set(seeds=TRAINING_SEEDS, extra=()) -> tuple[tuple[str, int], ...]:
 
     runs = [("nominal", int(s)) if np.ndim(s) == 0 else (str(s[0]), int(s[1])) for s in seeds]
     for condition, condition_seeds in extra:
-        check_name("condition", condition, CONDITIONS)
         runs.extend((condition, int(s)) for s in condition_seeds)
     for condition, _ in runs:
         check_name("condition", condition, CONDITIONS)
