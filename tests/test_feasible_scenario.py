@@ -217,6 +217,27 @@ def test_governor_never_runs_backward_and_adds_no_delay_on_schedule():
     assert stuck.delay >= 500 * CONTROL_PERIOD - CONTROL_PERIOD - reach - 1e-6
 
 
+def test_a_governed_run_gives_up_20_s_past_its_clock_with_the_wait_included():
+    """Q6: the give-up time of a governed run moves with the time its clock waited (the
+    governor's own delay, integrated by its advance), up to 2 x the first schedule + 30 s."""
+    from terramj.experiment import ExperimentConfig
+    from terramj.experiment.loop import scenario
+
+    schedule = scenario(ExperimentConfig(seed=0)).schedule
+    governed = schedule.reference
+    start = governed.reference.position(governed.tau)
+    first = schedule.give_up_time()
+    assert first == pytest.approx(max(governed.reference.end_time, schedule.nominal_time) + 20)
+    t0 = governed.now
+    for k in range(1, 501):  # the rover held at its start for 10 s
+        governed.advance(t0 + k * CONTROL_PERIOD, start)
+    assert governed.delay > 8.0
+    assert schedule.give_up_time() == pytest.approx(first + governed.delay, abs=1e-9)
+    for k in range(501, 20001):  # and for 400 s: the cap
+        governed.advance(t0 + k * CONTROL_PERIOD, start)
+    assert schedule.give_up_time() == 2 * schedule.nominal_time + 30
+
+
 def test_disturbance_point_direction_and_frame():
     env = tasks.load("rover", "drive", task_kwargs={"random": 0})
     env.reset()

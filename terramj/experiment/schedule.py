@@ -110,9 +110,9 @@ class Schedule:
 
     def give_up_time(self) -> float:
         """The one give-up rule: 20 s past the schedule in force, at the latest 2 x the first
-        schedule + 30 s (a governed clock that waits would never end)."""
-        reference = self.reference
-        end = reference.reference.end_time if self.config.governor else reference.end_time
+        schedule + 30 s (a governed clock that waits would never end). A governed schedule
+        ends as its clock will, the time it waited included (the governor's ``end_time``)."""
+        end = self.reference.end_time
         return min(max(end, self.nominal_time) + 20.0, 2.0 * self.nominal_time + 30.0)
 
     # --- R4: yield, else re-plan --------------------------------------------------------------
