@@ -194,7 +194,7 @@ def swept_forces(soil, h, u, vx, vy, te, tr, stress_at, shear_at):
     def depth(th):
         return R * (math.cos(th) - cos_e)
 
-    def reach(th):  # s* (m): where the entry point is (1 - lambda) too shallow... or inf
+    def reach(th):  # s* (m) from the leading face, where contact ends (inf at V_x = 0)
         if vx == 0:
             return math.inf
 
