@@ -1,11 +1,13 @@
 """R5: the stall monitor and its recovery (back off, re-plan), against closed forms and a
 standstill the push makes on purpose."""
 
+import functools
+
 import numpy as np
 import pytest
 
 from terramj.benchmark.conditions import CONDITIONS
-from terramj.experiment import run_experiment
+from terramj.experiment import recovery, run_experiment
 from terramj.experiment.recovery import RecoveryOptions, StallMonitor
 
 DT = 0.02
@@ -20,8 +22,8 @@ def test_a_rover_held_in_place_under_effort_stalls_after_the_window():
     monitor.back_off(clear_behind=True)
     commands = [monitor.command() for _ in range(int(round(1.5 / DT)))]
     assert all(np.array_equal(c, [-0.5, -0.5]) for c, _ in commands)
-    assert [ended for _, ended in commands] == [False] * (len(commands) - 1) + [True]
-    assert monitor.command() == (None, False)  # the controller's again
+    assert [event for _, event in commands] == [None] * (len(commands) - 1) + ["backed"]
+    assert monitor.command() == (None, None)  # the controller's again
 
 
 def test_waiting_moving_or_blocked_behind_is_no_back_off():
@@ -36,12 +38,64 @@ def test_waiting_moving_or_blocked_behind_is_no_back_off():
     for _ in range(150):
         blocked.observe((5.0, 5.0), (0.6, 0.6))
     blocked.back_off(clear_behind=False)
-    assert blocked.command() == (None, False)
+    assert blocked.command() == (None, None)
     np.testing.assert_allclose(StallMonitor.behind((5.0, 5.0), np.pi / 2, 1.0), (5.0, 4.0))
     # at most `limit` recoveries a run
     many = StallMonitor(DT, RecoveryOptions(limit=2))
     found = sum(many.observe((5.0, 5.0), (0.6, 0.6)) for _ in range(2000))
     assert found == 2
+
+
+def test_a_turn_on_the_spot_toward_the_new_path():
+    """R5's turn: asked only beyond turn_angle (45 deg) off the path's heading, the short way
+    round; the rear motors counter-driven at turn_command, the right one forward for a left
+    turn; it ends within turn_tolerance (10 deg) of its target, when the clearance check
+    fails, or after turn_time; no stall is watched meanwhile."""
+    o = RecoveryOptions()
+    assert o.turn_angle == pytest.approx(np.pi / 4) and o.turn_command == 1.0
+    deg = np.radians
+    assert recovery.angle_difference(deg(170.0), deg(-170.0)) == pytest.approx(deg(-20.0))
+    monitor = StallMonitor(DT)
+    assert not monitor.turn(0.7, 0.7 + deg(44.0)) and not monitor.turning
+    assert not monitor.turn(deg(170.0), deg(-170.0))  # 20 deg across +-180
+    assert monitor.turn(deg(100.0), deg(-170.0)) and monitor.turning  # 90 deg to the right
+    command, event = monitor.command(deg(-170.0))
+    assert np.array_equal(command, [1.0, -1.0]) and event is None  # right turn: left forward
+    assert not any(monitor.observe((5.0, 5.0), (1.0, -1.0)) for _ in range(400))
+    command, event = monitor.command(deg(95.0))  # 5 deg short of the target: done
+    assert command is None and event == "turned" and not monitor.turning
+    assert monitor.turn(deg(0.0), deg(-60.0))
+    assert np.array_equal(monitor.command(deg(-60.0))[0], [-1.0, 1.0])  # left turn
+    assert monitor.command(deg(-50.0), clear=False) == (None, "turned")  # the swept footprint
+    assert monitor.turn(deg(0.0), deg(-60.0))
+    steps = int(round(o.turn_time / DT))
+    events = [monitor.command(deg(-60.0))[1] for _ in range(steps)]  # a rover that cannot turn
+    assert events == [None] * (steps - 1) + ["turned"] and monitor.command(0.0) == (None, None)
+    # the path's heading: to its first waypoint turn_lookahead (0.5 m) or more away
+    path = [(1.0, 1.0), (1.2, 1.1), (1.0, 1.6), (0.0, 9.0)]
+    assert recovery.path_heading(path, 0.5) == pytest.approx(np.pi / 2)
+    assert recovery.path_heading(path[:2], 0.5) == pytest.approx(np.arctan2(0.1, 0.2))
+
+
+@pytest.mark.slow
+def test_the_turn_ends_the_wait_of_a_rover_beside_its_new_path(traced_gains, monkeypatch):
+    """Pure pursuit on seed 204 of `soil_mismatch_patchy` (the budget-96 tuning's gains):
+    stalled in the unmapped loose patch, it backs off and re-plans; the new path leaves 90
+    deg to the right of its heading. Pure pursuit's yaw rate is v kappa and its speed
+    follows the reference point, which lies beside the rover, while the governor's clock
+    waits for the rover: without the turn both wait to the give-up time (a stall, its
+    motors below R5's effort); with it the rover turns on the spot and arrives."""
+    config = CONDITIONS["soil_mismatch_patchy"].config(
+        "pure_pursuit", 204, controller_params=traced_gains["pure_pursuit"]
+    )
+    freed = run_experiment(config).metrics
+    assert freed["failure"] is None and freed["collisions"] == 0
+    assert freed["recoveries"] >= 1 and freed["min_clearance_m"] > 0
+    never = functools.partial(RecoveryOptions, turn_angle=np.pi)
+    monkeypatch.setattr(recovery, "RecoveryOptions", never)
+    stuck = run_experiment(config).metrics
+    assert stuck["failure"] == "stall" and stuck["final_distance_m"] > 50
+    assert stuck["governor_delay_s"] > 60
 
 
 @pytest.mark.slow

@@ -214,9 +214,10 @@ def test_convergence_is_the_last_thirds_improvement_of_the_best():
     assert c["converged"] and CONVERGED_WITHIN == 0.02
     late = convergence([{"objective": v} for v in (3.0, 2.0, 2.5, 1.0, 1.2, 0.9)])
     assert late["improvement_in_last_third"] == pytest.approx(0.1) and not late["converged"]
-    # the shipped stanley tuning found a fifth better in its last third: not converged
-    shipped = json.loads((tuning.TUNED_DIR / "stanley.json").read_text())
-    assert not convergence(shipped["history"])["converged"]
+    # each shipped tuning records the convergence its own history gives
+    for name in SHIPPED:
+        shipped = json.loads((tuning.TUNED_DIR / f"{name}.json").read_text())
+        assert convergence(shipped["history"]) == shipped["convergence"]
     with pytest.raises(ValueError, match="3 evaluations"):
         convergence(rows[:2])
 

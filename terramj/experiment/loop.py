@@ -33,7 +33,12 @@ from terramj.control import make
 from terramj.experiment.config import ExperimentConfig, ExperimentResult
 from terramj.experiment.metrics import metrics
 from terramj.experiment.recorder import Recorder
-from terramj.experiment.recovery import StallMonitor, pivot_allowed
+from terramj.experiment.recovery import (
+    StallMonitor,
+    path_heading,
+    pivot_allowed,
+    pivot_clearance,
+)
 from terramj.experiment.schedule import CLEARANCE, Schedule
 from terramj.physics.soil import SoilMap
 from terramj.physics.soil import get as get_soil
@@ -256,9 +261,10 @@ def _distances(log: dict, world, bases: list) -> None:
 def _recover(monitor, backed: bool, m, here, k: int, schedule, controller) -> None:
     """R5 (``experiment.recovery``): on a stall, back off if the track behind keeps its
     clearance, else re-plan at once; after a back-off, re-plan from where the rover stands
-    and restart the controller on the new reference."""
+    and restart the controller on the new reference; turn on the spot toward the new path
+    where it leaves far off the rover's heading and the turn keeps its clearance."""
+    o, world = monitor.options, schedule.world
     if not backed:
-        o, world = monitor.options, schedule.world
         behind = monitor.behind(m.position, m.heading, o.back_distance)
         clear = float(world.clearance(behind, m.t)) - ROVER_FOOTPRINT >= CLEARANCE
         monitor.back_off(clear)
@@ -266,6 +272,20 @@ def _recover(monitor, backed: bool, m, here, k: int, schedule, controller) -> No
             return
     if schedule.recover(m, here, k):
         controller.reset(schedule.reference)
+        if pivot_clearance(world, m.position, m.heading, m.t) >= 0.0:
+            monitor.turn(path_heading(schedule.base.waypoints, o.turn_lookahead), m.heading)
+
+
+def _monitor_command(monitor, m, world, schedule, controller):
+    """R5's command of this control step (None: the controller's) and whether a back-off
+    ends with it; a turn on the spot that ends restarts the controller on the reference."""
+    if monitor is None:
+        return None, False
+    clear = not monitor.turning or pivot_clearance(world, m.position, m.heading, m.t) >= 0.0
+    command, event = monitor.command(m.heading, clear)
+    if event == "turned":
+        controller.reset(schedule.reference)
+    return command, event == "backed"
 
 
 def _result(config, sc: Scenario, log, bases, monitor, controller_time, wall0):
@@ -337,7 +357,7 @@ def run_experiment(
         if controller.pivot_speed is not None:  # K12's clearance check
             controller.pivot_clear = pivot_allowed(world, m, controller.pivot_speed)
         tic = time.perf_counter()
-        backing, backed = monitor.command() if monitor is not None else (None, False)
+        backing, backed = _monitor_command(monitor, m, world, schedule, controller)
         action = controller(m) if backing is None else backing  # R5: backing off
         controller_time.append(time.perf_counter() - tic)
         physics.apply_disturbance(sc.disturbance, m.t, m.heading)

@@ -11,7 +11,15 @@ stall. On a stall the loop
      skips this step); the soil it came over carried it;
   2. **re-plans** from where it stands (the schedule's R4 planner from the tracking point,
      timed from rest) and restarts the controller on the new reference, its integrators
-     and adaptive weights reset (they wound up during the standstill).
+     and adaptive weights reset (they wound up during the standstill);
+  3. **turns on the spot** toward the new path where it leaves more than ``turn_angle``
+     off the rover's heading, if the turn's swept footprint keeps off every obstacle
+     (:func:`pivot_clearance`, checked at every step of the turn): the rear motors
+     counter-driven at ``turn_command`` until the heading is within ``turn_tolerance`` of
+     the path's, at most ``turn_time`` s; then the controller restarts on the reference.
+     A law whose yaw rate follows its speed (pure pursuit's v kappa, Kanayama's) cannot
+     turn toward a point beside a rover at rest, and the governor's clock waits for the
+     rover: without the turn the two wait for each other.
 
 At most ``limit`` recoveries a run; each is counted in ``metrics.json`` (``recoveries``).
 K12's turn on the spot (the allocation's counter-driving near rest) has its clearance check
@@ -29,7 +37,29 @@ import numpy as np
 from terramj.util.small import norm as vector_norm
 from terramj.vehicle.rover import ROVER
 
-__all__ = ["StallMonitor", "RecoveryOptions", "pivot_clearance", "pivot_allowed"]
+__all__ = [
+    "StallMonitor",
+    "RecoveryOptions",
+    "pivot_clearance",
+    "pivot_allowed",
+    "angle_difference",
+    "path_heading",
+]
+
+
+def angle_difference(a: float, b: float) -> float:
+    """a - b wrapped into [-pi, pi), rad."""
+    return (a - b + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def path_heading(waypoints, lookahead: float) -> float:
+    """The heading (rad) from a path's first waypoint to its first waypoint ``lookahead`` m
+    or more away (its last, on a shorter path)."""
+    points = np.asarray(waypoints, dtype=np.float64)
+    gaps = np.hypot(*(points[:, :2] - points[0, :2]).T)
+    far = np.flatnonzero(gaps >= lookahead)
+    d = points[far[0] if far.size else -1, :2] - points[0, :2]
+    return math.atan2(d[1], d[0])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,6 +71,11 @@ class RecoveryOptions:
     back_time: float = 1.5  # s
     back_distance: float = 1.0  # m behind the chassis that must keep the clearance
     limit: int = 5  # recoveries a run
+    turn_angle: float = math.radians(45.0)  # rad off the new path's heading that asks a turn
+    turn_tolerance: float = math.radians(10.0)  # rad: the turn ends this near
+    turn_command: float = 1.0  # normalized motor command, counter-driven, while turning
+    turn_time: float = 4.0  # s at most
+    turn_lookahead: float = 0.5  # m along the new path that sets its heading
 
 
 class StallMonitor:
@@ -55,6 +90,8 @@ class StallMonitor:
         self._positions = collections.deque(maxlen=size)
         self._efforts = collections.deque(maxlen=size)
         self._backing = 0  # control steps of back-off left
+        self._turning = 0  # control steps of the turn left
+        self._target = 0.0  # rad, the heading the turn ends at
         self.recoveries = 0
 
     def observe(self, position, action) -> bool:
@@ -65,7 +102,7 @@ class StallMonitor:
         else:
             self._efforts.append(float(np.mean(np.abs(action))))
         o = self.options
-        if self._backing or self.recoveries >= o.limit:
+        if self._backing or self._turning or self.recoveries >= o.limit:
             return False
         full = len(self._positions) == self._positions.maxlen
         if not full:
@@ -83,14 +120,41 @@ class StallMonitor:
         if clear_behind:
             self._backing = max(int(round(self.options.back_time / self.dt)), 1)
 
-    def command(self):
-        """The motors' command of this control step while backing off, else None; True as
-        the second value on the step a back-off ends (the loop re-plans then)."""
-        if not self._backing:
-            return None, False
-        self._backing -= 1
-        c = -self.options.back_command
-        return np.array([c, c]), self._backing == 0
+    def turn(self, target: float, heading: float) -> bool:
+        """Start a turn on the spot toward heading ``target`` (rad) from ``heading`` where it is
+        more than ``turn_angle`` off (True), else nothing (False). The caller has checked
+        the turn's clearance."""
+        if abs(angle_difference(target, heading)) <= self.options.turn_angle:
+            return False
+        self._target = float(target)
+        self._turning = max(int(round(self.options.turn_time / self.dt)), 1)
+        return True
+
+    @property
+    def turning(self) -> bool:
+        """Whether a turn on the spot is under way."""
+        return self._turning > 0
+
+    def command(self, heading: float = 0.0, clear: bool = True):
+        """The motors' command of this control step while backing off or turning, else
+        None; with it the event of the step: ``"backed"`` on the step a back-off ends (the
+        loop re-plans then), ``"turned"`` on the step a turn ends (the heading within
+        ``turn_tolerance`` of its target, its time spent, or ``clear`` False: the turn's
+        swept footprint would touch an obstacle; the controller takes over at once), else
+        None."""
+        if self._backing:
+            self._backing -= 1
+            c = -self.options.back_command
+            return np.array([c, c]), "backed" if self._backing == 0 else None
+        if self._turning:
+            error = angle_difference(self._target, heading)
+            if abs(error) <= self.options.turn_tolerance or not clear:
+                self._turning = 0
+                return None, "turned"
+            self._turning -= 1
+            c = math.copysign(self.options.turn_command, error)  # left turn: right forward
+            return np.array([-c, c]), "turned" if self._turning == 0 else None
+        return None, None
 
     @staticmethod
     def behind(position, heading: float, distance: float) -> np.ndarray:
