@@ -81,7 +81,7 @@ class RecoveryOptions:
 class StallMonitor:
     """Watches the measured C.G. and the commands of each control step (:meth:`observe`)
     and says what to do next (:meth:`command`: None for the controller, or the motors'
-    command of a back-off)."""
+    command of a back-off or of a turn on the spot)."""
 
     def __init__(self, dt: float, options: RecoveryOptions | None = None):
         self.options = options or RecoveryOptions()
