@@ -358,7 +358,7 @@ def run_experiment(
             controller.pivot_clear = pivot_allowed(world, m, controller.pivot_speed)
         tic = time.perf_counter()
         backing, backed = _monitor_command(monitor, m, world, schedule, controller)
-        action = controller(m) if backing is None else backing  # R5: backing off
+        action = controller(m) if backing is None else backing  # R5: backing off, turning
         controller_time.append(time.perf_counter() - tic)
         physics.apply_disturbance(sc.disturbance, m.t, m.heading)
         advance(env, action)
