@@ -12,11 +12,14 @@ def closed_loop():
 @pytest.fixture(scope="session")
 def traced_gains():
     """The gains at which the recovery tests' standstills were traced (tests/data/
-    traced_gains/NAME.json: the budget-16 tunings of eismc_rbf and stanley, the budget-96 one
-    of pure_pursuit), by controller, as ``tuned_gains`` gives the shipped ones."""
+    traced_gains/NAME.json: the budget-16 tunings of eismc_rbf and stanley; pure_pursuit's
+    budget-96 one from the campaign's record, tuning/budget96/), by controller, as
+    ``tuned_gains`` gives the shipped ones."""
     import pathlib
 
     from terramj.benchmark.tuning import tuned_gains
 
     folder = pathlib.Path(__file__).parent / "data" / "traced_gains"
-    return {name: tuned_gains(name, folder) for name in ("eismc_rbf", "stanley", "pure_pursuit")}
+    gains = {name: tuned_gains(name, folder) for name in ("eismc_rbf", "stanley")}
+    campaign = pathlib.Path(__file__).parents[1] / "tuning" / "budget96"
+    return {**gains, "pure_pursuit": tuned_gains("pure_pursuit", campaign)}
