@@ -313,6 +313,7 @@ def _result(config, sc: Scenario, log, bases, monitor, controller_time, wall0):
         replans=schedule.replans,
         retimes=schedule.retimes,
         yields=schedule.yields,
+        waits=schedule.waits,
         recoveries=0 if monitor is None else monitor.recoveries,
         controller_time=controller_time,
     )

@@ -62,6 +62,7 @@ def metrics(
     replans,
     retimes,
     yields=0,
+    waits=0,
     controller_time=(),
     recoveries=0,
 ) -> dict:
@@ -106,6 +107,7 @@ def metrics(
         "replans": int(replans),
         "retimes": int(retimes),
         "yields": int(yields),
+        "waits": int(waits),
         "recoveries": int(recoveries),
         "planner_time_s": float(planner_time),
         "sim_time_s": float(t[-1]),

@@ -7,7 +7,9 @@ clock (R1-R3; with ``governor=False`` the polyline on an acceleration-limited sc
 moving obstacles where their model puts them when the rover will pass. On a conflict it
 first slows on the same path (R4: the caps of ``YIELD_SPEEDS``, counted in ``yields``;
 governor only), and re-plans from the tracking point (``planning.replan``, warm-started) only
-when no slower schedule is clear; once the way is clear it goes back to the full speed. At
+when no slower schedule is clear; when neither path has a clear schedule it stops on the path
+in force and waits (``WAITS``, counted in ``waits`` too); once the way is clear it goes back
+to the full speed. At
 every control step :meth:`Schedule.follow` moves the governed clock or, without the governor,
 re-times the rest of the path when the rover is ``retime_error`` m behind (``retimes``).
 """
@@ -25,10 +27,12 @@ from terramj.planning.cost import ROVER_FOOTPRINT
 from terramj.planning.trajectory import GovernedReference, Reference
 from terramj.world.obstacles import surface_distance
 
-__all__ = ["Schedule", "Option", "YIELD_SPEEDS", "CLEARANCE"]
+__all__ = ["Schedule", "Option", "YIELD_SPEEDS", "WAITS", "CLEARANCE"]
 
 #: R4: the speed caps (shares of the nominal speed) tried, in turn, before a re-plan
 YIELD_SPEEDS = (1.0, 0.75, 0.5, 0.3)
+#: R4: the waits (s) tried, in turn, on the path in force when no schedule is clear
+WAITS = (2.0, 4.0, 8.0, 15.0)
 #: m a schedule must keep between the rover's centre and a moving obstacle's surface
 CLEARANCE = ROVER_FOOTPRINT + 0.5
 
@@ -37,7 +41,8 @@ CLEARANCE = ROVER_FOOTPRINT + 0.5
 class Option:
     """One of R4's schedules: the rest of ``path`` (the path in force at full speed) from
     arc length ``start`` (m), timed as ``schedule`` under the speed ``cap`` (m/s); ``gap``
-    (m) is its closest approach to a moving obstacle's surface."""
+    (m) is its closest approach to a moving obstacle's surface. A wait (stop, hold, go on
+    from rest) has cap 0."""
 
     gap: float
     schedule: Reference
@@ -77,7 +82,7 @@ class Schedule:
         path = first_plan.waypoints.copy()
         path[0] = start_point
         base = self.timed(path)
-        self.replans = self.retimes = self.yields = 0
+        self.replans = self.retimes = self.yields = self.waits = 0
         self.planner_time = 0.0
         self.references = []
         self.nominal_time = base.end_time
@@ -132,6 +137,19 @@ class Schedule:
                 )
         return out
 
+    def _waits(self, s, t, start_speed) -> list[Option]:
+        """R4's waits on the path in force from arc length ``s`` (m) at t: stop, hold for
+        each of ``WAITS``, then the rest from rest at full speed."""
+        out = []
+        for wait in WAITS:
+            schedule = trajectory.waited(
+                self.path, s, wait, self.limits[0], self.limits[1], t, start_speed
+            )
+            if schedule is not None:
+                gap_ = gap(schedule, self.world, t, self.config.lookahead)
+                out.append(Option(gap_, schedule, 0.0, self.path, s))
+        return out
+
     def _replanned(self, m, here, k, start_speed) -> Reference | None:
         """A new plan from the tracking point ``here``, timed from t (None: no safe path)."""
         config, world = self.config, self.world
@@ -183,6 +201,10 @@ class Schedule:
                 fresh = self._options(full, 0.0, self.yield_caps, m.t, start_speed)
                 chosen = next((o for o in fresh if o.gap >= CLEARANCE), None)
                 options += fresh
+            if chosen is None and config.governor and watch:  # nothing moving is clear: wait
+                waits = self._waits(s_now, m.t, start_speed)
+                chosen = next((o for o in waits if o.gap >= CLEARANCE), None)
+                options += waits
             if chosen is None and options:  # nothing clear: the widest berth
                 best = max(options, key=lambda o: o.gap)
                 chosen = best if best.gap > now else None
@@ -192,6 +214,7 @@ class Schedule:
             return False
         self._put(chosen)
         self.yields += int(chosen.cap < config.speed and conflict)
+        self.waits += int(chosen.cap == 0.0 and conflict)
         return True
 
     def recover(self, m, here, k: int) -> bool:

@@ -36,6 +36,7 @@ __all__ = [
     "smooth_path",
     "timed_reference",
     "retimed",
+    "waited",
     "GovernedReference",
     "path_speed_limit",
     "contour_error",
@@ -277,6 +278,28 @@ def _timed(pts, limit, accel, brake, t0, start_speed, min_speed=0.05) -> Referen
     return Reference(pts, times, speed=v, speed_limit=np.asarray(limit, dtype=np.float64))
 
 
+def _piece(reference: Reference, arc: float, stop: float | None = None):
+    """The samples of a timed ``reference`` from arc length ``arc`` (m) to ``stop`` (m; the
+    end when None) and the path's own speed limit at each (m/s)."""
+    wp = reference.waypoints
+    s = arc_length(wp)
+    index = int(np.clip(np.searchsorted(s, arc, side="right") - 1, 0, len(wp) - 2))
+    point = np.array([np.interp(arc, s, wp[:, 0]), np.interp(arc, s, wp[:, 1])])
+    if stop is None:
+        return np.vstack([point, wp[index + 1 :]]), reference.speed_limit[index:]
+    last = int(np.clip(np.searchsorted(s, stop, side="right") - 1, index, len(wp) - 2))
+    end = np.array([np.interp(stop, s, wp[:, 0]), np.interp(stop, s, wp[:, 1])])
+    pts = np.vstack([point, wp[index + 1 : last + 1], end])
+    return pts, reference.speed_limit[np.r_[index : last + 1, last]]
+
+
+def _distinct(pts, limit):
+    """``pts`` and ``limit`` without the samples that repeat the one before (None: fewer than
+    two left)."""
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
+    return None if keep.sum() < 2 else (pts[keep], limit[keep])
+
+
 def retimed(
     reference: Reference,
     arc: float,
@@ -294,16 +317,48 @@ def retimed(
         raise ValueError("the reference carries no speed limit (not from timed_reference)")
     if not (math.isfinite(cap) and cap > 0):
         raise ValueError(f"cap must be finite and > 0 m/s, got {cap!r}")
-    wp = reference.waypoints
-    s = arc_length(wp)
-    index = int(np.clip(np.searchsorted(s, arc, side="right") - 1, 0, len(wp) - 2))
-    point = np.array([np.interp(arc, s, wp[:, 0]), np.interp(arc, s, wp[:, 1])])
-    pts = np.vstack([point, wp[index + 1 :]])
-    limit = np.minimum(reference.speed_limit[index:], cap)
-    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
-    if keep.sum() < 2:  # at the end: nothing left to re-time
+    pts, limit = _piece(reference, arc)
+    kept = _distinct(pts, np.minimum(limit, cap))
+    if kept is None:  # at the end: nothing left to re-time
         return None
-    return _timed(pts[keep], limit[keep], accel, brake, t0, start_speed)
+    return _timed(kept[0], kept[1], accel, brake, t0, start_speed)
+
+
+def waited(
+    reference: Reference,
+    arc: float,
+    wait: float,
+    accel: float,
+    brake: float,
+    t0: float,
+    start_speed: float = 0.0,
+) -> Reference | None:
+    """R4's wait: the rest of a timed ``reference`` from arc length ``arc`` (m) as a stop
+    from ``start_speed`` (m/s) at t0 at the ``brake`` limit (m/s^2; it stops
+    start_speed^2 / (2 brake) m on), a hold of ``wait`` s where it stops, then the rest
+    re-timed by R2 from rest under the path's own limit. None at the path's end."""
+    if reference.speed_limit is None:
+        raise ValueError("the reference carries no speed limit (not from timed_reference)")
+    if not (math.isfinite(wait) and wait > 0):
+        raise ValueError(f"wait must be finite and > 0 s, got {wait!r}")
+    total = float(arc_length(reference.waypoints)[-1])
+    v0 = max(float(start_speed), 0.0)
+    stop = min(arc + v0 * v0 / (2.0 * brake), total)
+    rest = retimed(reference, stop, float(np.max(reference.speed_limit)), accel, brake, 0.0)
+    if rest is None:
+        return None
+    braking = _distinct(*_piece(reference, arc, stop)) if stop > arc else None
+    if braking is None:  # at rest already: the hold starts where the rover is asked to be
+        pts, times, speed, limit = rest.waypoints[:1], np.array([t0]), [0.0], rest.speed_limit[:1]
+    else:
+        head = _timed(braking[0], braking[1], accel, brake, t0, v0)
+        pts, times, speed, limit = head.waypoints, head.times, head.speed, head.speed_limit
+    return Reference(
+        np.vstack([pts, rest.waypoints]),
+        np.concatenate([times, times[-1] + wait + rest.times]),
+        np.concatenate([speed, rest.speed]),
+        np.concatenate([limit, rest.speed_limit]),
+    )
 
 
 class GovernedReference:
