@@ -239,3 +239,51 @@ def test_gains_at_the_bounds_of_their_ranges_are_named():
         "k_position"
     ]
     assert tuning.gains_at_bounds("eismc_rbf", [gain.unit(13.0), 0.5, 0.5, 0.5, 0.5]) == []
+
+
+def _bowl(gains) -> float:
+    """A closed-form stand-in for the training objective: smooth, its minimum inside."""
+    return float(sum(math.log(v) ** 2 for v in gains.values()))
+
+
+def test_an_extended_tuning_is_the_longer_one_with_the_earlier_evaluations_replayed(
+    monkeypatch,
+):
+    """Differential evolution is seeded and does not read the budget: a budget-24 tuning
+    extending a budget-16 one equals the budget-24 tuning from scratch in every evaluation
+    (a second method), runs only its 8 new evaluations and replays the other 16."""
+    calls = []
+
+    def fake(controller, gains_list, seeds, duration, **runner):
+        calls.append(len(gains_list))
+        return [_bowl(g) for g in gains_list]
+
+    monkeypatch.setattr(tuning, "objective", fake)
+    kwargs = dict(backend="processes", workers=1)
+    short = tuning.tune("kanayama", 16, **kwargs)
+    scratch = tuning.tune("kanayama", 24, **kwargs)
+    calls.clear()
+    longer = tuning.tune("kanayama", 24, extend=json.loads(json.dumps(short)), **kwargs)
+    assert sum(calls) == 8 and longer["replayed"] == 16 and scratch["replayed"] == 0
+    assert longer["history"] == scratch["history"] and longer["history"][:16] == short["history"]
+    assert longer["gains"] == scratch["gains"] and longer["convergence"] == scratch["convergence"]
+    for change, field in (
+        (dict(controller="stanley"), "controller"),
+        (dict(seeds=(100, 101)), "training.seeds"),
+        (dict(extra=(("fast", (100,)),)), "training.extra"),
+        (dict(duration=10.0), "training.duration_s"),
+        (dict(budget=16), "budget must exceed"),
+    ):
+        args = dict(controller="kanayama", budget=24, extend=short, **kwargs) | change
+        with pytest.raises(ValueError, match=field.replace(".", r"\.")):
+            tuning.tune(args.pop("controller"), args.pop("budget"), **args)
+
+
+def test_tune_extend_names_what_does_not_match(tmp_path, capsys):
+    earlier = tmp_path / "k16.json"
+    earlier.write_text(json.dumps({"controller": "stanley", "training": {}, "history": []}))
+    out = str(tmp_path / "k.json")
+    assert main(["tune", "kanayama", "--extend", str(earlier), "--out", out]) == 2
+    assert "--extend" in (err := capsys.readouterr().err) and "controller" in err
+    assert main(["tune", "kanayama", "--extend", str(tmp_path / "none"), "--out", out]) == 2
+    assert "No such file" in capsys.readouterr().err

@@ -168,12 +168,17 @@ def tune(
     command: str = "",
     journal=None,
     extra=(),
+    extend=None,
 ) -> dict:
     """T2 with ``budget`` objective evaluations (a multiple of POPULATION, >= 2 of them) on
     the nominal condition's ``seeds``, each run for ``duration`` s (default: T1's training
     set, which the shipped tunings use). ``journal``: a ``benchmark.journal.Journal`` that
     records every training run as it finishes (and holds those an interrupted tuning ran);
-    ``extra``: (condition, seeds) pairs of further training runs (``training_set``)."""
+    ``extra``: (condition, seeds) pairs of further training runs (``training_set``).
+    ``extend``: a finished tuning's result with a smaller budget, the same controller and
+    training set: its evaluations are the first of this one (the optimizer is seeded and
+    does not read the budget), so their objectives are taken from its history and only the
+    rest are run."""
     space = _space(controller)
     check_budget(budget)
     seeds = tuple(int(s) for s in seeds)
@@ -181,10 +186,15 @@ def tune(
         raise ValueError("seeds must name at least one training seed")
     extra = tuple((str(c), tuple(int(s) for s in ss)) for c, ss in extra)
     training = training_set(seeds, extra)
+    known = (
+        {}
+        if extend is None
+        else replayed_objectives(extend, controller, budget, seeds, extra, duration)
+    )
     backend = choose_backend(backend, address)
     started = time.perf_counter()
     runner = dict(workers=workers, backend=backend, address=address, journal=journal)
-    history = _History(controller, budget, training, duration, runner, progress)
+    history = _History(controller, budget, training, duration, runner, progress, known)
     init = qmc.LatinHypercube(d=len(space), seed=0).random(POPULATION)
     init[0] = default_point(controller)
     generations = budget // POPULATION - 1
@@ -220,7 +230,34 @@ def tune(
         "wall_time_s": time.perf_counter() - started,
         "scipy_message": str(result.message),
         "command": command,
+        "replayed": history.replayed,  # evaluations taken from ``extend``'s history
     }
+
+
+def replayed_objectives(previous: dict, controller, budget, seeds, extra, duration) -> dict:
+    """The objectives of a finished tuning ``previous`` by point (``tune``'s ``extend``);
+    ValueError naming the field where it is not the start of this tuning."""
+    seeds = tuple(int(s) for s in seeds)
+    extra = tuple((str(c), tuple(int(s) for s in ss)) for c, ss in extra)
+    training = previous.get("training", {})
+    expected = {
+        "controller": (previous.get("controller"), controller),
+        "training.seeds": (tuple(training.get("seeds", ())), seeds),
+        "training.extra": (
+            tuple((c, tuple(ss)) for c, ss in training.get("extra", {}).items()),
+            extra,
+        ),
+        "training.duration_s": (training.get("duration_s"), float(duration)),
+    }
+    for field, (theirs, ours) in expected.items():
+        if theirs != ours:
+            raise ValueError(f"extend: its {field} is {theirs!r}, this tuning's {ours!r}")
+    rows = previous.get("history", [])
+    if not rows or len(rows) >= budget:
+        raise ValueError(
+            f"extend: its history holds {len(rows)} evaluations; the budget must exceed it"
+        )
+    return {tuple(row["point"]): float(row["objective"]) for row in rows}
 
 
 def convergence(history) -> dict:
@@ -277,7 +314,7 @@ class _History:
     """Differential evolution's population map: each generation's objectives over the
     executor, every evaluation recorded (its point, gains and objective) in order."""
 
-    def __init__(self, controller, budget, seeds, duration, runner, progress):
+    def __init__(self, controller, budget, seeds, duration, runner, progress, known=None):
         self.controller, self.budget, self.seeds, self.duration = (
             controller,
             budget,
@@ -285,6 +322,8 @@ class _History:
             duration,
         )
         self.runner, self.progress = runner, progress
+        self.known = dict(known or {})  # point -> objective of an earlier tuning (extend)
+        self.replayed = 0
         self.rows = []
 
     def __call__(self, _func, points) -> list[float]:
@@ -296,9 +335,20 @@ class _History:
             if self.progress is not None:
                 self.progress(done_before + done, self.budget * runs)
 
-        values = objective(
-            self.controller, gains, self.seeds, self.duration, progress=report, **self.runner
-        )
+        values = [self.known.get(tuple(p.tolist())) for p in points]
+        new = [i for i, v in enumerate(values) if v is None]
+        self.replayed += len(points) - len(new)
+        if new:
+            run = objective(
+                self.controller,
+                [gains[i] for i in new],
+                self.seeds,
+                self.duration,
+                progress=report,
+                **self.runner,
+            )
+            for i, v in zip(new, run, strict=True):
+                values[i] = v
         for p, g, v in zip(points, gains, values, strict=True):
             self.rows.append({"point": p.tolist(), "gains": g, "objective": v})
         return values

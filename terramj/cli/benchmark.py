@@ -119,8 +119,34 @@ def _tune_parser(sub) -> None:
         help="finish an interrupted tuning: run only the training runs its --out's "
         ".runs.jsonl lacks",
     )
+    tun.add_argument(
+        "--extend",
+        metavar="FILE",
+        help="a finished tuning of this controller on the same training set with a smaller "
+        "budget: its evaluations are this one's first (replayed from its history), only the "
+        "rest are run",
+    )
     types.backend_options(tun, "the training runs")
     tun.set_defaults(func=_cmd_tune)
+
+
+def _extension(args):
+    """The earlier tuning --extend names, checked against this one (dict), or a message."""
+    from terramj.benchmark.tuning import replayed_objectives
+
+    try:
+        previous = json.loads(open(args.extend).read())
+        replayed_objectives(
+            previous,
+            args.controller,
+            args.budget,
+            tuple(args.seeds),
+            tuple(args.also),
+            args.duration,
+        )
+    except (OSError, ValueError, AttributeError, TypeError) as exc:
+        return f"--extend {args.extend}: {exc}"
+    return previous
 
 
 def _condition_seeds(text: str):
@@ -213,6 +239,8 @@ def _tune_command(args) -> str:
         command += f" --also {condition}=" + ",".join(map(str, seeds))
     if args.duration != TRAINING_DURATION:
         command += f" --duration {args.duration:g}"
+    if args.extend:
+        command += f" --extend {args.extend}"
     return command
 
 
@@ -232,6 +260,9 @@ def _cmd_tune(args) -> int:
             "--force to start over",
             REFUSED,
         )
+    previous = None if args.extend is None else _extension(args)
+    if isinstance(previous, str):
+        return say("tune", previous, REFUSED)
     if not _ray_available(args, "tune"):
         return REFUSED
     from terramj.benchmark.journal import Journal
@@ -253,6 +284,7 @@ def _cmd_tune(args) -> int:
             command=_tune_command(args),
             journal=journal,
             extra=args.also,
+            extend=previous,
         )
     except (KeyboardInterrupt, SystemError) as exc:
         signal = interruption(exc)
@@ -268,6 +300,8 @@ def _cmd_tune(args) -> int:
         f"{args.controller}: training objective {result['default_objective']:.4f} (default "
         f"gains) -> {result['objective']:.4f} (tuned) in {result['evaluations']} evaluations"
     )
+    if result["replayed"]:
+        print(f"  {result['replayed']} evaluations replayed from {args.extend}")
     for name, value in result["gains"].items():
         print(f"  {name} = {value}")
     c = result["convergence"]
