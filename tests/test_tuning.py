@@ -3,6 +3,7 @@ the benchmark never evaluates; the shipped gains load and beat the defaults."""
 
 import json
 import math
+import pathlib
 
 import pytest
 
@@ -165,15 +166,20 @@ def test_tune_refuses_to_replace_a_file_without_force(tmp_path, capsys):
 @pytest.mark.slow
 def test_tuned_gains_beat_the_defaults_on_the_training_objective():
     """The shipped pure-pursuit tuning, re-evaluated on the 20 training runs: its objective
-    is the one recorded (the runs are deterministic) and below the defaults' recorded one
-    (the defaults are evaluated by the same code: the tuned gains reproducing is the check
-    that the loop under them has not changed)."""
+    is the one stored (tests/data/training_objective.json; the runs are deterministic, so
+    this is the check that the loop under them has not changed since; the tuning's own
+    record predates R4's wait, which changed one training run) and below the defaults'
+    recorded one."""
     name = "pure_pursuit"
     doc = json.loads((tuning.TUNED_DIR / f"{name}.json").read_text())
+    stored = json.loads(
+        (pathlib.Path(__file__).parent / "data" / "training_objective.json").read_text()
+    )
+    assert stored[name]["recorded_by_the_tuning"] == doc["objective"]
     (tuned,) = tuning.objective(
         name, [tuning.tuned_gains(name)], workers=2, backend="processes", progress=lambda *a: 0
     )
-    assert math.isclose(tuned, doc["objective"], rel_tol=1e-9)
+    assert math.isclose(tuned, stored[name]["objective"], rel_tol=1e-9)
     assert tuned < 0.9 * doc["default_objective"]
 
 
