@@ -51,10 +51,11 @@ class Option:
     start: float
 
 
-def gap(reference, world, t, lookahead) -> float:
-    """Closest approach (m) of ``reference`` over the next ``lookahead`` s to the surface of
-    a moving obstacle (where its model puts it then); inf if none is near."""
-    times = np.linspace(t, min(t + lookahead, reference.end_time), 60)
+def gap(reference, world, t, lookahead, samples=60) -> float:
+    """Closest approach (m) of ``reference`` over the next ``lookahead`` s (at ``samples``
+    times) to the surface of a moving obstacle (where its model puts it then); inf if none
+    is near."""
+    times = np.linspace(t, min(t + lookahead, reference.end_time), samples)
     if times[-1] <= t:
         return math.inf
     d = surface_distance(world.moving_obstacles, reference.position(times), times, world.bounds)
@@ -139,14 +140,17 @@ class Schedule:
 
     def _waits(self, s, t, start_speed) -> list[Option]:
         """R4's waits on the path in force from arc length ``s`` (m) at t: stop, hold for
-        each of ``WAITS``, then the rest from rest at full speed."""
-        out = []
+        each of ``WAITS``, then the rest from rest at full speed, each looked at over its
+        hold and the lookahead after it (a stand that is clear only until the rover goes on
+        would wait where the obstacle comes to it)."""
+        out, lookahead = [], self.config.lookahead
         for wait in WAITS:
             schedule = trajectory.waited(
                 self.path, s, wait, self.limits[0], self.limits[1], t, start_speed
             )
             if schedule is not None:
-                gap_ = gap(schedule, self.world, t, self.config.lookahead)
+                window = lookahead + wait
+                gap_ = gap(schedule, self.world, t, window, math.ceil(60 * window / lookahead))
                 out.append(Option(gap_, schedule, 0.0, self.path, s))
         return out
 
@@ -204,7 +208,6 @@ class Schedule:
             if chosen is None and config.governor and watch:  # nothing moving is clear: wait
                 waits = self._waits(s_now, m.t, start_speed)
                 chosen = next((o for o in waits if o.gap >= CLEARANCE), None)
-                options += waits
             if chosen is None and options:  # nothing clear: the widest berth
                 best = max(options, key=lambda o: o.gap)
                 chosen = best if best.gap > now else None
