@@ -1,5 +1,6 @@
 """R4's wait (docs/model.md R4): stop on the path, hold, go on from rest; taken when no speed
-on the path in force and no re-planned path is clear of a moving obstacle."""
+on the path in force and no re-planned path is clear of a moving obstacle, and the hold and
+what follows it are."""
 
 import types
 
@@ -55,28 +56,50 @@ def _distance(schedule, obstacle, times):
 
 
 def test_r4_waits_where_no_speed_on_the_path_is_clear():
-    """An obstacle 7 m ahead drifting across the path at 0.1 m/s stays within R4's clearance
-    of the path for 54 s: every cap of YIELD_SPEEDS meets it within the 15 s looked at, and
-    (the planner finding no path, as on a blocked field) R4 holds the rover where it stands,
-    its first wait that keeps the clearance over the next 15 s (measured against the
-    obstacle's closed-form motion)."""
-    obstacle = Obstacle(center=(12.0, 7.5), radius=1.5, velocity=(0.0, -0.1))
+    """An obstacle 3.5 m to the side of the path 7 m ahead, crossing it at 0.5 m/s: every cap
+    of YIELD_SPEEDS meets it within the 15 s looked at, and (the planner finding no path, as
+    on a blocked field) R4 holds the rover where it stands for the first of its waits that
+    keeps the clearance over the hold and the 15 s after it, measured against the obstacle's
+    closed-form motion: 8 s (2 and 4 s are too short)."""
+    obstacle = Obstacle(center=(12.0, 8.5), radius=1.5, velocity=(0.0, -0.5))
     world = World(obstacles=(obstacle,), start=(5.0, 5.0), goal=(40.0, 5.0))
     first = Reference(np.array([[5.0, 5.0], [40.0, 5.0]]), np.array([0.0, 17.5]))
     schedule = S.Schedule(ExperimentConfig(speed=2.0), world, first, (ACCEL, BRAKE, 0.5), (5, 5))
     schedule._replanned = lambda *args: None  # no safe path: the planner's answer here
-    window = np.linspace(0.0, 15.0, 1501)
     for cap in S.YIELD_SPEEDS:
         slow = retimed(schedule.path, 0.0, 2.0 * cap, ACCEL, BRAKE, t0=0.0)
-        assert _distance(slow, obstacle, window).min() < S.CLEARANCE
-    gaps = [
-        _distance(waited(schedule.path, 0.0, w, ACCEL, BRAKE, t0=0.0), obstacle, window).min()
+        assert _distance(slow, obstacle, np.linspace(0.0, 15.0, 1501)).min() < S.CLEARANCE
+    gaps = {
+        w: _distance(
+            waited(schedule.path, 0.0, w, ACCEL, BRAKE, t0=0.0),
+            obstacle,
+            np.linspace(0.0, 15.0 + w, 3001),
+        ).min()
         for w in S.WAITS
-    ]
-    first_clear = next(w for w, g in zip(S.WAITS, gaps) if g >= S.CLEARANCE)
+    }
+    assert gaps[2.0] < S.CLEARANCE and gaps[4.0] < S.CLEARANCE and gaps[8.0] >= S.CLEARANCE
     measurement = types.SimpleNamespace(t=0.0, velocity=np.zeros(3))
     assert schedule.check(measurement, np.array([5.0, 5.0]), 1)
     assert schedule.cap == 0.0 and schedule.waits == 1 and schedule.yields == 1
-    assert schedule.base.times[1] == first_clear
-    assert np.array_equal(schedule.reference.position(first_clear / 2), [5.0, 5.0])
-    assert _distance(schedule.base, obstacle, window).min() >= S.CLEARANCE
+    assert schedule.base.times[1] == 8.0
+    assert np.array_equal(schedule.reference.position(4.0), [5.0, 5.0])
+
+
+def test_r4_does_not_stand_where_the_obstacle_comes_after_the_window():
+    """The same crossing at 0.25 m/s from 3.5 m off the path: standing at the start is clear
+    for all of 15 s, but going on after any of the waits meets the obstacle within the 15 s
+    after the hold (closed form), so R4 takes no wait and keeps its schedule (no schedule
+    keeps a wider berth)."""
+    obstacle = Obstacle(center=(12.0, 8.5), radius=1.5, velocity=(0.0, -0.25))
+    world = World(obstacles=(obstacle,), start=(5.0, 5.0), goal=(40.0, 5.0))
+    first = Reference(np.array([[5.0, 5.0], [40.0, 5.0]]), np.array([0.0, 17.5]))
+    schedule = S.Schedule(ExperimentConfig(speed=2.0), world, first, (ACCEL, BRAKE, 0.5), (5, 5))
+    schedule._replanned = lambda *args: None
+    stand = waited(schedule.path, 0.0, 15.0, ACCEL, BRAKE, t0=0.0)
+    assert _distance(stand, obstacle, np.linspace(0.0, 15.0, 1501)).min() >= S.CLEARANCE
+    for w in S.WAITS:
+        then = waited(schedule.path, 0.0, w, ACCEL, BRAKE, t0=0.0)
+        assert _distance(then, obstacle, np.linspace(0.0, 15.0 + w, 3001)).min() < S.CLEARANCE
+    measurement = types.SimpleNamespace(t=0.0, velocity=np.zeros(3))
+    assert not schedule.check(measurement, np.array([5.0, 5.0]), 1)
+    assert schedule.waits == 0 and schedule.cap == 2.0
