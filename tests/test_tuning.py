@@ -257,12 +257,14 @@ def test_an_extended_tuning_is_the_longer_one_with_the_earlier_evaluations_repla
 ):
     """Differential evolution is seeded and does not read the budget: a budget-24 tuning
     extending a budget-16 one equals the budget-24 tuning from scratch in every evaluation
-    (a second method), runs only its 8 new evaluations and replays the other 16."""
-    calls = []
+    (a second method), runs only its 8 new evaluations and the earlier best once more (the
+    check that the loop has not changed), and replays the other 16; where the objective
+    has changed since, it refuses."""
+    calls, shift = [], [0.0]
 
     def fake(controller, gains_list, seeds, duration, **runner):
         calls.append(len(gains_list))
-        return [_bowl(g) for g in gains_list]
+        return [_bowl(g) + shift[0] for g in gains_list]
 
     monkeypatch.setattr(tuning, "objective", fake)
     kwargs = dict(backend="processes", workers=1)
@@ -270,9 +272,12 @@ def test_an_extended_tuning_is_the_longer_one_with_the_earlier_evaluations_repla
     scratch = tuning.tune("kanayama", 24, **kwargs)
     calls.clear()
     longer = tuning.tune("kanayama", 24, extend=json.loads(json.dumps(short)), **kwargs)
-    assert sum(calls) == 8 and longer["replayed"] == 16 and scratch["replayed"] == 0
+    assert calls == [1, 8] and longer["replayed"] == 16 and scratch["replayed"] == 0
     assert longer["history"] == scratch["history"] and longer["history"][:16] == short["history"]
     assert longer["gains"] == scratch["gains"] and longer["convergence"] == scratch["convergence"]
+    shift[0] = 1e-6  # the loop changed since the short tuning
+    with pytest.raises(ValueError, match="loop changed"):
+        tuning.tune("kanayama", 24, extend=short, **kwargs)
     for change, field in (
         (dict(controller="stanley"), "controller"),
         (dict(seeds=(100, 101)), "training.seeds"),

@@ -198,11 +198,16 @@ def tune(
     init = qmc.LatinHypercube(d=len(space), seed=0).random(POPULATION)
     init[0] = default_point(controller)
     generations = budget // POPULATION - 1
+
+    def evolve():
+        history.check_replay()
+        return _differential_evolution(history, init, generations)
+
     if backend == "ray" and ((workers or 2) > 1 or address):
         with ray_session(worker_count(workers), address):
-            result = _differential_evolution(history, init, generations)
+            result = evolve()
     else:
-        result = _differential_evolution(history, init, generations)
+        result = evolve()
     best = min(history.rows, key=lambda h: h["objective"])
     return {
         "controller": controller,
@@ -352,6 +357,22 @@ class _History:
         for p, g, v in zip(points, gains, values, strict=True):
             self.rows.append({"point": p.tolist(), "gains": g, "objective": v})
         return values
+
+    def check_replay(self) -> None:
+        """The earlier tuning's best point evaluated again (nothing without one): ValueError
+        unless it gives its recorded objective (rel 1e-9; the runs are deterministic), as it
+        does on the loop the tuning was made on."""
+        if not self.known:
+            return
+        point = min(self.known, key=self.known.get)
+        gains = gains_at(self.controller, np.asarray(point, dtype=np.float64))
+        (again,) = objective(self.controller, [gains], self.seeds, self.duration, **self.runner)
+        recorded = self.known[point]
+        if not math.isclose(again, recorded, rel_tol=1e-9):
+            raise ValueError(
+                f"extend: its best evaluation gives {again:.6g} on this loop, {recorded:.6g} "
+                "recorded: the loop changed since that tuning; tune anew"
+            )
 
 
 def _differential_evolution(history: _History, init, generations: int):

@@ -286,6 +286,9 @@ def _cmd_tune(args) -> int:
             extra=args.also,
             extend=previous,
         )
+    except ValueError as exc:  # --extend's tuning does not reproduce on this loop
+        journal.remove()
+        return say("tune", f"{exc}; {out} not written", REFUSED)
     except (KeyboardInterrupt, SystemError) as exc:
         signal = interruption(exc)
         if signal is None:
