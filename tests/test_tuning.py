@@ -298,3 +298,18 @@ def test_tune_extend_names_what_does_not_match(tmp_path, capsys):
     assert "--extend" in (err := capsys.readouterr().err) and "controller" in err
     assert main(["tune", "kanayama", "--extend", str(tmp_path / "none"), "--out", out]) == 2
     assert "No such file" in capsys.readouterr().err
+
+
+def test_tune_extend_refuses_a_tuning_the_loop_no_longer_reproduces(tmp_path, capsys, monkeypatch):
+    shift = [0.0]
+    monkeypatch.setattr(
+        tuning, "objective", lambda c, gains, *a, **k: [_bowl(g) + shift[0] for g in gains]
+    )
+    earlier = tmp_path / "k16.json"
+    earlier.write_text(json.dumps(tuning.tune("kanayama", 16, backend="processes", workers=1)))
+    shift[0] = 1e-3
+    out = tmp_path / "k24.json"
+    args = ["tune", "kanayama", "--budget", "24", "--extend", str(earlier), "--out", str(out)]
+    assert main([*args, "--backend", "processes", "--workers", "1"]) == 2
+    assert "loop changed" in capsys.readouterr().err
+    assert not out.exists() and not out.with_suffix(".runs.jsonl").exists()
