@@ -9,9 +9,9 @@ first slows on the same path (R4: the caps of ``YIELD_SPEEDS``, counted in ``yie
 governor only), and re-plans from the tracking point (``planning.replan``, warm-started) only
 when no slower schedule is clear; when neither path has a clear schedule it stops on the path
 in force and waits (``WAITS``, counted in ``waits`` too); once the way is clear it goes back
-to the full speed. At
-every control step :meth:`Schedule.follow` moves the governed clock or, without the governor,
-re-times the rest of the path when the rover is ``retime_error`` m behind (``retimes``).
+to the full speed. At every control step :meth:`Schedule.follow` moves the governed clock
+or, without the governor, re-times the rest of the path when the rover is ``retime_error`` m
+behind (``retimes``).
 """
 
 from __future__ import annotations
