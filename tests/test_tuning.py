@@ -88,9 +88,14 @@ def test_the_training_set_is_the_nominal_seeds_then_each_extra_condition(monkeyp
         seeds=tuning.TRAINING_SEEDS,
         also=[("fast", seed_list("100-102"))],
         duration=tuning.TRAINING_DURATION,
+        extend=None,
     )
     assert _tune_command(args) == (
         "terramj tune kanayama --budget 96 --out k.json --also fast=100,101,102"
+    )
+    args.budget, args.extend = 144, "k96.json"
+    assert _tune_command(args) == (
+        "terramj tune kanayama --budget 144 --out k.json --also fast=100,101,102 --extend k96.json"
     )
 
 

@@ -186,11 +186,8 @@ def tune(
         raise ValueError("seeds must name at least one training seed")
     extra = tuple((str(c), tuple(int(s) for s in ss)) for c, ss in extra)
     training = training_set(seeds, extra)
-    known = (
-        {}
-        if extend is None
-        else replayed_objectives(extend, controller, budget, seeds, extra, duration)
-    )
+    this = (controller, budget, seeds, extra, duration)
+    known = None if extend is None else replayed_objectives(extend, *this)
     backend = choose_backend(backend, address)
     started = time.perf_counter()
     runner = dict(workers=workers, backend=backend, address=address, journal=journal)
