@@ -4,6 +4,7 @@ both on the benchmark's executor."""
 from __future__ import annotations
 
 import json
+import pathlib
 
 from terramj.cli import args as types
 from terramj.cli.outcomes import (
@@ -135,7 +136,7 @@ def _extension(args):
     from terramj.benchmark.tuning import replayed_objectives
 
     try:
-        previous = json.loads(open(args.extend).read())
+        previous = json.loads(pathlib.Path(args.extend).read_text())
         replayed_objectives(
             previous,
             args.controller,
