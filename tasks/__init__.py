@@ -29,8 +29,9 @@ def load(
     """A ``control.Environment`` for ``domain_name``/``task_name``.
 
     task_kwargs go to the task factory (``soil``: preset name or Soil, ``random``: seed or
-    RandomState, ``time_limit``, ...); environment_kwargs to ``control.Environment``.
-    """
+    RandomState, ``time_limit``, ...); environment_kwargs to ``control.Environment``, and
+    ``physics_timestep`` there (s) replaces the scene's 2 ms (it must divide the 20 ms
+    control step)."""
     suite = _DOMAINS[check_name("domain", domain_name, _DOMAINS)].SUITE
     check_name("task", task_name, suite)
     kwargs = dict(task_kwargs or {})

@@ -12,7 +12,7 @@ from dm_control.suite import base
 
 from terramj.tasks.physics import resting_pose
 from terramj.util.seeds import check_seed
-from terramj.vehicle.rover import CONTROL_PERIOD
+from terramj.vehicle.rover import CONTROL_PERIOD, check_physics_timestep
 
 __all__ = ["RoverTask", "environment", "seeded", "advance"]
 
@@ -78,9 +78,18 @@ def _time_limit(time_limit) -> float:
 
 
 def environment(physics, task, time_limit, environment_kwargs):
+    """The dm_control Environment of ``task`` on ``physics``: a control step of
+    ``CONTROL_PERIOD`` unless ``environment_kwargs`` names another; ``physics_timestep``
+    there (s) replaces the scene's (2 ms, docs/model.md C5) and must divide the control
+    step."""
     time_limit = _time_limit(time_limit)
     environment_kwargs = dict(environment_kwargs or {})
     environment_kwargs.setdefault("control_timestep", CONTROL_PERIOD)
+    timestep = environment_kwargs.pop("physics_timestep", None)
+    if timestep is not None:
+        physics.model.opt.timestep = check_physics_timestep(
+            timestep, environment_kwargs["control_timestep"]
+        )
     return control.Environment(physics, task, time_limit=time_limit, **environment_kwargs)
 
 

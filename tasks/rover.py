@@ -4,7 +4,7 @@ Conventions: world frame x east, y north, z up (right-handed); heading psi count
 from +x; yaw rate r = dpsi/dt > 0 turning left. With this convention E16 reads
 r = (v_xr - v_xl)/(2e): the right wheel faster turns the rover left.
 Action: the two rear motor commands [left, right] in [-1, 1] (1 = 0.5 N m motor torque,
-40 N m at the wheel through the 80:1 gear). Physics at 1 kHz, control at 50 Hz; the soil
+40 N m at the wheel through the 80:1 gear). Physics at 500 Hz, control at 50 Hz; the soil
 forces are recomputed, and the moving obstacles moved, at every physics step
 (:meth:`Physics.step`).
 

@@ -434,10 +434,11 @@ def test_the_run_does_not_wait_for_its_frames_yet_keeps_them_in_order(tmp_path, 
     physics = env.physics
     recorder = video.VideoRecorder(tmp_path / "v.mp4", physics, physics.world, speed=0.6)
     waiting = []
+    steps = int(round(recorder.period / physics.timestep()))
     for _ in range(15):
         recorder(physics)  # 15 frames, one a period (0.02 s of simulation)
         waiting.append(len(recorder._sent))
-        for _ in range(20):
+        for _ in range(steps):
             physics.step()
     recorder.close()
     assert max(waiting) <= video.BACKLOG + 1  # the run waited once the backlog was full

@@ -15,7 +15,7 @@ from terramj.physics.terramechanics import Wheel, drawbar_pull, static_sinkage
 from terramj.tasks import constants
 from terramj.tasks import rover as rover_domain
 from terramj.vehicle.mobility import rover_net_pull
-from terramj.vehicle.rover import GRAVITY, ROVER
+from terramj.vehicle.rover import CONTROL_PERIOD, GRAVITY, PHYSICS_TIMESTEP, ROVER
 
 
 def make_env(soil="seed_sand", seed=0, **kwargs):
@@ -183,7 +183,9 @@ def test_wheels_make_no_mujoco_contact_with_the_ground(scene):
 def test_at_rest_the_soil_carries_the_weight():
     env = make_env()
     env.reset()
-    run(env, [0.0, 0.0], 2.0)
+    run(env, [0.0, 0.0], 1.0)
+    settled = env.physics.data.qpos[:2].copy()
+    run(env, [0.0, 0.0], 1.0)
     physics = env.physics
     states = physics.wheel_states()
     assert sum(w.fz for w in states) == pytest.approx(ROVER.mass * GRAVITY, rel=0.01)
@@ -192,7 +194,9 @@ def test_at_rest_the_soil_carries_the_weight():
             static_sinkage(PRESETS["seed_sand"], physics.wheel, w.fz), rel=0.03
         )
     assert abs(physics.data.qvel[2]) < 1e-3
-    assert np.linalg.norm(physics.data.qvel[:2]) < 1e-3  # stays put
+    # stays put: no creep over the second second (the speed jitters at about 1 mm/s at
+    # every timestep from 0.25 to 2 ms, the position by microns)
+    assert np.linalg.norm(physics.data.qpos[:2] - settled) < 1e-4
 
 
 @pytest.mark.parametrize("slip", [0.1, 0.2, 0.4, 0.6])
@@ -216,14 +220,14 @@ def test_soil_bin_drawbar_pull_matches_wheel_forces(slip):
 
 
 def test_soil_forces_are_recomputed_every_physics_step():
-    """A control step (its first 19 physics steps in one compiled call where nothing can
-    touch the rover) equals 20 single physics steps, after each of which the wheel's soil
+    """A control step (its first 9 physics steps in one compiled call where nothing can
+    touch the rover) equals 10 single physics steps, after each of which the wheel's soil
     wrench is seen to change: the forces are recomputed at every one."""
     compiled, single = make_env(), make_env()
     compiled.reset()
     single.reset()
     n_sub = int(round(compiled.control_timestep() / compiled.physics.timestep()))
-    assert n_sub == 20
+    assert n_sub == round(CONTROL_PERIOD / PHYSICS_TIMESTEP) == 10
     before = compiled.physics.coupling.steps
     compiled.step([0.8, 0.8])
     assert compiled.physics.coupling.steps - before == n_sub

@@ -3,7 +3,7 @@
 A controller is reset with a time-parameterized reference (the planned path: positions at
 times, for the tracking point d_o ahead of the C.G.) and the rover parameters, then maps a
 :class:`Measurement` to the two rear motor commands in [-1, 1] at a fixed control rate
-(50 Hz by default; physics runs at 1 kHz). Motor limits are respected: the commanded motor
+(50 Hz by default; physics runs at 500 Hz). Motor limits are respected: the commanded motor
 torque is converted to an action through the DC motor line (stall torque, back EMF) of
 :class:`terramj.vehicle.rover.RoverParams` and clipped to [-1, 1].
 

@@ -12,7 +12,7 @@ from terramj.physics.soil import get as get_soil
 from terramj.physics.terrain import KINDS, Ground
 from terramj.util.names import check_name
 from terramj.util.seeds import check_seed
-from terramj.vehicle.rover import CONTROL_PERIOD, NOMINAL_SPEED, ROVER
+from terramj.vehicle.rover import CONTROL_PERIOD, NOMINAL_SPEED, ROVER, check_physics_timestep
 from terramj.world import disturbance as disturbance_lib
 from terramj.world.obstacles import LAYOUTS
 
@@ -63,6 +63,7 @@ class ExperimentConfig:
     terrain: object = None  # None (the flat field), "hills" or "craters" (procedural, from
     #                         the seed: the task's derivation), or a terramj.terrain.Ground
     relief: float = 1.0  # m, of the procedural terrain
+    physics_timestep: float | None = None  # s; None: the scene's (2 ms, docs/model.md C5)
     plan_options: dict = dataclasses.field(default_factory=lambda: dict(LOOP_PLAN_OPTIONS))
     #                                the planner's search (planning.PlanOptions' fields) for
     #                                the first plan and every re-plan
@@ -85,6 +86,8 @@ class ExperimentConfig:
                 f"step), got {self.duration!r}"
             )
         check_seed(self.seed)
+        if self.physics_timestep is not None:
+            check_physics_timestep(self.physics_timestep)
         if isinstance(self.disturbance, bool):  # the former flag: on = the default push
             object.__setattr__(self, "disturbance", "default" if self.disturbance else "none")
         disturbance_lib.get(self.disturbance)

@@ -162,6 +162,11 @@ def scenario(config: ExperimentConfig) -> Scenario:
             terrain=config.terrain,
             relief=config.relief,
         ),
+        environment_kwargs=(
+            None
+            if config.physics_timestep is None
+            else {"physics_timestep": config.physics_timestep}
+        ),
     )
     physics = env.physics
     world = physics.world

@@ -19,15 +19,20 @@ Choices (not in the reference):
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
 
 from terramj.physics.terramechanics import Wheel
 
 #: The control period of every task and controller (s): 50 Hz.
 CONTROL_PERIOD = 0.02
+#: The physics timestep of the rover's scenes (s): 500 Hz, 10 steps a control step (its
+#: convergence: docs/model.md C5; the MJCF's ``<option timestep>`` says the same, tested).
+PHYSICS_TIMESTEP = 0.002
 #: Nominal travel speed of the closed-loop scenario (m/s; README: why 2 and not 6.6).
 NOMINAL_SPEED = 2.0
 
-__all__ = ["RoverParams", "ROVER", "GRAVITY"]
+__all__ = ["RoverParams", "ROVER", "GRAVITY", "check_physics_timestep"]
 
 GRAVITY = 9.81  # m/s^2
 
@@ -132,3 +137,18 @@ class RoverParams:
 
 
 ROVER = RoverParams()
+
+
+def check_physics_timestep(value, control_timestep=CONTROL_PERIOD) -> float:
+    """``value`` (s) checked as a physics timestep: > 0 and a whole fraction of the control
+    step (ValueError naming ``physics_timestep`` otherwise)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"physics_timestep must be a number of seconds, got {value!r}")
+    dt = float(value)
+    steps = control_timestep / dt if math.isfinite(dt) and dt > 0 else 0.0
+    if not (steps >= 1 and abs(steps - round(steps)) <= 1e-9 * steps):
+        raise ValueError(
+            f"physics_timestep must be > 0 s and divide the control step "
+            f"({control_timestep:g} s) into whole steps, got {value!r}"
+        )
+    return dt
