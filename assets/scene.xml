@@ -1,8 +1,9 @@
 <!--
   terramj scene: a 105 m x 105 m field with its origin at the south-west corner (x east,
   y north, z up), lights, a skybox, the rover's chase camera (in rover.xml) and an overhead
-  camera. Physics at 500 Hz (2 ms: as close to 0.25 ms as 1 ms is, docs/model.md C5). The ground plane is visual and catches a bottomed-out chassis
-  (contype 2); the soil under the wheels is terramj.coupling's.
+  camera. Physics at 500 Hz (2 ms: as close to 0.25 ms as 1 ms is, docs/model.md C6). The
+  ground plane is visual and catches a bottomed-out chassis (contype 2); the soil under the
+  wheels is terramj.coupling's.
 -->
 <mujoco model="terramj_scene">
   <include file="rover.xml"/>

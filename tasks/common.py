@@ -80,7 +80,7 @@ def _time_limit(time_limit) -> float:
 def environment(physics, task, time_limit, environment_kwargs):
     """The dm_control Environment of ``task`` on ``physics``: a control step of
     ``CONTROL_PERIOD`` unless ``environment_kwargs`` names another; ``physics_timestep``
-    there (s) replaces the scene's (2 ms, docs/model.md C5) and must divide the control
+    there (s) replaces the scene's (2 ms, docs/model.md C6) and must divide the control
     step."""
     time_limit = _time_limit(time_limit)
     environment_kwargs = dict(environment_kwargs or {})

@@ -1,4 +1,4 @@
-"""The physics timestep (docs/model.md C5): the scene's 2 ms, a ``physics_timestep`` of the
+"""The physics timestep (docs/model.md C6): the scene's 2 ms, a ``physics_timestep`` of the
 environment and of the closed loop, checked; and 2 ms converged against 0.25 ms on an
 open-loop drive (the same equations at an eighth of the step: wheel forces and sinkage)."""
 

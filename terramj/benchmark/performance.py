@@ -123,31 +123,38 @@ def bench_physics(steps: int = 2000, scene=None) -> dict:
     }
 
 
+#: s: the physics step of the bare rate the closed loop's goal (0.30 of it) was set against.
+REFERENCE_STEP = 1e-3
+
+
 def bench_closed_loop(duration: float = 20.0, repeats: int = 3, scene=None) -> dict:
     """The closed loop without video (``run_experiment``, default scenario, seed 0) on one
     core: simulated over wall time for ``duration`` s, and the runs per core-minute that
     rate gives a whole default run (its nominal schedule). The envelope (cached) and the
     planner's time are left out. Each of ``repeats`` runs is paired with bare ``mj_step``
     of the rover measured just before and just after it (their mean, as a real-time factor
-    at 1 kHz), so that a shared machine's changing load shifts both sides of the ratio
-    alike (``scene``: the resting drive scene of :func:`_resting_drive_scene`, default a
-    new one); the medians over the repeats are reported, of the ratio too."""
+    at 1 kHz, ``REFERENCE_STEP``: the rate the goal of 0.30 was set against, before the
+    scenes moved to 2 ms steps; and at the scene's own step), so that a shared machine's
+    changing load shifts both sides of the ratio alike (``scene``: the resting drive scene
+    of :func:`_resting_drive_scene`, default a new one); the medians over the repeats are
+    reported, of the ratios too."""
     from terramj.experiment import run_experiment
     from terramj.experiment.loop import clear_plan_cache
 
     scene = scene or _resting_drive_scene()
     run_experiment(seed=0, duration=0.1)  # compilation, the envelope's cache
-    factors, bares, ratios = [], [], []
+    factors, bares, ratios, own = [], [], [], []
     for _ in range(repeats):
         before = _bare_step_seconds(scene, repeats=3)
         clear_plan_cache()  # the timed run plans (its planner's time is then subtracted)
         t0 = time.perf_counter()
         result = run_experiment(seed=0, duration=duration)
         wall = time.perf_counter() - t0 - result.metrics["planner_time_s"]
-        bare = 1e-3 / (0.5 * (before + _bare_step_seconds(scene, repeats=3)))  # x real time
+        step = 0.5 * (before + _bare_step_seconds(scene, repeats=3))  # s of a bare mj_step
         factors.append(float(result.log["t"][-1]) / wall)
-        bares.append(bare)
-        ratios.append(factors[-1] / bare)
+        bares.append(REFERENCE_STEP / step)  # x real time
+        ratios.append(factors[-1] / bares[-1])
+        own.append(factors[-1] / (scene[0].physics.timestep() / step))
     factor = statistics.median(factors)
     # the MPC follower's QP (K10) on the same run: its solve time per 20 ms control step,
     # after a short run that pays its first-call costs (compiling its kernels: seconds)
@@ -158,6 +165,8 @@ def bench_closed_loop(duration: float = 20.0, repeats: int = 3, scene=None) -> d
         "closed_loop_real_time_factor": factor,
         "bare_physics_real_time_factor": statistics.median(bares),
         "loop_over_bare_physics": statistics.median(ratios),
+        "loop_over_bare_physics_at_scene_step": statistics.median(own),
+        "scene_step_ms": 1e3 * scene[0].physics.timestep(),
         "closed_loop_runs_per_core_minute": 60.0 * factor / result.metrics["nominal_time_s"],
         "mpc_solve_ms_median": float(np.median(solve)),
         "mpc_solve_ms_p99": float(np.percentile(solve, 99)),

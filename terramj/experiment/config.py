@@ -63,7 +63,7 @@ class ExperimentConfig:
     terrain: object = None  # None (the flat field), "hills" or "craters" (procedural, from
     #                         the seed: the task's derivation), or a terramj.terrain.Ground
     relief: float = 1.0  # m, of the procedural terrain
-    physics_timestep: float | None = None  # s; None: the scene's (2 ms, docs/model.md C5)
+    physics_timestep: float | None = None  # s; None: the scene's (2 ms, docs/model.md C6)
     plan_options: dict = dataclasses.field(default_factory=lambda: dict(LOOP_PLAN_OPTIONS))
     #                                the planner's search (planning.PlanOptions' fields) for
     #                                the first plan and every re-plan

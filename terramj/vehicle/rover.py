@@ -27,7 +27,7 @@ from terramj.physics.terramechanics import Wheel
 #: The control period of every task and controller (s): 50 Hz.
 CONTROL_PERIOD = 0.02
 #: The physics timestep of the rover's scenes (s): 500 Hz, 10 steps a control step (its
-#: convergence: docs/model.md C5; the MJCF's ``<option timestep>`` says the same, tested).
+#: convergence: docs/model.md C6; the MJCF's ``<option timestep>`` says the same, tested).
 PHYSICS_TIMESTEP = 0.002
 #: Nominal travel speed of the closed-loop scenario (m/s; README: why 2 and not 6.6).
 NOMINAL_SPEED = 2.0
