@@ -318,3 +318,38 @@ def test_tune_extend_refuses_a_tuning_the_loop_no_longer_reproduces(tmp_path, ca
     assert main([*args, "--backend", "processes", "--workers", "1"]) == 2
     assert "loop changed" in capsys.readouterr().err
     assert not out.exists() and not out.with_suffix(".runs.jsonl").exists()
+
+
+def _pid_and_calls(_):
+    """A worker's process id and how many tasks that process has run (module state)."""
+    import os
+
+    _pid_and_calls.count = getattr(_pid_and_calls, "count", 0) + 1
+    return os.getpid(), _pid_and_calls.count
+
+
+def test_a_process_pool_block_keeps_its_workers_across_calls():
+    """Inside ``executor.process_pool`` the calls share one pool, whose workers keep their
+    state (a tuning's generations then plan each training seed once per worker); outside it
+    each call starts new workers."""
+    from terramj.benchmark.executor import process_pool, run_tasks
+
+    tasks = [(i,) for i in range(8)]
+    with process_pool(2):
+        first = run_tasks(_pid_and_calls, tasks, workers=2, backend="processes")
+        second = run_tasks(_pid_and_calls, tasks, workers=2, backend="processes")
+    assert {pid for pid, _ in second} <= {pid for pid, _ in first}
+    for pid in {pid for pid, _ in second}:  # each worker's count went on from the first call
+        assert min(n for p, n in second if p == pid) > max(n for p, n in first if p == pid)
+    third = run_tasks(_pid_and_calls, tasks, workers=2, backend="processes")
+    assert not {pid for pid, _ in third} & {pid for pid, _ in first}
+
+
+def test_a_tuning_on_a_shared_pool_equals_the_serial_one():
+    kwargs = dict(seeds=(100, 101), duration=0.3)
+    serial = tuning.tune("kanayama", 16, workers=1, backend="processes", **kwargs)
+    pooled = tuning.tune("kanayama", 16, workers=2, backend="processes", **kwargs)
+    assert [h["objective"] for h in pooled["history"]] == [
+        h["objective"] for h in serial["history"]
+    ]
+    assert pooled["gains"] == serial["gains"]

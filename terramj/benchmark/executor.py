@@ -17,7 +17,14 @@ import signal
 
 from terramj.util.names import check_name
 
-__all__ = ["BACKENDS", "choose_backend", "ray_session", "run_tasks", "worker_count"]
+__all__ = [
+    "BACKENDS",
+    "choose_backend",
+    "process_pool",
+    "ray_session",
+    "run_tasks",
+    "worker_count",
+]
 
 #: Where the runs go.
 BACKENDS = ("ray", "processes")
@@ -56,8 +63,36 @@ def _call(function, task):
     return function(*task)
 
 
+#: The pool of the :func:`process_pool` block the calls are in (None outside one).
+_SHARED: dict = {"pool": None}
+
+
+def _new_pool(workers: int):
+    return concurrent.futures.ProcessPoolExecutor(max_workers=workers, initializer=_worker_signals)
+
+
+@contextlib.contextmanager
+def process_pool(workers: int):
+    """One local process pool of ``workers`` for every :func:`run_tasks` call inside on the
+    processes backend: its workers keep what they loaded (the compiled kernels, the first
+    plans they made: ``experiment.loop``'s plan cache) from one call to the next, as the
+    generations of a tuning want (each call made a pool of its own before, so every
+    generation planned its training seeds anew: about 1.2 s a plan). The results are the
+    same (a cached plan is the plan). Nested blocks share the outer pool."""
+    if _SHARED["pool"] is not None or workers <= 1:
+        yield
+        return
+    _SHARED["pool"] = pool = _new_pool(workers)
+    try:
+        yield
+    finally:
+        _SHARED["pool"] = None
+        pool.shutdown()
+
+
 def _on_processes(function, tasks, workers, report):
-    pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, initializer=_worker_signals)
+    shared = _SHARED["pool"]
+    pool = shared or _new_pool(workers)
     try:
         futures = {pool.submit(function, *task): i for i, task in enumerate(tasks)}
         for future in concurrent.futures.as_completed(futures):
@@ -69,8 +104,11 @@ def _on_processes(function, tasks, workers, report):
             process.terminate()
         for process in workers_left:
             process.join(timeout=5.0)
+        if shared is not None:  # its workers are gone: the block's later calls make their own
+            _SHARED["pool"] = None
         raise
-    pool.shutdown()
+    if shared is None:
+        pool.shutdown()
 
 
 def _remembered(handler, received):

@@ -34,7 +34,13 @@ from scipy import optimize
 from scipy.stats import qmc
 
 from terramj.benchmark.conditions import run_one
-from terramj.benchmark.executor import choose_backend, ray_session, run_tasks, worker_count
+from terramj.benchmark.executor import (
+    choose_backend,
+    process_pool,
+    ray_session,
+    run_tasks,
+    worker_count,
+)
 from terramj.control import CONTROLLERS, parameters
 from terramj.util.names import check_name
 
@@ -203,8 +209,9 @@ def tune(
     if backend == "ray" and ((workers or 2) > 1 or address):
         with ray_session(worker_count(workers), address):
             result = evolve()
-    else:
-        result = evolve()
+    else:  # one pool for every generation: its workers plan each training seed once
+        with process_pool(worker_count(workers)):
+            result = evolve()
     best = min(history.rows, key=lambda h: h["objective"])
     return {
         "controller": controller,
