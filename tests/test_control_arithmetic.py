@@ -336,3 +336,31 @@ def test_the_mpc_s_constraints_give_numpy_s_bits():
         got = c._constraints(m, J, offset, cap, direction)
         expected = _np_constraints(c, m, J, offset, cap, direction)
         assert all(_same(a, b) for a, b in zip(got, expected, strict=True)), trial
+
+
+def test_the_path_followers_searches_give_numpys_indices():
+    """``geometric.nearest_sample`` and ``first_beyond`` against the numpy expressions they
+    replace, on random paths with repeated samples (ties: the first), windows cut at both
+    ends, and a nan (numpy's argmin returns the first nan)."""
+    from terramj.control.geometric import first_beyond, nearest_sample
+
+    rng = np.random.default_rng(7)
+    for trial in range(200):
+        n = int(rng.integers(2, 300))
+        pts = np.round(rng.uniform(-5, 5, (n, 2)), 1)  # on a 0.1 grid: exact ties happen
+        if trial % 3 == 0:
+            pts[rng.integers(0, n, n // 3)] = pts[rng.integers(0, n)]
+        x, y = (float(v) for v in np.round(rng.uniform(-5, 5, 2), 1))
+        lo = int(rng.integers(0, n))
+        hi = int(rng.integers(lo + 1, n + 1))
+        expected = lo + int(np.argmin(np.linalg.norm(pts[lo:hi] - (x, y), axis=1)))
+        assert nearest_sample(pts, x, y, lo, hi) == expected
+        distance = float(rng.uniform(0, 8))
+        ahead = pts[lo:]
+        far = np.flatnonzero(np.linalg.norm(ahead - (x, y), axis=1) >= distance)
+        goal = lo + int(far[0]) if far.size else n - 1
+        assert first_beyond(pts, lo, x, y, distance) == goal
+    pts = np.array([[0.0, 0.0], [np.nan, 1.0], [0.0, 0.5]])
+    assert nearest_sample(pts, 0.0, 0.4, 0, 3) == int(
+        np.argmin(np.linalg.norm(pts - (0, 0.4), axis=1))
+    )

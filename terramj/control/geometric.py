@@ -20,10 +20,13 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from terramj.control.base import KinematicPI
 from terramj.control.gains import Gain
+from terramj.util.small import maximum, minimum
+from terramj.util.small import norm as vector_norm
 
 __all__ = ["PurePursuit", "Stanley"]
 
@@ -41,20 +44,47 @@ class _PathFollower(KinematicPI):
 
     def _speed(self, m) -> float:
         ref = self.reference
-        v_ref = float(np.linalg.norm(ref.velocity(m.t)))
+        v_ref = vector_norm(ref.velocity(m.t))
         e = ref.position(m.t) - m.tracking_point(self.rover.tracking_offset)
         v = v_ref + self.k_speed * float(e @ self._heading_vector(m))
         vmax = min(self.max_speed, v_ref + self.catch_up_speed)
-        return float(np.clip(v, -vmax, vmax))
+        return float(minimum(maximum(v, -vmax), vmax))  # np.clip's operations
 
     def _local_path(self, m, point):
         """(samples, index of the sample nearest ``point``) of the path around the reference
         point now (a window of samples, so that a path passing near itself cannot jump)."""
         pts = self.reference.waypoints
-        anchor = int(np.argmin(np.linalg.norm(pts - self.reference.position(m.t), axis=1)))
+        here = self.reference.position(m.t)
+        anchor = nearest_sample(pts, float(here[0]), float(here[1]), 0, len(pts))
         lo, hi = max(anchor - self.window, 0), min(anchor + self.window + 1, len(pts))
-        near = lo + int(np.argmin(np.linalg.norm(pts[lo:hi] - point, axis=1)))
-        return pts, near
+        return pts, nearest_sample(pts, float(point[0]), float(point[1]), lo, hi)
+
+
+@numba.njit(cache=True, nogil=True)
+def nearest_sample(pts, x, y, lo, hi) -> int:
+    """``lo + np.argmin(np.linalg.norm(pts[lo:hi] - (x, y), axis=1))``, compiled: each
+    distance as numpy's norm computes it (the square root of dx*dx + dy*dy), the first of
+    equal ones, the first nan if any (numpy's argmin)."""
+    best, k = np.inf, lo
+    for i in range(lo, hi):
+        dx, dy = pts[i, 0] - x, pts[i, 1] - y
+        d = np.sqrt(dx * dx + dy * dy)
+        if d != d:
+            return i
+        if d < best:
+            best, k = d, i
+    return k
+
+
+@numba.njit(cache=True, nogil=True)
+def first_beyond(pts, start, x, y, distance) -> int:
+    """The first sample from ``start`` on at least ``distance`` from (x, y) (numpy's norm,
+    as :func:`nearest_sample`), else the last: pure pursuit's goal point."""
+    for i in range(start, len(pts)):
+        dx, dy = pts[i, 0] - x, pts[i, 1] - y
+        if np.sqrt(dx * dx + dy * dy) >= distance:
+            return i
+    return len(pts) - 1
 
 
 class PurePursuit(_PathFollower):
@@ -79,11 +109,8 @@ class PurePursuit(_PathFollower):
         rear = m.position - self.rover.rear_axle * h
         pts, near = self._local_path(m, rear)
         lookahead = max(self.lookahead_min, self.lookahead_gain * abs(v))
-        ahead = pts[near:]
-        far = np.flatnonzero(np.linalg.norm(ahead - rear, axis=1) >= lookahead)
-        goal = ahead[far[0]] if far.size else ahead[-1]
-        d = goal - rear
-        distance = float(np.linalg.norm(d))
+        d = pts[first_beyond(pts, near, float(rear[0]), float(rear[1]), lookahead)] - rear
+        distance = vector_norm(d)
         if distance < 1e-6:
             return self.limited(v, 0.0)
         alpha = math.atan2(h[0] * d[1] - h[1] * d[0], float(h @ d))
@@ -119,7 +146,7 @@ class Stanley(_PathFollower):
             if float((front - pts[k]) @ before) < 0.0:
                 k -= 1
         seg = pts[k + 1] - pts[k]
-        length = float(np.linalg.norm(seg))
+        length = vector_norm(seg)
         if length < 1e-9:
             return self.limited(v, 0.0)
         tangent = seg / length
@@ -129,6 +156,6 @@ class Stanley(_PathFollower):
         delta = math.remainder(theta_p - m.heading, 2 * math.pi) + math.atan2(
             -self.k_cross * offset, self.soft_speed + abs(v)
         )
-        delta = float(np.clip(delta, -self.max_steer, self.max_steer))
+        delta = float(minimum(maximum(delta, -self.max_steer), self.max_steer))
         wheelbase = self.rover.front_axle + self.rover.rear_axle
         return self.limited(v, v * math.tan(delta) / wheelbase)
