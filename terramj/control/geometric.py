@@ -92,10 +92,13 @@ class PurePursuit(_PathFollower):
 
     #: Tuned at budget 96 in lookahead_min 0.5-4 and k_speed 0.3-3, lookahead_min sat at the
     #: bottom (0.545) and k_speed near the top (2.85): both reach further (docs/model.md T2).
+    #: At budget 144 on the mixed training set k_speed sat at the top of 0.3-6 (5.95,
+    #: tuning/budget144/pure_pursuit.at_bound.json): it reaches 12, on a log scale as
+    #: Stanley's does.
     GAINS = (
         Gain("lookahead_min", 0.1, 4.0, log=True),
         Gain("lookahead_gain", 0.2, 2.0),
-        Gain("k_speed", 0.3, 6.0),
+        Gain("k_speed", 0.3, 12.0, log=True),
     )
 
     def __init__(self, lookahead_min=1.5, lookahead_gain=0.8, **kwargs):
