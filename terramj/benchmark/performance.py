@@ -87,11 +87,47 @@ def _bare_step_seconds(scene, steps: int = 2000, repeats: int = 7) -> float:
     return _median_seconds(lambda: mujoco.mj_step(model, data, steps), 1, repeats) / steps
 
 
-def bench_physics(steps: int = 2000, scene=None) -> dict:
+def _paired_over_bare(scene, fn, steps: int, pairs: int) -> tuple[float, float, float]:
+    """``fn(steps)`` (``steps`` coupled steps from the resting state) timed between two
+    bare ``mj_step`` blocks of as many steps, ``pairs`` times: (median s of one coupled
+    step, median s of one bare step, median over the pairs of coupled / the mean of its
+    two bare blocks). Each ratio's two sides are measured within milliseconds of each
+    other, so a shared machine's changing load cancels from it."""
+    import mujoco
+
+    env, restore = scene
+    model, data = env.physics.model.ptr, env.physics.data.ptr
+
+    def timed(run):
+        restore()
+        t0 = time.perf_counter()
+        run()
+        return (time.perf_counter() - t0) / steps
+
+    def bare():
+        return timed(lambda: mujoco.mj_step(model, data, steps))
+
+    timed(lambda: fn(steps))  # warm up (compilation)
+    coupled, bares, ratios = [], [], []
+    for _ in range(pairs):
+        before, step, after = bare(), timed(lambda: fn(steps)), bare()
+        coupled.append(step)
+        bares.extend((before, after))
+        ratios.append(step / (0.5 * (before + after)))
+    return statistics.median(coupled), statistics.median(bares), statistics.median(ratios)
+
+
+def bench_physics(steps: int = 2000, scene=None, pairs: int = 9) -> dict:
     """Bare mj_step of the rover scene vs the step with soil coupling, and the drive task.
 
     Both steps run from the same resting state on seed_sand (``scene``, default a new
-    :func:`_resting_drive_scene`).
+    :func:`_resting_drive_scene`). The coupled step is timed two ways, each in ``pairs``
+    blocks between two bare blocks (:func:`_paired_over_bare`): compiled
+    (``stepping.free_steps``: the soil kernel, ``mj_step2`` and ``mj_step1`` in one
+    compiled loop, as the closed loop and the tasks run every physics step of a control
+    step but those that move obstacles; in Python where MuJoCo's library was not linked,
+    ``coupled_step_compiled`` false), and stepped from Python (``stepping.step``: three
+    calls through the bindings a step, the interpreter's cost included).
     """
     scene = scene or _resting_drive_scene()
     env, restore = scene
@@ -99,8 +135,12 @@ def bench_physics(steps: int = 2000, scene=None) -> dict:
     model, data = physics.model.ptr, physics.data.ptr
     coupling = physics.coupling
     bare = _bare_step_seconds(scene, steps)
-    restore()
-    coupled = _median_seconds(lambda: stepping.step(model, data, coupling, steps), 1) / steps
+    coupled, bare_c, ratio = _paired_over_bare(
+        scene, lambda n: stepping.free_steps(model, data, coupling, n), steps, pairs
+    )
+    python, bare_p, ratio_p = _paired_over_bare(
+        scene, lambda n: stepping.step(model, data, coupling, n), steps, pairs
+    )
     restore()
     kernel = _median_seconds(lambda: coupling.apply(data), 2000)
 
@@ -115,7 +155,12 @@ def bench_physics(steps: int = 2000, scene=None) -> dict:
     return {
         "bare_mj_step_us": bare * 1e6,
         "coupled_step_us": coupled * 1e6,
-        "coupled_over_bare": coupled / bare,
+        "coupled_over_bare": ratio,
+        "coupled_step_compiled": stepping.LINKED,
+        "bare_mj_step_beside_coupled_us": bare_c * 1e6,
+        "coupled_step_python_us": python * 1e6,
+        "coupled_python_over_bare": ratio_p,
+        "bare_mj_step_beside_python_us": bare_p * 1e6,
         "coupling_apply_us": kernel * 1e6,
         "drive_task_real_time_factor": sim / wall,
         "physics_hz": 1.0 / physics.timestep(),
