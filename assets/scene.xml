@@ -17,6 +17,9 @@
     <rgba haze="0.15 0.25 0.35 1"/>
     <global azimuth="120" elevation="-25" offwidth="1280" offheight="960"/>
     <map znear="0.01" zfar="500"/>
+    <!-- the shadow map at 2048 x 2048, not MuJoCo's 4096: with a software renderer its pass
+         was two thirds of a frame (an 84 x 84 pixel observation 53 -> 16 ms) -->
+    <quality shadowsize="2048"/>
   </visual>
 
   <asset>
