@@ -32,7 +32,7 @@ PHYSICS_TIMESTEP = 0.002
 #: Nominal travel speed of the closed-loop scenario (m/s; README: why 2 and not 6.6).
 NOMINAL_SPEED = 2.0
 
-__all__ = ["RoverParams", "ROVER", "GRAVITY", "check_physics_timestep"]
+__all__ = ["RoverParams", "ROVER", "GRAVITY", "PHYSICS_TIMESTEP", "check_physics_timestep"]
 
 GRAVITY = 9.81  # m/s^2
 
