@@ -124,10 +124,12 @@ def bench_physics(steps: int = 2000, scene=None, pairs: int = 9) -> dict:
     :func:`_resting_drive_scene`). The coupled step is timed two ways, each in ``pairs``
     blocks between two bare blocks (:func:`_paired_over_bare`): compiled
     (``stepping.free_steps``: the soil kernel, ``mj_step2`` and ``mj_step1`` in one
-    compiled loop, as the closed loop and the tasks run every physics step of a control
-    step but those that move obstacles; in Python where MuJoCo's library was not linked,
+    compiled loop, as the closed loop and the tasks run the physics steps of a control
+    step but its last, which moves the obstacles and counts contacts, while no obstacle is
+    within reach; in Python where MuJoCo's library was not linked,
     ``coupled_step_compiled`` false), and stepped from Python (``stepping.step``: three
-    calls through the bindings a step, the interpreter's cost included).
+    calls through the bindings a step, the interpreter's cost included; every step while an
+    obstacle is within reach).
     """
     scene = scene or _resting_drive_scene()
     env, restore = scene
