@@ -52,11 +52,13 @@ NZ, NU = problem.NZ, problem.NU  # state and input sizes
 class MPCFollower(Controller):
     """K10: LTV-MPC over (P, psi, v_x, r) with motor and traction constraints (module doc)."""
 
+    #: At budget 144 on the mixed training set r_rate sat at the bottom of 0.05-5 (0.0506,
+    #: tuning/budget144/mpc.at_bound.json): it reaches 0.005, two decades below the default.
     GAINS = (
         Gain("q_position", 2.0, 200.0, log=True),
         Gain("q_heading", 0.05, 5.0, log=True),
         Gain("r_torque", 0.005, 0.5, log=True),
-        Gain("r_rate", 0.05, 5.0, log=True),
+        Gain("r_rate", 0.005, 5.0, log=True),
     )
 
     def __init__(
