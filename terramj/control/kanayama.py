@@ -23,8 +23,11 @@ class Kanayama(KinematicPI):
     """Kanayama et al. (1990) pose-tracking law with PI speed and yaw-rate loops (module doc)."""
 
     #: ky's range reaches 10: tuned at budget 96 with at most 2, it sat at the top (1.998;
-    #: docs/model.md T2).
-    GAINS = (Gain("kx", 0.2, 4.0), Gain("ky", 0.05, 10.0, log=True), Gain("ktheta", 0.5, 6.0))
+    #: docs/model.md T2). At budget 144 on the mixed training set ky reached 8.97 (0.979 of
+    #: its log range, a hair inside the 2 % rule's line) and ktheta 5.66 of at most 6, and the
+    #: best still fell in each of the last five generations
+    #: (tuning/budget144/kanayama.at_bound.json): ky reaches 40, ktheta 12.
+    GAINS = (Gain("kx", 0.2, 4.0), Gain("ky", 0.05, 40.0, log=True), Gain("ktheta", 0.5, 12.0))
 
     def __init__(self, kx=1.0, ky=0.3, ktheta=2.0, **kwargs):
         super().__init__(**kwargs)
