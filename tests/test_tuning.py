@@ -114,9 +114,13 @@ def test_shipped_tunings_are_complete_and_loaded_by_compare(name):
     budget = budgets.pop()
     assert not budgets  # equal budgets for every shipped tuning
     assert doc["budget"] == doc["evaluations"] == len(doc["history"]) == budget
-    assert doc["training"]["seeds"] == list(tuning.TRAINING_SEEDS)
-    command = f"terramj tune {name} --budget {budget} --out "
-    assert doc["command"].startswith(command) and doc["command"].endswith(f"{name}.json")
+    # one training set for all (the budget-144 campaign's mixed one, tuning/budget144/)
+    trainings = {
+        json.dumps(json.loads((tuning.TUNED_DIR / f"{n}.json").read_text())["training"])
+        for n in SHIPPED
+    }
+    assert len(trainings) == 1 and len(tuning.training_set(*_training(doc))) == 20
+    assert doc["command"].startswith(f"terramj tune {name} --budget {budget} ")
     # the result is the best of its own history, and the first member the defaults
     best = min(h["objective"] for h in doc["history"])
     assert doc["objective"] == best <= doc["default_objective"]
@@ -168,13 +172,18 @@ def test_tune_refuses_to_replace_a_file_without_force(tmp_path, capsys):
     assert "--force" in capsys.readouterr().err and out.read_text() == "{}"
 
 
+def _training(doc):
+    """A tuning result's training set as ``training_set``'s arguments."""
+    training = doc["training"]
+    return training["seeds"], tuple(training.get("extra", {}).items())
+
+
 @pytest.mark.slow
 def test_tuned_gains_beat_the_defaults_on_the_training_objective():
-    """The shipped pure-pursuit tuning, re-evaluated on the 20 training runs: its objective
-    is the one stored (tests/data/training_objective.json; the runs are deterministic, so
-    this is the check that the loop under them has not changed since; the tuning's own
-    record predates R4's wait, which changed one training run) and below the defaults'
-    recorded one."""
+    """The shipped pure-pursuit tuning, re-evaluated on its 20 training runs: its objective
+    is the one the tuning recorded and tests/data/training_objective.json stores (the runs
+    are deterministic, so this is the check that the loop under them has not changed since
+    the tuning) and below the defaults' recorded one."""
     name = "pure_pursuit"
     doc = json.loads((tuning.TUNED_DIR / f"{name}.json").read_text())
     stored = json.loads(
@@ -182,7 +191,12 @@ def test_tuned_gains_beat_the_defaults_on_the_training_objective():
     )
     assert stored[name]["recorded_by_the_tuning"] == doc["objective"]
     (tuned,) = tuning.objective(
-        name, [tuning.tuned_gains(name)], workers=2, backend="processes", progress=lambda *a: 0
+        name,
+        [tuning.tuned_gains(name)],
+        seeds=tuning.training_set(*_training(doc)),
+        workers=2,
+        backend="processes",
+        progress=lambda *a: 0,
     )
     assert math.isclose(tuned, stored[name]["objective"], rel_tol=1e-9)
     assert tuned < 0.9 * doc["default_objective"]
