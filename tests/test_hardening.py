@@ -85,6 +85,32 @@ def test_interruption_exits_and_keeps_a_playable_video(tmp_path, signum, status)
     assert not (tmp_path / ".terramj.lock").exists()
 
 
+def test_an_interruption_that_comes_inside_the_pools_locks_waits_for_the_block_to_end():
+    """A SIGTERM (or Ctrl-C) while the main thread hands a frame to the video's pools
+    (``viz.video.interruptions_deferred``) runs the handler in place when the block ends,
+    never inside it (a handler's exception raised inside a ``with`` on a lock can leave the
+    lock taken: a run hung at its close that way), and the handler is the same after."""
+    from terramj.viz.video import interruptions_deferred
+
+    seen, inside = [], []
+
+    def handler(signum, frame):
+        seen.append(signum)
+        raise RuntimeError("terminated")
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        with pytest.raises(RuntimeError, match="terminated"):
+            with interruptions_deferred():
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.05)  # a handler not held back has run by now
+                inside.append(list(seen))
+        assert inside == [[]] and seen == [signal.SIGTERM]
+        assert signal.getsignal(signal.SIGTERM) is handler
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 def test_an_unusable_context_is_released_once_and_quietly():
     """An interrupted run's GL context that cannot be destroyed (EGL_BAD_CONTEXT) is freed
     once, its error dropped; the exit hook that dm_control registered then frees nothing."""

@@ -11,12 +11,15 @@ from __future__ import annotations
 
 import collections
 import concurrent.futures
+import contextlib
 import copy
 import errno
 import functools
 import math
 import os
+import signal
 import tempfile
+import threading
 
 import numpy as np
 
@@ -102,6 +105,39 @@ def show(path, **kwargs):
 
     video = read(path)
     return mediapy.show_video(video, fps=video.metadata.fps, **kwargs)
+
+
+#: The signals an interruption comes by (Ctrl-C, SIGTERM).
+INTERRUPTIONS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def interruptions_deferred():
+    """Hold Ctrl-C and SIGTERM back while the main thread is inside the thread pools' and
+    the futures' locks, and act on them when the block ends. Python runs a signal's handler
+    between any two bytecodes, and an exception it raises there can leave a lock taken (the
+    ``with`` statement is not safe against it): traced, a SIGTERM while a frame was handed to
+    the writer's pool left the pool's semaphore taken, the writer's thread waited on it for
+    ever and ``terramj run`` hung at its close instead of exiting 143. Off the main thread
+    (where no handler runs) the block runs as it is."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = {}
+    try:
+        for signum in INTERRUPTIONS:
+            previous[signum] = signal.signal(signum, lambda s, _frame: caught.append(s))
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        if caught:
+            handler = previous[caught[0]]
+            if callable(handler):
+                handler(caught[0], None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(caught[0])
 
 
 class VideoRecorder:
@@ -212,10 +248,12 @@ class VideoRecorder:
             return
         self.next_time += self.period
         minimap = functools.partial(self._map_frame, *self._positions(physics))
-        drawing = self._painter.draw(Painter.state(physics, minimap))
-        self._sent.append((drawing, self._sender.submit(self._write, drawing)))
-        while self._sent and (self._sent[0][1].done() or len(self._sent) > BACKLOG):
-            self._sent.popleft()[1].result()
+        state = Painter.state(physics, minimap)
+        with interruptions_deferred():  # the pools' locks: no interruption inside them
+            drawing = self._painter.draw(state)
+            self._sent.append((drawing, self._sender.submit(self._write, drawing)))
+            while self._sent and (self._sent[0][1].done() or len(self._sent) > BACKLOG):
+                self._sent.popleft()[1].result()
 
     def _write(self, drawing) -> None:
         """Send a frame to ffmpeg once drawn, on the writer's thread: an interruption,
