@@ -127,7 +127,8 @@ def interruptions_deferred():
     previous = {}
     try:
         for signum in INTERRUPTIONS:
-            previous[signum] = signal.signal(signum, lambda s, _frame: caught.append(s))
+            if signal.getsignal(signum) is not None:  # None: a handler not set from Python
+                previous[signum] = signal.signal(signum, lambda s, _frame: caught.append(s))
         yield
     finally:
         for signum, handler in previous.items():
