@@ -13,13 +13,17 @@ def closed_loop():
 def traced_gains():
     """The gains at which the recovery tests' standstills were traced (tests/data/
     traced_gains/NAME.json: the budget-16 tunings of eismc_rbf and stanley; pure_pursuit's
-    budget-96 one from the campaign's record, tuning/budget96/), by controller, as
-    ``tuned_gains`` gives the shipped ones."""
+    budget-96 one and kanayama's budget-144 one from the campaigns' records, tuning/budget96/
+    and tuning/budget144/), by controller, as ``tuned_gains`` gives the shipped ones."""
     import pathlib
 
     from terramj.benchmark.tuning import tuned_gains
 
     folder = pathlib.Path(__file__).parent / "data" / "traced_gains"
     gains = {name: tuned_gains(name, folder) for name in ("eismc_rbf", "stanley")}
-    campaign = pathlib.Path(__file__).parents[1] / "tuning" / "budget96"
-    return {**gains, "pure_pursuit": tuned_gains("pure_pursuit", campaign)}
+    campaigns = pathlib.Path(__file__).parents[1] / "tuning"
+    return {
+        **gains,
+        "pure_pursuit": tuned_gains("pure_pursuit", campaigns / "budget96"),
+        "kanayama": tuned_gains("kanayama", campaigns / "budget144"),
+    }

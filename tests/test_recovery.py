@@ -46,6 +46,32 @@ def test_waiting_moving_or_blocked_behind_is_no_back_off():
     assert found == 2
 
 
+def test_a_back_off_asks_r4s_clearance_of_the_point_behind_once():
+    """R5's back-off check: the point 1 m behind the C.G. must keep R4's clearance, the
+    footprint (0.9 m) and the 0.5 m margin from the rover's centre to an obstacle's surface,
+    not the footprint twice. Traced where it was counted twice (Kanayama,
+    ``soil_mismatch_patchy`` seed 3): 1.2 m of footprint clearance behind was refused four
+    times and the rover stood to the give-up time."""
+    from terramj.experiment.recovery import back_off_clear
+    from terramj.experiment.schedule import CLEARANCE
+    from terramj.vehicle.rover import ROVER
+    from terramj.world.obstacles import Obstacle, World
+
+    assert CLEARANCE == pytest.approx(ROVER.footprint_radius + 0.5)
+    cg, heading, radius = np.array([20.0, 30.0]), 0.7, 1.5
+    back = -np.array([np.cos(heading), np.sin(heading)])
+    for gap, clear in ((2.3, True), (1.45, True), (1.35, False), (0.6, False)):
+        # an obstacle straight behind, its surface `gap` m beyond the point 1 m behind
+        centre = cg + (1.0 + gap + radius) * back
+        still = World(obstacles=(Obstacle(tuple(centre), radius),))
+        moving = World(obstacles=(Obstacle(tuple(centre - (0.6, 0.0)), radius, (0.3, 0.0)),))
+        t = 2.0  # the moving one has come 0.6 m to the same place: the surfaces at t count
+        assert back_off_clear(still, cg, heading, t, 1.0) == clear
+        assert back_off_clear(moving, cg, heading, t, 1.0) == clear
+        earlier = np.linalg.norm(cg + back - (centre - (0.6, 0.0))) - radius  # at t = 0
+        assert back_off_clear(moving, cg, heading, 0.0, 1.0) == (earlier >= 1.4)
+
+
 def test_a_turn_on_the_spot_toward_the_new_path():
     """R5's turn: asked only beyond turn_angle (45 deg) off the path's heading, the short way
     round; the rear motors counter-driven at turn_command, the right one forward for a left
@@ -96,6 +122,25 @@ def test_the_turn_ends_the_wait_of_a_rover_beside_its_new_path(traced_gains, mon
     stuck = run_experiment(config).metrics
     assert stuck["failure"] == "stall" and stuck["final_distance_m"] > 50
     assert stuck["governor_delay_s"] > 60
+
+
+@pytest.mark.slow
+def test_a_rover_stopped_beside_an_obstacle_in_a_loose_patch_backs_off_and_arrives(
+    traced_gains,
+):
+    """Kanayama on seed 3 of `soil_mismatch_patchy` (the budget-144 tuning's gains): at 60 s
+    it stalls in the second unmapped loose patch, 0.49 m of footprint clearance off a
+    cylinder, its wheels driven backward at slip 1. No plan can start that close (CAPSO asks
+    0.5 m), so R5's re-plans fail there; the track behind keeps R4's clearance, so it backs
+    off, re-plans from further out and reaches the goal. With the footprint counted twice in
+    the back-off check it never backed off and stood to the give-up time."""
+    config = CONDITIONS["soil_mismatch_patchy"].config(
+        "kanayama", 3, controller_params=traced_gains["kanayama"]
+    )
+    freed = run_experiment(config).metrics
+    assert freed["failure"] is None and freed["collisions"] == 0
+    assert freed["recoveries"] >= 2 and freed["replans"] >= 2
+    assert freed["min_clearance_m"] > 0
 
 
 @pytest.mark.slow

@@ -35,11 +35,12 @@ from terramj.experiment.metrics import metrics
 from terramj.experiment.recorder import Recorder
 from terramj.experiment.recovery import (
     StallMonitor,
+    back_off_clear,
     path_heading,
     pivot_allowed,
     pivot_clearance,
 )
-from terramj.experiment.schedule import CLEARANCE, Schedule
+from terramj.experiment.schedule import Schedule
 from terramj.physics.soil import SoilMap
 from terramj.physics.soil import get as get_soil
 from terramj.planning import plan, trajectory
@@ -270,8 +271,7 @@ def _recover(monitor, backed: bool, m, here, k: int, schedule, controller) -> No
     where it leaves far off the rover's heading and the turn keeps its clearance."""
     o, world = monitor.options, schedule.world
     if not backed:
-        behind = monitor.behind(m.position, m.heading, o.back_distance)
-        clear = float(world.clearance(behind, m.t)) - ROVER_FOOTPRINT >= CLEARANCE
+        clear = back_off_clear(world, m.position, m.heading, m.t, o.back_distance)
         monitor.back_off(clear)
         if clear:
             return

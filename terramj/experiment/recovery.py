@@ -34,6 +34,7 @@ import math
 
 import numpy as np
 
+from terramj.experiment.schedule import CLEARANCE
 from terramj.util.small import norm as vector_norm
 from terramj.vehicle.rover import ROVER
 
@@ -42,6 +43,7 @@ __all__ = [
     "RecoveryOptions",
     "pivot_clearance",
     "pivot_allowed",
+    "back_off_clear",
     "angle_difference",
     "path_heading",
 ]
@@ -162,6 +164,15 @@ class StallMonitor:
         return np.asarray(position[:2]) - distance * np.array(
             [math.cos(heading), math.sin(heading)]
         )
+
+
+def back_off_clear(world, position, heading: float, t: float, distance: float) -> bool:
+    """R5's check before a back-off: whether the point ``distance`` m behind a C.G. at
+    ``position`` facing ``heading`` keeps R4's clearance (``schedule.CLEARANCE``, m from
+    the rover's centre to the nearest obstacle surface at time t: the footprint and a
+    0.5 m margin)."""
+    behind = StallMonitor.behind(position, heading, distance)
+    return float(world.clearance(behind, t)) >= CLEARANCE
 
 
 def pivot_clearance(world, position, heading: float, t: float) -> float:
