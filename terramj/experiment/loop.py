@@ -36,6 +36,7 @@ from terramj.experiment.recorder import Recorder
 from terramj.experiment.recovery import (
     StallMonitor,
     back_off_clear,
+    holding,
     path_heading,
     pivot_allowed,
     pivot_clearance,
@@ -375,7 +376,10 @@ def run_experiment(
         near = int(np.searchsorted(base.times, getattr(schedule.reference, "tau", m.t)))
         bases.append((base.waypoints, near))
         if monitor is not None and (
-            backed or (backing is None and monitor.observe(m.position, action))
+            backed
+            or (
+                backing is None and monitor.observe(m.position, action, holding(schedule.reference))
+            )
         ):
             _recover(monitor, backed, m, here, k, schedule, controller)
         if frame_callback is not None:

@@ -44,6 +44,7 @@ __all__ = [
     "pivot_clearance",
     "pivot_allowed",
     "back_off_clear",
+    "holding",
     "angle_difference",
     "path_heading",
 ]
@@ -96,8 +97,14 @@ class StallMonitor:
         self._target = 0.0  # rad, the heading the turn ends at
         self.recoveries = 0
 
-    def observe(self, position, action) -> bool:
-        """Record a control step; True when the rover has just stalled (a recovery starts)."""
+    def observe(self, position, action, holding: bool = False) -> bool:
+        """Record a control step; True when the rover has just stalled (a recovery starts).
+        ``holding``: the reference stands on R4's wait (:func:`holding`): the rover is
+        asked to stand, so the window starts again after it."""
+        if holding:
+            self._positions.clear()
+            self._efforts.clear()
+            return False
         self._positions.append(np.array(position[:2], dtype=np.float64))
         if len(action) == 2:  # np.mean(np.abs(action)) of the two motors: the same operations
             self._efforts.append((abs(float(action[0])) + abs(float(action[1]))) / 2.0)
@@ -164,6 +171,19 @@ class StallMonitor:
         return np.asarray(position[:2]) - distance * np.array(
             [math.cos(heading), math.sin(heading)]
         )
+
+
+def holding(reference) -> bool:
+    """Whether the reference stands on the hold of R4's wait: the governed clock's point
+    (``GovernedReference.schedule_speed``) lies on a segment of its schedule that does not
+    move (speed exactly 0: only a wait's hold has one; the envelope-timed segments all
+    move), before the schedule's end. A rover asked to stand there does not stall, whatever
+    its commands (a controller holding it on sand may ask 0.2-0.4 of the motors' range). A
+    clock that waits for a rover that lags is not a hold: its schedule still moves."""
+    schedule_speed = getattr(reference, "schedule_speed", None)
+    if schedule_speed is None:
+        return False
+    return reference.tau < reference.reference.end_time and schedule_speed() == 0.0
 
 
 def back_off_clear(world, position, heading: float, t: float, distance: float) -> bool:
