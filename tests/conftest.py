@@ -13,8 +13,9 @@ def closed_loop():
 def traced_gains():
     """The gains at which the recovery tests' standstills were traced (tests/data/
     traced_gains/NAME.json: the budget-16 tunings of eismc_rbf and stanley; pure_pursuit's
-    budget-96 one and kanayama's budget-144 one from the campaigns' records, tuning/budget96/
-    and tuning/budget144/), by controller, as ``tuned_gains`` gives the shipped ones."""
+    budget-96 one, kanayama's and eismc_rbf's budget-144 ones (``eismc_rbf_budget144``) from
+    the campaigns' records, tuning/budget96/ and tuning/budget144/), by controller, as
+    ``tuned_gains`` gives the shipped ones."""
     import pathlib
 
     from terramj.benchmark.tuning import tuned_gains
@@ -26,4 +27,5 @@ def traced_gains():
         **gains,
         "pure_pursuit": tuned_gains("pure_pursuit", campaigns / "budget96"),
         "kanayama": tuned_gains("kanayama", campaigns / "budget144"),
+        "eismc_rbf_budget144": tuned_gains("eismc_rbf", campaigns / "budget144"),
     }

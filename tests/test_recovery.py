@@ -72,6 +72,49 @@ def test_a_back_off_asks_r4s_clearance_of_the_point_behind_once():
         assert back_off_clear(moving, cg, heading, 0.0, 1.0) == (earlier >= 1.4)
 
 
+def test_a_rover_standing_on_r4s_wait_does_not_stall():
+    """R5 and R4's wait: while the governed clock's point lies on the wait's hold (the
+    schedule's only segment that does not move) the rover is asked to stand, and a
+    controller holding it there with 0.2-0.4 of the motors' range is no stall; the window
+    starts again after the hold. A clock held back by a rover that lags (rate 0 at a moving
+    part of the schedule), a plain reference and the end of the schedule are no hold."""
+    from terramj.planning.trajectory import (
+        GovernedReference,
+        Reference,
+        smooth_path,
+        timed_reference,
+        waited,
+    )
+
+    points, kappa = smooth_path(np.array([[0.0, 0.0], [40.0, 0.0]]), 8.0)
+    path = timed_reference(points, kappa, 2.0, 0.5, 0.8, 0.5)
+    wait = waited(path, 10.0, 4.0, 0.5, 0.8, t0=5.0)  # at rest: held from 5 to 9 s
+    governed = GovernedReference(wait)
+    times = np.arange(5.0, 12.0, DT)
+    on_hold = []
+    for t in times:
+        governed.advance(float(t), governed.position(float(t)))  # a rover that keeps up
+        on_hold.append(recovery.holding(governed))
+    on_hold = np.array(on_hold)
+    assert on_hold[times < 9.0 - 1e-9].all()  # the hold: 5 to 9 s
+    assert not on_hold[times > 9.0 + 1e-9].any()  # going on from rest: the schedule moves
+    lagging = GovernedReference(path)
+    for t in np.arange(0.0, 6.0, DT):
+        lagging.advance(float(t), path.position(0.0) - (3.0, 0.0))  # far behind: rate 0
+    assert lagging.rate == 0.0 and lagging.schedule_speed() > 0.0
+    assert not recovery.holding(lagging)
+    assert not recovery.holding(Reference(wait.waypoints, wait.times))  # not governed
+    ended = GovernedReference(wait)
+    ended.advance(wait.end_time + 5.0, wait.position(wait.end_time))
+    assert not recovery.holding(ended)
+    # the monitor: effort while holding is no stall; the window restarts after the hold
+    monitor = StallMonitor(DT)
+    window = int(round(RecoveryOptions().window / DT))
+    assert not any(monitor.observe((5.0, 5.0), (0.35, 0.2), True) for _ in range(4 * window))
+    after = [monitor.observe((5.0, 5.0), (0.35, 0.2)) for _ in range(window)]
+    assert after == [False] * (window - 1) + [True]
+
+
 def test_a_turn_on_the_spot_toward_the_new_path():
     """R5's turn: asked only beyond turn_angle (45 deg) off the path's heading, the short way
     round; the rear motors counter-driven at turn_command, the right one forward for a left
@@ -141,6 +184,28 @@ def test_a_rover_stopped_beside_an_obstacle_in_a_loose_patch_backs_off_and_arriv
     assert freed["failure"] is None and freed["collisions"] == 0
     assert freed["recoveries"] >= 2 and freed["replans"] >= 2
     assert freed["min_clearance_m"] > 0
+
+
+@pytest.mark.slow
+def test_a_controller_holding_the_rover_on_a_wait_is_left_to_wait(traced_gains, monkeypatch):
+    """eismc_rbf on seed 508 of `no_disturbance` (the budget-144 tuning's gains): at 33 s R4
+    stops the rover for a crossing obstacle and holds it; the sliding-mode law holds it on
+    the sand with 0.2-0.4 of its motors' range. Taken for a stall, R5 backed it off and
+    re-planned twice in the wait, and after it the wheels spun at slip 0.99 for 5 s (92.7 s
+    to the goal, contour rms 11 mm); left to wait it restarts when the hold ends and arrives
+    at 88.0 s with no recovery."""
+    from terramj.experiment import loop
+
+    config = CONDITIONS["no_disturbance"].config(
+        "eismc_rbf", 508, controller_params=traced_gains["eismc_rbf_budget144"]
+    )
+    waited = run_experiment(config).metrics
+    assert waited["failure"] is None and waited["recoveries"] == 0 and waited["waits"] >= 1
+    monkeypatch.setattr(loop, "holding", lambda reference: False)
+    taken = run_experiment(config).metrics
+    assert taken["recoveries"] >= 1
+    assert waited["time_to_goal_s"] < taken["time_to_goal_s"] - 2.0
+    assert waited["contour_rms_m"] < taken["contour_rms_m"]
 
 
 @pytest.mark.slow

@@ -4,7 +4,8 @@ A rover **stalls** when, over the last ``window`` s, its C.G. moved less than ``
 m while its motors were asked for at least ``effort`` of their range (the mean |action|):
 the wheels spin in place or are held against the soil. A rover that stands because its
 reference waits (a yield: the governor's clock stopped, the commands near zero) does not
-stall. On a stall the loop
+stall, nor one standing on the hold of R4's wait whatever its commands (:func:`holding`:
+the window starts again after the hold). On a stall the loop
 
   1. **backs off** along its own track: both motors at ``-back_command`` for ``back_time``
      s, if the point ``back_distance`` m behind the chassis keeps the clearance (else it
