@@ -98,11 +98,11 @@ class StallMonitor:
         self._target = 0.0  # rad, the heading the turn ends at
         self.recoveries = 0
 
-    def observe(self, position, action, holding: bool = False) -> bool:
+    def observe(self, position, action, on_hold: bool = False) -> bool:
         """Record a control step; True when the rover has just stalled (a recovery starts).
-        ``holding``: the reference stands on R4's wait (:func:`holding`): the rover is
+        ``on_hold``: the reference stands on R4's wait (:func:`holding`): the rover is
         asked to stand, so the window starts again after it."""
-        if holding:
+        if on_hold:
             self._positions.clear()
             self._efforts.clear()
             return False
