@@ -175,16 +175,12 @@ class StallMonitor:
 
 
 def holding(reference) -> bool:
-    """Whether the reference stands on the hold of R4's wait: the governed clock's point
-    (``GovernedReference.schedule_speed``) lies on a segment of its schedule that does not
-    move (speed exactly 0: only a wait's hold has one; the envelope-timed segments all
-    move), before the schedule's end. A rover asked to stand there does not stall, whatever
-    its commands (a controller holding it on sand may ask 0.2-0.4 of the motors' range). A
-    clock that waits for a rover that lags is not a hold: its schedule still moves."""
-    schedule_speed = getattr(reference, "schedule_speed", None)
-    if schedule_speed is None:
-        return False
-    return reference.tau < reference.reference.end_time and schedule_speed() == 0.0
+    """Whether the reference stands on the hold of R4's wait (a governed reference's
+    ``GovernedReference.on_hold``; a plain reference never holds). A rover asked to stand
+    there does not stall, whatever its commands (a controller holding it on sand may ask
+    0.2-0.4 of the motors' range)."""
+    on_hold = getattr(reference, "on_hold", None)
+    return False if on_hold is None else on_hold()
 
 
 def back_off_clear(world, position, heading: float, t: float, distance: float) -> bool:

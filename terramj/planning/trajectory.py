@@ -432,6 +432,13 @@ class GovernedReference:
         asked for if the clock did not wait for it."""
         return vector_norm(self.reference.velocity(self.tau))
 
+    def on_hold(self) -> bool:
+        """Whether the clock's point lies on a segment of the schedule that does not move
+        (speed exactly 0: R4's wait's hold, the one such segment a timed schedule has),
+        before the schedule's end. A clock that waits for a rover that lags is not on a
+        hold: its schedule still moves."""
+        return self.tau < self.reference.end_time and self.schedule_speed() == 0.0
+
     def _tau(self, t):
         if isinstance(t, float):
             return self.tau + self.rate * (t - self.now)
