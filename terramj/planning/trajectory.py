@@ -377,11 +377,9 @@ class GovernedReference:
         catch_up: float = 0.2,
     ):
         self.reference = reference
-        self.lag_start, self.lag_span, self.catch_up = (
-            float(lag_start),
-            float(lag_span),
-            float(catch_up),
-        )
+        self.lag_start = float(lag_start)
+        self.lag_span = float(lag_span)
+        self.catch_up = float(catch_up)
         self.tau = float(reference.times[0])
         self.now = float(reference.times[0])
         self.rate = 1.0
@@ -433,10 +431,8 @@ class GovernedReference:
         return vector_norm(self.reference.velocity(self.tau))
 
     def on_hold(self) -> bool:
-        """Whether the clock's point lies on a segment of the schedule that does not move
-        (speed exactly 0: R4's wait's hold, the one such segment a timed schedule has),
-        before the schedule's end. A clock that waits for a rover that lags is not on a
-        hold: its schedule still moves."""
+        """Whether the clock's point is on R4's hold: a schedule segment of speed exactly 0
+        (a timed schedule's only one) before its end; not a clock waiting for a lagging rover."""
         return self.tau < self.reference.end_time and self.schedule_speed() == 0.0
 
     def _tau(self, t):
