@@ -330,9 +330,10 @@ class Physics(mujoco.Physics):
         return self.data.ptr.xmat[self._chassis].reshape(3, 3)
 
     def heading(self) -> float:
-        """psi (rad), counter-clockwise from +x."""
+        """psi (rad), counter-clockwise from +x (the C library's atan2, as the compiled
+        readings use: numpy's differs from it in the last bit on processors with AVX-512)."""
         xmat = self._chassis_frame()
-        return float(np.arctan2(xmat[1, 0], xmat[0, 0]))
+        return math.atan2(float(xmat[1, 0]), float(xmat[0, 0]))
 
     def body_velocity(self) -> np.ndarray:
         """(forward, lateral) velocity of the C.G. in the chassis frame, m/s."""

@@ -3,6 +3,8 @@ bodies moved kinematically as mocap bodies), entrapment markers, start, goal and
 
 from __future__ import annotations
 
+import copy
+
 import mujoco as mj
 import numpy as np
 
@@ -14,6 +16,13 @@ __all__ = ["build_model_xml", "build_spec", "make_physics", "RUT_PATCH_NODES"]
 
 #: Nodes a side of the rut patch drawn around the rover on a deformable heightfield.
 RUT_PATCH_NODES = 101
+
+#: The flat scenes this process compiled, by what they are built from (world, path): the
+#: runs of a benchmark that share a world (every controller and soil of a seed) write and
+#: compile its MJCF once per worker (about 35 ms a run); each run gets its own copy of the
+#: compiled model. At most MODEL_CACHE of them.
+_MODELS: dict = {}
+MODEL_CACHE = 16
 
 
 def _cone_vertices(radius: float, height: float, sides: int = 24) -> list:
@@ -134,13 +143,33 @@ def build_spec(world=None, path=None, terrain=None) -> mj.MjSpec:
     return spec
 
 
+def _flat_model(world, path, terrain):
+    """A copy of the flat scene's model compiled from its MJCF text (``_MODELS``)."""
+    from dm_control.mujoco import wrapper
+
+    points = None if path is None else tuple(map(tuple, np.asarray(path, dtype=np.float64)))
+    key = (world, points)
+    try:
+        hash(key)
+    except TypeError:
+        key = None
+    model = None if key is None else _MODELS.get(key)
+    if model is None:
+        model = mj.MjModel.from_xml_string(build_model_xml(world, path, terrain))
+        if key is not None:
+            if len(_MODELS) >= MODEL_CACHE:
+                _MODELS.pop(next(iter(_MODELS)))
+            _MODELS[key] = model
+    return wrapper.MjModel(copy.copy(model))
+
+
 def make_physics(world=None, path=None, terrain=None) -> Physics:
     """The rover's Physics of the scene (``build_spec``); on a heightfield the coupling reads
     the grid the hfield is made of (compiled from the spec: its elevation data is not
     written out as text)."""
     terrain = _terrain(terrain)
     if terrain.flat:  # the model from its MJCF text
-        physics = Physics.from_xml_string(build_model_xml(world, path, terrain))
+        physics = Physics.from_model(_flat_model(world, path, terrain))
     else:  # the heightfield's elevations are not written out as text: compiled from the spec
         from dm_control.mujoco import wrapper
 

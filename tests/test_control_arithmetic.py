@@ -1,6 +1,8 @@
 """The inner loops' compiled bases and float arithmetic against numpy's expressions of the
 same equations (docs/model.md K5-K7), to the last bit: the closed loop's results must not
-change where they replace numpy."""
+change where they replace numpy. The exponential in numpy's expressions is the C library's
+(``_exp``): numpy's own vectorized exp differs from it in the last bit on processors with
+AVX-512, where the compiled code, like numpy elsewhere, calls the C library."""
 
 import math
 
@@ -27,22 +29,30 @@ def _same(a, b) -> bool:
     return a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
 
 
+#: exp element by element, the C library's (numpy's own on processors without AVX-512).
+_exp = np.vectorize(math.exp, otypes=[np.float64])
+
+
 # numpy's expressions of K6's bases and E39-E40's update ----------------------------------
 def _rbf(b, z):
     d2 = np.sum((z[None, :] - b.centres) ** 2, axis=1)
-    phi = np.exp(-d2 / (2.0 * b.sigma**2))
+    phi = _exp(-d2 / (2.0 * b.sigma**2))
     return phi / max(phi.sum(), 1e-12)
 
 
 def _wavelets(b, z):
     u2 = np.sum(((z[None, :] - b.centres) / b.dilation) ** 2, axis=1)
-    psi = (1.0 - u2) * np.exp(-0.5 * u2)
+    psi = (1.0 - u2) * _exp(-0.5 * u2)
     return psi / max(np.abs(psi).sum(), 1e-12)
 
 
 def _fuzzy(b, z):
     z = np.clip(z, -1.5, 1.5)
-    upper, lower = b.memberships(z)
+    lo_mean, hi_mean = b.means - b.spread, b.means + b.spread  # the memberships, K6
+    g_lo = _exp(-0.5 * ((z[:, None] - lo_mean) / b.width) ** 2)
+    g_hi = _exp(-0.5 * ((z[:, None] - hi_mean) / b.width) ** 2)
+    inside = (z[:, None] >= lo_mean) & (z[:, None] <= hi_mean)
+    upper, lower = np.where(inside, 1.0, np.maximum(g_lo, g_hi)), np.minimum(g_lo, g_hi)
     dims = np.arange(len(z))
     f_up = np.prod(upper[dims, b.rules], axis=1)
     f_lo = np.prod(lower[dims, b.rules], axis=1)
@@ -124,8 +134,8 @@ def _sliding_inner(c, m, desired, desired_rate, state):
         n_inf = max(abs(e[0]), abs(e[1]))
         a = np.abs(s)
         rho = (
-            -s1 * n_inf * np.exp(-s2 * a) * sat
-            - s3 * n_inf * s * np.exp(s1 * np.minimum(a, c.s_cap)) / s4
+            -s1 * n_inf * _exp(-s2 * a) * sat
+            - s3 * n_inf * s * _exp(s1 * np.minimum(a, c.s_cap)) / s4
             - c.k * s
         )
     else:

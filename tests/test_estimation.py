@@ -1,5 +1,7 @@
 """Online estimators on synthetic data with known parameters, and in the closed loop."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -92,7 +94,8 @@ def _numpy_kinematics(m, rover=ROVER, v0=0.1):
     direction = np.where(rim + v_long >= 0, 1.0, -1.0)
     slip_velocity, reference = slip_terms(rim, v_long)
     slip = np.clip(direction * slip_velocity / np.maximum(reference, v0), -1.0, 1 - 1e-9)
-    alpha = np.arctan2(v_lat, np.maximum(np.abs(v_long), v0))
+    # atan2 element by element, the C library's (numpy's own on processors without AVX-512)
+    alpha = np.vectorize(math.atan2, otypes=[np.float64])(v_lat, np.maximum(np.abs(v_long), v0))
     return slip, alpha, steer, direction
 
 

@@ -150,3 +150,24 @@ def test_environment_kwargs_pass_through(trajectory):
         domain, task, task_kwargs={"random": 0}, environment_kwargs={"flat_observation": True}
     )
     assert list(env.observation_spec()) == [control.FLAT_OBSERVATION_KEY]
+
+
+def test_a_scene_built_again_is_the_model_of_its_text_and_its_own():
+    """``make_physics`` compiles a flat scene's MJCF once per world: built again, every array
+    of its model equals a model compiled anew from the same text, and each Physics owns its
+    copy (changing one leaves the next one built as it was)."""
+    import mujoco
+
+    from terramj.tasks import scene
+
+    world = tasks.load("rover", "navigate_dynamic", task_kwargs={"random": 4}).physics.world
+    first = scene.make_physics(world)
+    first.model.geom_rgba[:] = 0.5
+    first.model.opt.timestep = 0.123
+    again = scene.make_physics(world)
+    fresh = mujoco.MjModel.from_xml_string(scene.build_model_xml(world))
+    arrays = [k for k in dir(fresh) if isinstance(getattr(fresh, k, None), np.ndarray)]
+    assert len(arrays) > 50 and again.model.ngeom == fresh.ngeom > 10
+    for name in arrays:
+        assert np.array_equal(getattr(again.model.ptr, name), getattr(fresh, name)), name
+    assert again.model.opt.timestep == fresh.opt.timestep != 0.123
