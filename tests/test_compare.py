@@ -208,7 +208,9 @@ def test_an_interrupted_compare_leaves_no_worker_behind(tmp_path, backend):
     proc.wait(timeout=60)
     reader.join(timeout=10)
     err = "".join(chunks)
-    assert proc.returncode == 143, err[-1000:]
+    # the lines that say why (a Ray core's fatal check prints a long stack trace after them)
+    why = [line for line in err.splitlines() if re.search(r"Check failed|FATAL|Error|\*\*\*", line)]
+    assert proc.returncode == 143, "\n".join(why[:20]) + "\n...\n" + err[-1000:]
     assert not (out / "comparison.json").exists()
     # every run that finished is kept, and the message says how many
     kept = (out / "runs.jsonl").read_text().splitlines()
