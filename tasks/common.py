@@ -4,6 +4,7 @@ and the environment factory's argument checks."""
 from __future__ import annotations
 
 import collections
+import math
 
 import mujoco as mj
 import numpy as np
@@ -37,7 +38,7 @@ class RoverTask(base.Task):
             raise ValueError(
                 f"action must be the 2 rear motor commands [left, right], got shape {action.shape}"
             )
-        if not np.all(np.isfinite(action)):
+        if not (math.isfinite(action[0]) and math.isfinite(action[1])):
             raise ValueError(f"action must be finite, got {action.tolist()}")
         super().before_step(action, physics)
 

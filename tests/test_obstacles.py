@@ -1,5 +1,6 @@
 """Obstacle model and its use by the tasks: motion, contacts, entrapment."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -174,8 +175,13 @@ def test_entrapment_patch_bogs_the_rover_down():
     assert s_free.max() < 0.05 and s_bog.max() > 0.1 * ROVER.wheel_radius
 
 
-def test_clearances_at_their_own_times_equal_one_call_each():
+@pytest.mark.parametrize("looping", [False, True])
+def test_clearances_at_their_own_times_equal_one_call_each(looping):
     world = make_world(seed=3)
+    if looping:  # a waypoint loop among the constant-velocity ones
+        corners = ((40.0, 40.0), (60.0, 45.0), (50.0, 70.0))
+        loop = Obstacle(corners[0], 1.0, waypoints=corners, speed=0.7)
+        world = dataclasses.replace(world, obstacles=(*world.obstacles, loop))
     rng = np.random.default_rng(1)
     points, times = rng.uniform(0, 105, (300, 2)), rng.uniform(0, 100, 300)
     one_by_one = [float(world.clearance(p, t)) for p, t in zip(points, times)]

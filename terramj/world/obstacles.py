@@ -103,6 +103,17 @@ def linear_positions_into(center, velocity, lo, hi, t, out, rows):
             out[rows[i], a] = _reflect(center[i, a] + velocity[i, a] * t, lo[i, a], hi[i, a])[0]
 
 
+@numba.njit(cache=True, nogil=True)
+def linear_positions_at(center, velocity, lo, hi, times, out):
+    """:func:`linear_states`' positions at each of ``times`` (n,) written into ``out``
+    (n, k, 2): the same operations per time, all times in one call."""
+    for j in range(times.shape[0]):
+        t = times[j]
+        for i in range(center.shape[0]):
+            for a in range(2):
+                out[j, i, a] = _reflect(center[i, a] + velocity[i, a] * t, lo[i, a], hi[i, a])[0]
+
+
 @dataclasses.dataclass(frozen=True)
 class Obstacle:
     """An obstacle: ``center`` (m, at t = 0), footprint ``radius`` (m), ``velocity`` (m/s).
@@ -291,7 +302,15 @@ class World:
         times = np.asarray(times, dtype=np.float64).reshape(-1)
         if not self.obstacles:
             return np.full(len(points), np.inf)
-        pos = np.array([self.obstacle_states(t)[0] for t in times]).reshape(len(times), -1, 2)
+        pos = np.empty((len(times), len(self.obstacles), 2))
+        index, center, velocity, lo, hi = self.linear_motion
+        if index.size:
+            linear = np.empty((len(times), len(index), 2))
+            linear_positions_at(center, velocity, lo, hi, times, linear)
+            pos[:, index] = linear
+        for i, o in enumerate(self.obstacles):
+            if o.waypoints is not None:
+                pos[:, i] = [o.state(t, self.bounds)[0] for t in times]
         return self._to_surfaces(points, pos)
 
     def soil_map(self, base="seed_sand"):
