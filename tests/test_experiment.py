@@ -83,3 +83,26 @@ def test_a_first_plan_made_for_an_earlier_run_is_the_plan_the_planner_makes():
     assert cold.metrics["contour_rms_m"] == fresh.metrics["contour_rms_m"]
     run_experiment(seed=4, duration=4.0, controller="kanayama", speed=1.5)
     assert len(loop._PLANS) == 2  # another speed: planned anew (the moving obstacles' timing)
+
+
+def test_the_first_schedule_is_timed_once_a_process_and_each_run_owns_its_copy():
+    """The first schedule comes from ``schedule._FIRST`` after the first run of a world,
+    seed and soil: the same samples as one timed anew (the cache emptied), and a run that
+    changed its copy leaves the next run's as it was; K1's traction limit likewise equals
+    the one computed without the cache."""
+    from terramj.control.base import TractionLimit, _traction_limit
+    from terramj.experiment import loop, schedule
+    from terramj.vehicle.rover import ROVER
+
+    config = ExperimentConfig(seed=2)
+    first = loop.scenario(config).schedule.base
+    again = loop.scenario(config).schedule.base
+    first.times[:] = 0.0  # a run that changed its schedule
+    schedule._FIRST.clear()
+    anew = loop.scenario(config).schedule.base
+    assert again is not anew and len(anew.times) > 50
+    for name in ("times", "waypoints", "speed_limit"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(anew, name), err_msg=name)
+    assert anew.times[-1] > 60.0  # a real schedule, not the changed one
+    soil = loop.get_soil(config.soil)
+    assert TractionLimit.for_soil(soil) == _traction_limit.__wrapped__(TractionLimit, soil, ROVER)

@@ -174,7 +174,7 @@ def bench_physics(steps: int = 2000, scene=None, pairs: int = 9) -> dict:
 REFERENCE_STEP = 1e-3
 
 
-def bench_closed_loop(duration: float = 20.0, repeats: int = 3, scene=None) -> dict:
+def bench_closed_loop(duration: float = 20.0, repeats: int = 5, scene=None) -> dict:
     """The closed loop without video (``run_experiment``, default scenario, seed 0) on one
     core: simulated over wall time for ``duration`` s, and the runs per core-minute that
     rate gives a whole default run (its nominal schedule). The envelope (cached) and the
@@ -328,7 +328,7 @@ def run_bench(quick: bool = False) -> dict:
     duration = QUICK["duration"] if quick else 20.0
     scene = _resting_drive_scene()  # bare physics' scene, for both of them
     physics = bench_physics(scene=scene)
-    loop = bench_closed_loop(duration, QUICK["repeats"] if quick else 3, scene)
+    loop = bench_closed_loop(duration, QUICK["repeats"] if quick else 5, scene)
     suite = bench_suite()
     pixels = bench_pixels()
     return {

@@ -22,6 +22,7 @@ Structure (docs/model.md K2-K8; E32-E45):
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -75,14 +76,24 @@ class TractionLimit:
     @classmethod
     def for_soil(cls, soil, rover: RoverParams = ROVER) -> TractionLimit:
         from terramj.physics.soil import get as get_soil
-        from terramj.physics.terramechanics import contact_at_load
-        from terramj.vehicle.mobility import useful_slip
 
         soil = get_soil(soil)
-        rear = rover.static_wheel_load[1]
-        s_star = useful_slip(soil, rover.wheel, rear)
-        hold = contact_at_load(soil, rover.wheel, rear, s_star).torque
-        return cls(peak_slip=s_star, hold_torque=max(hold, 0.0))
+        try:
+            return _traction_limit(cls, soil, rover)  # once per process for a soil
+        except TypeError:  # an unhashable soil or rover
+            return _traction_limit.__wrapped__(cls, soil, rover)
+
+
+@functools.lru_cache(maxsize=64)
+def _traction_limit(cls, soil, rover: RoverParams) -> TractionLimit:
+    """:meth:`TractionLimit.for_soil` of a soil (2 ms: the wheel model's root searches)."""
+    from terramj.physics.terramechanics import contact_at_load
+    from terramj.vehicle.mobility import useful_slip
+
+    rear = rover.static_wheel_load[1]
+    s_star = useful_slip(soil, rover.wheel, rear)
+    hold = contact_at_load(soil, rover.wheel, rear, s_star).torque
+    return cls(peak_slip=s_star, hold_torque=max(hold, 0.0))
 
 
 #: K11's numbers, shared by every controller.

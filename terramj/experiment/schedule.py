@@ -16,6 +16,7 @@ behind (``retimes``).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import time
@@ -35,6 +36,11 @@ YIELD_SPEEDS = (1.0, 0.75, 0.5, 0.3)
 WAITS = (2.0, 4.0, 8.0, 15.0)
 #: m a schedule must keep between the rover's centre and a moving obstacle's surface
 CLEARANCE = ROVER_FOOTPRINT + 0.5
+#: The first schedules this process timed, by what they are made of (the smoothed path and
+#: its timing: 4-5 ms a run; every controller of a benchmark seed and soil starts on the
+#: same one); a copy for each run. At most FIRST_CACHE of them.
+_FIRST: dict = {}
+FIRST_CACHE = 64
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,7 +88,7 @@ class Schedule:
         self.yield_caps = [c * config.speed for c in YIELD_SPEEDS]
         path = first_plan.waypoints.copy()
         path[0] = start_point
-        base = self.timed(path)
+        base = self._first_timed(path)
         self.replans = self.retimes = self.yields = self.waits = 0
         self.planner_time = 0.0
         self.references = []
@@ -99,6 +105,20 @@ class Schedule:
         )
         self.reference = GovernedReference(self.base) if self.config.governor else self.base
         self.references.append(self.base)
+
+    def _first_timed(self, path) -> Reference:
+        """:meth:`timed` of the first path, once per process for what it depends on."""
+        c = self.config
+        key = (path.tobytes(), c.speed, c.accel, c.governor, self.limits, self.static)
+        try:
+            hit = _FIRST.get(key)
+        except TypeError:  # an unhashable obstacle: no cache
+            return self.timed(path)
+        if hit is None:
+            if len(_FIRST) >= FIRST_CACHE:
+                _FIRST.pop(next(iter(_FIRST)))
+            hit = _FIRST[key] = self.timed(path)
+        return copy.deepcopy(hit)
 
     def timed(self, path, t0=0.0, start_speed=0.0) -> Reference:
         """The reference for ``path``: smoothed and envelope-timed (governor on), else the
