@@ -410,6 +410,50 @@ def test_an_interruption_inside_a_compiled_kernel_is_still_an_interruption():
     assert _interruption(SystemError("a real one")) is None
 
 
+@pytest.mark.parametrize("signalled", [True, False])
+def test_what_ray_raises_after_a_sigterm_is_the_sigterm(monkeypatch, signalled):
+    """Ray's core, stopped by a SIGTERM, may swallow the handler's exception and raise an
+    error of its own (a RuntimeError of a worker shutting down), and fail again in
+    ``ray.shutdown``: after a SIGTERM the run ends as the SIGTERM (the caller's handler's
+    exception, exit status 143), the same error without one stays the error (exit 1). A
+    stand-in for Ray's module, which raises as that core would."""
+    import types
+
+    from terramj.benchmark.executor import run_tasks
+    from terramj.cli.outcomes import Terminated, on_sigterm
+
+    def wait(pending, num_returns):
+        if signalled:
+            try:
+                signal.getsignal(signal.SIGTERM)(signal.SIGTERM, None)  # the signal comes
+            except BaseException:
+                pass  # and Ray's core swallows its handler's exception
+        raise RuntimeError("the core worker is shutting down")
+
+    def shutdown():
+        if signalled:
+            raise RuntimeError("the core worker has gone")
+
+    fake = types.SimpleNamespace(
+        is_initialized=lambda: False,
+        init=lambda **options: None,
+        shutdown=shutdown,
+        remote=lambda **options: lambda f: types.SimpleNamespace(remote=lambda *a: object()),
+        wait=wait,
+        cancel=lambda ref, force: None,
+        get=lambda ref: None,
+    )
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        expected = Terminated if signalled else RuntimeError
+        with pytest.raises(expected):
+            run_tasks(pow, [(2, 3), (3, 2)], workers=2, backend="ray")
+        assert signal.getsignal(signal.SIGTERM) is on_sigterm  # the caller's handler back
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 # 11. the video's frames are drawn on a thread of their own, from a snapshot of the state
 def test_the_painter_draws_the_frame_the_run_would_draw():
     """A frame of the painter (a copy of the model, the state and the ruts patch sent to

@@ -15,6 +15,7 @@ import contextlib
 import os
 import signal
 
+from terramj.util.interrupts import interruption
 from terramj.util.names import check_name
 
 __all__ = [
@@ -139,7 +140,11 @@ def ray_session(workers: int, address: str | None = None):
         yield terminated, handler
     finally:
         if own:
-            ray.shutdown()
+            try:
+                ray.shutdown()
+            except Exception:  # a core worker that the SIGTERM already stopped
+                if not terminated:
+                    raise
             if callable(handler):
                 signal.signal(signal.SIGTERM, handler)
 
@@ -158,10 +163,16 @@ def _on_ray(function, tasks, workers, address, report):
                     report(refs[ref], ray.get(ref))
         except BaseException as exc:
             for ref in pending:
-                ray.cancel(ref, force=True)
-            if terminated and type(exc) is KeyboardInterrupt:  # Ray re-raised our SIGTERM
-                terminated.clear()  # as a plain interrupt: the caller's handler says what
-                handler(signal.SIGTERM, None)  # it means
+                try:
+                    ray.cancel(ref, force=True)
+                except Exception:  # after a SIGTERM Ray's core may be going already
+                    if not terminated:
+                        raise
+            # after a SIGTERM whatever Ray raised (our signal re-raised as a plain
+            # interrupt, or an error of a core worker it stopped) means the signal: the
+            # caller's handler says what it means
+            if terminated and (type(exc) is KeyboardInterrupt or interruption(exc) is None):
+                handler(signal.SIGTERM, None)
             raise
 
 

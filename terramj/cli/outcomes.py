@@ -13,6 +13,8 @@ from __future__ import annotations
 import pathlib
 import sys
 
+from terramj.util.interrupts import interruption
+
 __all__ = [
     "DONE",
     "FAILED",
@@ -35,18 +37,6 @@ class Terminated(KeyboardInterrupt):
 
 def on_sigterm(signum, frame):
     raise Terminated()
-
-
-def interruption(exc: BaseException) -> KeyboardInterrupt | None:
-    """The Ctrl-C or SIGTERM behind ``exc``: a signal handler's exception raised while a
-    numba dispatcher was returning reaches Python as a SystemError caused by it."""
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
-            return exc
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
-    return None
 
 
 def interrupted_status(exc: KeyboardInterrupt) -> int:
