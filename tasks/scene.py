@@ -11,6 +11,7 @@ import numpy as np
 from terramj.assets import SCENE_XML
 from terramj.tasks.constants import GOAL_RADIUS, MOVING_RGBA, OBSTACLE_RGBA
 from terramj.tasks.physics import Physics
+from terramj.util.memo import recall
 
 __all__ = ["build_model_xml", "build_spec", "make_physics", "RUT_PATCH_NODES"]
 
@@ -148,18 +149,12 @@ def _flat_model(world, path, terrain):
     from dm_control.mujoco import wrapper
 
     points = None if path is None else tuple(map(tuple, np.asarray(path, dtype=np.float64)))
-    key = (world, points)
-    try:
-        hash(key)
-    except TypeError:
-        key = None
-    model = None if key is None else _MODELS.get(key)
-    if model is None:
-        model = mj.MjModel.from_xml_string(build_model_xml(world, path, terrain))
-        if key is not None:
-            if len(_MODELS) >= MODEL_CACHE:
-                _MODELS.pop(next(iter(_MODELS)))
-            _MODELS[key] = model
+    model = recall(
+        _MODELS,
+        (world, points),
+        lambda: mj.MjModel.from_xml_string(build_model_xml(world, path, terrain)),
+        MODEL_CACHE,
+    )
     return wrapper.MjModel(copy.copy(model))
 
 

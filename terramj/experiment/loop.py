@@ -48,6 +48,7 @@ from terramj.planning import plan, trajectory
 from terramj.planning.cost import ROVER_FOOTPRINT
 from terramj.tasks.common import advance
 from terramj.tasks.constants import GOAL_RADIUS
+from terramj.util.memo import recall
 from terramj.util.small import norm as vector_norm
 from terramj.vehicle.estimation import DisturbanceEstimator, SoilEstimator
 from terramj.vehicle.mobility import envelope
@@ -112,23 +113,13 @@ def clear_plan_cache() -> None:
     _PLANS.clear()
 
 
-def _plan_key(world, config: ExperimentConfig):
-    """What a first plan depends on (world, seed, speed, options), or None if unhashable."""
-    key = (world, config.seed, config.speed, tuple(sorted(config.plan_options.items())))
-    try:
-        hash(key)
-    except TypeError:
-        return None
-    return key
-
-
 def _first_plan(world, config: ExperimentConfig, planning: dict):
     """The first CAPSO plan from the start to the goal and the s it took to make (the plan's
     own time, also when this process made it for an earlier run: the planner is
-    deterministic, so the same arguments give the same plan)."""
-    key = None if planning else _plan_key(world, config)  # a terrain raster: no key
-    hit = None if key is None else _PLANS.get(key)
-    if hit is None:
+    deterministic, so the same arguments give the same plan). It depends on the world, the
+    seed, the speed and the options (a terrain raster: planned every time)."""
+
+    def make():
         tic = time.perf_counter()
         first = plan(
             world.start,
@@ -140,11 +131,11 @@ def _first_plan(world, config: ExperimentConfig, planning: dict):
             **config.plan_options,
             **planning,
         )
-        hit = (first, time.perf_counter() - tic)
-        if key is not None:
-            if len(_PLANS) >= PLAN_CACHE:
-                _PLANS.pop(next(iter(_PLANS)))
-            _PLANS[key] = hit
+        return first, time.perf_counter() - tic
+
+    options = tuple(sorted(config.plan_options.items()))
+    key = None if planning else (world, config.seed, config.speed, options)
+    hit = recall(_PLANS, key, make, PLAN_CACHE)
     return copy.deepcopy(hit[0]), hit[1]
 
 

@@ -26,6 +26,7 @@ import numpy as np
 from terramj.planning import PlanningError, replan, trajectory
 from terramj.planning.cost import ROVER_FOOTPRINT
 from terramj.planning.trajectory import GovernedReference, Reference
+from terramj.util.memo import recall
 from terramj.world.obstacles import surface_distance
 
 __all__ = ["Schedule", "Option", "YIELD_SPEEDS", "WAITS", "CLEARANCE"]
@@ -110,15 +111,7 @@ class Schedule:
         """:meth:`timed` of the first path, once per process for what it depends on."""
         c = self.config
         key = (path.tobytes(), c.speed, c.accel, c.governor, self.limits, self.static)
-        try:
-            hit = _FIRST.get(key)
-        except TypeError:  # an unhashable obstacle: no cache
-            return self.timed(path)
-        if hit is None:
-            if len(_FIRST) >= FIRST_CACHE:
-                _FIRST.pop(next(iter(_FIRST)))
-            hit = _FIRST[key] = self.timed(path)
-        return copy.deepcopy(hit)
+        return copy.deepcopy(recall(_FIRST, key, lambda: self.timed(path), FIRST_CACHE))
 
     def timed(self, path, t0=0.0, start_speed=0.0) -> Reference:
         """The reference for ``path``: smoothed and envelope-timed (governor on), else the

@@ -106,12 +106,10 @@ def linear_positions_into(center, velocity, lo, hi, t, out, rows):
 @numba.njit(cache=True, nogil=True)
 def linear_positions_at(center, velocity, lo, hi, times, out):
     """:func:`linear_states`' positions at each of ``times`` (n,) written into ``out``
-    (n, k, 2): the same operations per time, all times in one call."""
+    (n, k, 2): :func:`linear_positions_into` at each time, all times in one call."""
+    rows = np.arange(center.shape[0])
     for j in range(times.shape[0]):
-        t = times[j]
-        for i in range(center.shape[0]):
-            for a in range(2):
-                out[j, i, a] = _reflect(center[i, a] + velocity[i, a] * t, lo[i, a], hi[i, a])[0]
+        linear_positions_into(center, velocity, lo, hi, times[j], out[j], rows)
 
 
 @dataclasses.dataclass(frozen=True)
