@@ -152,6 +152,7 @@ def ray_session(workers: int, address: str | None = None):
 def _on_ray(function, tasks, workers, address, report):
     import ray
 
+    own = not ray.is_initialized()  # ray_session's: shut down after the tasks
     with ray_session(workers, address) as (terminated, handler):
         remote = ray.remote(num_cpus=1)(_call)
         refs = {remote.remote(function, task): i for i, task in enumerate(tasks)}
@@ -162,7 +163,11 @@ def _on_ray(function, tasks, workers, address, report):
                 for ref in done:
                     report(refs[ref], ray.get(ref))
         except BaseException as exc:
-            for ref in pending:
+            # a session of our own ends with ray.shutdown, which stops its tasks (a local
+            # instance's workers, a cluster's tasks of this job); cancelling them first
+            # races with their completion in Ray's core, whose check then aborts the
+            # process ("Tried to complete task that was not pending", seen under SIGTERM)
+            for ref in () if own else pending:
                 try:
                     ray.cancel(ref, force=True)
                 except Exception:  # after a SIGTERM Ray's core may be going already
