@@ -412,8 +412,8 @@ def resting_pose(soil, x: float, y: float, yaw: float, terrain=None) -> np.ndarr
     h_front = static_sinkage(soil, ROVER.wheel, front)
     h_rear = static_sinkage(soil, ROVER.wheel, rear)
     wheelbase = ROVER.front_axle + ROVER.rear_axle
-    pitch = -np.arctan2(h_rear - h_front, wheelbase)  # about +y: negative = nose up
-    z = ROVER.wheel_radius - h_rear + ROVER.rear_axle * np.tan(-pitch)
+    pitch = -math.atan2(h_rear - h_front, wheelbase)  # about +y: negative = nose up
+    z = ROVER.wheel_radius - h_rear + ROVER.rear_axle * math.tan(-pitch)
     q_yaw = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
     q_pitch = np.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0])
     quat = np.empty(4)

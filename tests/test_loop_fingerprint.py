@@ -4,9 +4,8 @@ arithmetic passes, anything that changes one floating-point operation on the way
 closed loop carries a last-digit difference into the metrics within seconds).
 
 The stored values (``data/loop_metrics.json``) hold for the versions of MuJoCo, numpy and
-numba and the processor they were made with (recorded beside them, with the instruction set
-numba compiles for: two "AMD EPYC" generations differ in the 14th digit): elsewhere the test
-is skipped, and ``python tests/test_loop_fingerprint.py`` writes them anew.
+numba and the processor they were made with (recorded beside them): elsewhere the test is
+skipped, and ``python tests/test_loop_fingerprint.py`` writes them anew.
 """
 
 from __future__ import annotations
@@ -26,7 +25,6 @@ RUNS = {
 
 
 def _environment() -> dict:
-    import llvmlite.binding
     import mujoco
     import numba
     import numpy
@@ -37,7 +35,6 @@ def _environment() -> dict:
         "numba": numba.__version__,
         "machine": platform.machine(),
         "processor": _cpu(),
-        "instruction_set": llvmlite.binding.get_host_cpu_name(),
     }
 
 

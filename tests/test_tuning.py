@@ -5,7 +5,6 @@ import json
 import math
 import pathlib
 
-import numpy as np
 import pytest
 
 from terramj.benchmark import tuning
@@ -199,19 +198,8 @@ def test_tuned_gains_beat_the_defaults_on_the_training_objective():
         backend="processes",
         progress=lambda *a: 0,
     )
-    # to the last digits where numpy's exp and atan2 are the C library's, as on the machine
-    # of the tuning; numpy's AVX-512 ones differ in the last bit, which the closed loops
-    # carry into their outcomes (8e-5 of the objective measured on a znver5 processor)
-    tolerance = 1e-9 if _numpy_transcendentals_are_the_c_library_s() else 1e-3
-    assert math.isclose(tuned, stored[name]["objective"], rel_tol=tolerance)
+    assert math.isclose(tuned, stored[name]["objective"], rel_tol=1e-9)
     assert tuned < 0.9 * doc["default_objective"]
-
-
-def _numpy_transcendentals_are_the_c_library_s() -> bool:
-    x = np.linspace(-30.0, 30.0, 6001)
-    return np.array_equal(np.exp(x), [math.exp(v) for v in x]) and np.array_equal(
-        np.arctan2(x, 0.7), [math.atan2(v, 0.7) for v in x]
-    )
 
 
 @pytest.mark.slow

@@ -86,19 +86,19 @@ class Disturbance:
 
     def magnitude(self, t) -> np.ndarray:
         """Signed force along the direction, N (scalar or array t)."""
-        if isinstance(t, float):  # the loop's call: the same ufuncs on a scalar
-            tau = t - self.onset
-            return float(self._profile(tau)) if tau >= 0 else 0.0
+        if isinstance(t, float):  # the loop's call: the C library's exp and sin on a scalar
+            tau = t - self.onset  # (numpy's AVX-512 exp differs from it in the last bit)
+            return float(self._profile(tau, math.exp, math.sin)) if tau >= 0 else 0.0
         tau = np.asarray(t, dtype=np.float64) - self.onset
         return np.where(tau >= 0, self._profile(np.maximum(tau, 0)), 0.0)
 
-    def _profile(self, tau):
+    def _profile(self, tau, exp=np.exp, sin=np.sin):
         """The profile's force (N) at ``tau`` >= 0 s after the onset (scalar or array)."""
         if self.profile == "decaying_cosine":
             return (
                 self.amplitude
-                * np.exp(-tau / self.decay)
-                * np.sin(2 * np.pi * self.frequency * tau + self.phase)
+                * exp(-tau / self.decay)
+                * sin(2 * np.pi * self.frequency * tau + self.phase)
             )
         if self.profile == "constant":
             return np.full(np.shape(tau), self.amplitude)
