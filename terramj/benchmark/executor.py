@@ -126,7 +126,8 @@ def _remembered(handler, received):
 def ray_session(workers: int, address: str | None = None):
     """A Ray instance for the calls inside: a local one over ``workers`` cores, or the
     cluster at ``address``; one already initialized is used as it is (and left running).
-    Yields the SIGTERMs received meanwhile and the caller's handler of them."""
+    Yields the SIGTERMs received meanwhile, the caller's handler of them and whether the
+    session is this call's own (shut down at its end)."""
     import ray
 
     own = not ray.is_initialized()
@@ -137,7 +138,7 @@ def ray_session(workers: int, address: str | None = None):
         if callable(handler):  # Ray's core aborts on SIGTERM: the caller's handler instead
             signal.signal(signal.SIGTERM, _remembered(handler, terminated))
     try:
-        yield terminated, handler
+        yield terminated, handler, own
     finally:
         if own:
             try:
@@ -152,8 +153,7 @@ def ray_session(workers: int, address: str | None = None):
 def _on_ray(function, tasks, workers, address, report):
     import ray
 
-    own = not ray.is_initialized()  # ray_session's: shut down after the tasks
-    with ray_session(workers, address) as (terminated, handler):
+    with ray_session(workers, address) as (terminated, handler, own):
         remote = ray.remote(num_cpus=1)(_call)
         refs = {remote.remote(function, task): i for i, task in enumerate(tasks)}
         pending = list(refs)

@@ -77,11 +77,7 @@ class TractionLimit:
     def for_soil(cls, soil, rover: RoverParams = ROVER) -> TractionLimit:
         from terramj.physics.soil import get as get_soil
 
-        soil = get_soil(soil)
-        try:
-            return _traction_limit(cls, soil, rover)  # once per process for a soil
-        except TypeError:  # an unhashable soil or rover
-            return _traction_limit.__wrapped__(cls, soil, rover)
+        return _traction_limit(cls, get_soil(soil), rover)  # once per process for a soil
 
 
 @functools.lru_cache(maxsize=64)
