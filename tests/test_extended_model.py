@@ -112,11 +112,16 @@ def reference_forces(soil, h, u, vx, vy):
         return (1 - math.exp(-math.hypot(jx, jy) / soil.K),)
 
     def inclined(th, s):
-        """A normal stress s at th with W16's inclination factor."""
+        """A normal stress s at th with W16's inclination factor, its exponent by the
+        shear's direction on the footprint's shape (W16b)."""
         if soil.inclination == 0:
             return s
-        lean = math.atan(min(math.hypot(*mobilized(th)), 1.0) * tan_rim)
-        return s * max(1 - lean / soil.phi, 0.0) ** soil.inclination
+        m = mobilized(th)
+        lean = math.atan(min(math.hypot(*m), 1.0) * tan_rim)
+        jx, jy = displacement(th)
+        along = (m[0] ** 2 / (m[0] ** 2 + m[1] ** 2)) if len(m) == 2 else jx**2 / (jx**2 + jy**2)
+        q = soil.inclination * vesic_shape(h, tr, along)
+        return s * max(1 - lean / soil.phi, 0.0) ** q
 
     def stress(th):
         """W7's normal stress with W16's inclination factor."""
@@ -177,6 +182,17 @@ def reference_forces(soil, h, u, vx, vy):
 
         fy -= math.copysign(math.sin(beta) ** 2, vy) * integrate.quad(wall, tr, te, **q)[0]
     return fx + swept[0], fy + swept[1], fz + swept[2]
+
+
+def vesic_shape(h, tr, along):
+    """W16b's m/2 (Vesic): m_L = (2 + L/b)/(1 + L/b) for a lean along the footprint's
+    length L = R (sin theta_e + sin(-theta_r)) (each at most R), m_B = (2 + b/L)/(1 + b/L)
+    across it, weighted by cos^2 and sin^2 of the lean's angle to the heading (``along``)."""
+    R, b = WHEEL.radius, WHEEL.width
+    te = math.acos(1 - h / R)
+    ratio = R * (math.sin(min(te, math.pi / 2)) + math.sin(min(-tr, math.pi / 2))) / b
+    m_l, m_b = (2 + ratio) / (1 + ratio), (2 + 1 / ratio) / (1 + 1 / ratio)
+    return 0.5 * (m_l * along + m_b * (1 - along))
 
 
 def swept_forces(soil, h, u, vx, vy, te, tr, stress_at, shear_at):
@@ -297,7 +313,9 @@ def test_inclination_vanishes_in_its_limits_and_scales_a_sliding_rim_exactly():
     the same shear from the same stress); a frictionless rim leans no stress; a locked
     wheel mobilizes the whole strength (mob = 1 everywhere), so on a cohesionless soil
     every rim stress, and with them fx, fy, fz and the torque, is Meyerhof's factor
-    (1 - phi_rim/phi)^q of the upright one (closed form)."""
+    (1 - phi_rim/phi)^q' of the upright one (closed form), q' = q m_L/2 for a wheel dragged
+    along its heading and q m_B/2 along its axle (W16b: Vesic's m on the footprint's length
+    L and breadth b; 2 for a strip loaded across its length)."""
     lean = BASE.replace(phi_rim=math.radians(18.0), inclination=2.0)
     upright = lean.replace(inclination=0.0)
     assert lean.model == "extended" and upright.model == "extended"  # phi_rim stays on
@@ -317,12 +335,17 @@ def test_inclination_vanishes_in_its_limits_and_scales_a_sliding_rim_exactly():
             atol=1e-9,
         )
     dry = lean.replace(c=0.0)
-    factor = (1.0 - math.radians(18.0) / dry.phi) ** 2
-    for h, vy in [(0.02, 0.0), (0.035, 0.4)]:
-        got = contact(dry, h, 0.0, 1.0, vy)[:4]
+    R, b = WHEEL.radius, WHEEL.width
+    for h, vx, vy in [(0.02, 1.0, 0.0), (0.035, 1.0, 0.0), (0.02, 0.0, 1.0), (0.07, 0.0, 1.0)]:
+        te = math.acos(1 - h / R)
+        tr = -math.acos(1 - dry.rebound * h / R) if dry.rebound > 0 else 0.0
+        ratio = R * (math.sin(min(te, math.pi / 2)) + math.sin(min(-tr, math.pi / 2))) / b
+        m = (2 + ratio) / (1 + ratio) if vy == 0 else (2 + 1 / ratio) / (1 + 1 / ratio)
+        factor = (1.0 - math.radians(18.0) / dry.phi) ** (2.0 * m / 2)
+        got = contact(dry, h, 0.0, vx, vy)[:4]
         np.testing.assert_allclose(
             got,
-            factor * contact(dry.replace(inclination=0.0), h, 0.0, 1.0, vy)[:4],
+            factor * contact(dry.replace(inclination=0.0), h, 0.0, vx, vy)[:4],
             rtol=1e-12,
             atol=1e-12,
         )

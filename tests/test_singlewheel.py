@@ -200,17 +200,19 @@ def test_cmu_sand_reproduces_the_calibration_set(trials):
     drift from what was measured."""
     doc = validate(trials, PRESETS["cmu_sand"], WHEEL)["summary"]
     assert doc["all"]["rows_without_equilibrium"] == 0
-    # measured 0.206 / 0.235 / 0.104; 0.218 / 0.260 / 0.108 before W16
-    assert doc["all"]["longitudinal_mae_over_load"] <= 0.21
-    assert doc["all"]["lateral_mae_over_load"] <= 0.24
-    assert doc["all"]["sinkage_mae_over_radius"] <= 0.106
+    # measured 0.175 / 0.195 / 0.102; 0.206 / 0.235 / 0.104 with W15's face resisting its
+    # own normal and W16 without W16b, 0.218 / 0.260 / 0.108 before W16
+    assert doc["all"]["longitudinal_mae_over_load"] <= 0.18
+    assert doc["all"]["lateral_mae_over_load"] <= 0.20
+    assert doc["all"]["sinkage_mae_over_radius"] <= 0.104
     zero = doc["by_slip_angle_deg"]["0"]
-    assert zero["longitudinal_mae_over_load"] <= 0.09
+    assert zero["longitudinal_mae_over_load"] <= 0.06  # 0.048 (0.082 before)
     # the side face (W15) at 30 deg: the longitudinal error of the side wall's fit was 0.264
-    assert doc["by_slip_angle_deg"]["30"]["longitudinal_mae_over_load"] <= 0.13
+    assert doc["by_slip_angle_deg"]["30"]["longitudinal_mae_over_load"] <= 0.12  # 0.106
     # W16 at 60 deg: the lateral error was 0.219 without it
     assert doc["by_slip_angle_deg"]["60"]["lateral_mae_over_load"] <= 0.14
-    assert zero["sinkage_mae_over_radius"] <= 0.062  # 0.060 (0.051 before W16; goal 0.06)
+    # 0.063 (0.060 before W15 as written and W16b, 0.051 before W16; goal 0.06)
+    assert zero["sinkage_mae_over_radius"] <= 0.065
     # against the classic model with the source's values, the fit is a real improvement
     from terramj.physics.soil import EXTENDED_NEUTRAL
     from terramj.singlewheel.calibration import START
@@ -225,9 +227,10 @@ def test_cmu_sand_carries_the_load_with_no_fitted_parameter_at_a_bound(trials):
     """The pressure law of the shipped fit (V1 with V3's load residual): every fitted
     parameter more than 2 % of its range (log range for kphi) from either bound, and the load
     carried at the measured sinkage within 35 % of the load at every slip angle (median;
-    0.29 / 0.29 / 0.29 / 0.34 at 0 / 30 / 60 / 90 deg measured; 0.21 / 0.29 / 0.36 / 0.35
-    before W16, 0.23 / 0.37 / 0.41 / 0.37 with the fit before the load residual, n near its
-    bound). Fails if a refit parks a parameter at a bound or the pressure law drifts."""
+    0.30 / 0.24 / 0.25 / 0.30 at 0 / 30 / 60 / 90 deg measured; 0.29 / 0.29 / 0.29 / 0.34
+    before W15 as written and W16b, 0.21 / 0.29 / 0.36 / 0.35 before W16, 0.23 / 0.37 /
+    0.41 / 0.37 with the fit before the load residual, n near its bound). Fails if a refit
+    parks a parameter at a bound or the pressure law drifts."""
     from terramj.singlewheel.calibration import BOUNDS, LOG_PARAMETERS
 
     doc = json.loads((sw.DATA_DIR / "cmu_sand_fit.json").read_text())

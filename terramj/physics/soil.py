@@ -29,12 +29,15 @@ unit_weight N/m^3                   soil unit weight; > 0: side-wall bulldozing 
                                     and travel-resolved compaction resistance (W12),
                                     or with rft_scale > 0 the side face's scale (W15)
 phi_rim     rad or None             rim-soil interface friction angle (W2b)
-rft_scale   -                       zeta of the leading side face in resistive force
-                                    theory, stress unit_weight x zeta x alpha x depth;
-                                    > 0: W15 in place of W12 (needs unit_weight > 0)
+rft_scale   -                       zeta of the leading side face, the wedge it
+                                    pushes against the travel, stress unit_weight x
+                                    zeta x alpha x f23 x depth; > 0: W15 in place of
+                                    W12 (needs unit_weight > 0)
 inclination -                       exponent q of the bearing reduction
                                     (1 - delta/phi)^q of the rim's stress leaned by
-                                    its shear (Meyerhof; W16); not with W12
+                                    its shear (Meyerhof; W16), q m/2 by the lean's
+                                    direction on the footprint (Vesic; W16b); not
+                                    with W12
 swept_exit  - (0 or 1)              1: at a slip angle the rim behind the exit angle
                                     touches the soil that entered across the leading
                                     side face (W17)
@@ -84,12 +87,12 @@ Presets
     the preset is read from that command's output, ``terramj/data/single_wheel/
     cmu_sand_fit.json``, with its residuals and uncertainties. The extended
     model: slip-sinkage exponent, braking peak rule, rim friction, the leading side face
-    in resistive force theory and the bearing reduction of the leaned rim stress (W2b-W11,
-    W15, W16; the face replaces W12's side wall); phi (29 deg, the measured angle of
-    repose), the unit weight (1330 kg/m^3 x g), kc = 0 and the rim's friction angle (2/3 of
-    phi) are not fitted. The fit carries the load at the measured sinkage as a residual of
-    its own (docs/model.md V1); no fitted parameter ends within 2 % of a bound (n 2.2,
-    kphi 6.6e8, q 1.7).
+    (the wedge it pushes, against the travel) and the bearing reduction of the leaned rim
+    stress with Vesic's exponent (W2b-W11, W15, W16, W16b; the face replaces W12's side
+    wall); phi (29 deg, the measured angle of repose), the unit weight (1330 kg/m^3 x g),
+    kc = 0 and the rim's friction angle (2/3 of phi) are not fitted. The fit carries the
+    load at the measured sinkage as a residual of its own (docs/model.md V1); no fitted
+    parameter ends within 2 % of a bound (n 1.8, kphi 7.7e7, q 2.2, zeta 34).
     Meant for wheels like the rig's; the README gives its errors.
 
 a0 = 0.4 and a1 = 0.3 (Wong-Reece's commonly used values, also Table 1's scenario) are used

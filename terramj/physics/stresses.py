@@ -26,10 +26,11 @@ Extended terms, each switched on by a ``Soil`` field away from its neutral value
   * W11 ``K_lat``: separate longitudinal and lateral shear, each with its own modulus
   * W12 ``unit_weight``: the side-wall bulldozing force, and the compaction resistance
         resolved along the travel
-  * W15 ``rft_scale``: the leading side face in resistive force theory, in place of W12
-        (:mod:`terramj.physics.side_face`)
+  * W15 ``rft_scale``: the leading side face, the soil wedge it pushes resisting the
+        travel, in place of W12 (:mod:`terramj.physics.side_face`)
   * W16 ``inclination``: the bearing reduction of the rim's stress leaned by its shear
-        (Meyerhof's inclination factor on the mobilized friction)
+        (Meyerhof's inclination factor on the mobilized friction, its exponent by the
+        lean's direction on the footprint's shape after Vesic: W16b)
 
 Forces on the wheel, wheel frame (x forward, y to the wheel's left, z up), W13
   * fx = R b int (tau_x cos theta - sigma sin theta) dtheta   (drawbar pull, E11)
@@ -146,6 +147,15 @@ def _bearing(mob, tan_rim, phi, q):
     return max(1.0 - math.atan(mob * tan_rim) / phi, 0.0) ** q
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _vesic_exponents(q, foot, b):
+    """W16b: W16's exponent for a lean along the footprint's length L (``foot``, m) and
+    across its breadth b, (q m_L/2, q m_B/2), with Vesic's m_L = (2 + L/b)/(1 + L/b) and
+    m_B = (2 + b/L)/(1 + b/L) over a strip's 2."""
+    lb = foot / b if foot > 0.0 else 1.0
+    return 0.5 * q * (2.0 + lb) / (1.0 + lb), 0.5 * q * (2.0 + 1.0 / lb) / (1.0 + 1.0 / lb)
+
+
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, inline="always")
 def _swept_share(cth, sth, cos_e, lam, R, b, vx, vy):
     """W17 at a rim point behind theta_r (cos, sin of theta): the share of the width in
@@ -184,6 +194,11 @@ def _shear_integrals(separate, common, tail):
     imz = 0.0
     npts = x.shape[0]
     regions = 3 if swept and vy != 0.0 and tr > -te else 2
+    q_long = q_lat = q_incl
+    if q_incl > 0.0:  # W16b: Vesic's exponent by the lean's direction on the footprint
+        half = 0.5 * math.pi
+        foot = R * (math.sin(min(te, half)) + math.sin(min(-tr, half)))
+        q_long, q_lat = _vesic_exponents(q_incl, foot, b)
     for region in range(regions):
         if region < 2 and (tm - te if region == 0 else tm - tr) == 0.0:
             continue
@@ -205,8 +220,10 @@ def _shear_integrals(separate, common, tail):
                     mx = 1.0 - math.exp(-abs(jxs) * inv_uk) if u > 0.0 else 1.0
                 if jys != 0.0:
                     my = 1.0 - math.exp(-abs(jys) * inv_ukl) if u > 0.0 else 1.0
-                if q_incl > 0.0:  # W16 on the mobilized fraction of the strength
-                    sigma *= _bearing(min(math.sqrt(mx * mx + my * my), 1.0), tan_rim, phi, q_incl)
+                if q_incl > 0.0 and mx + my > 0.0:  # W16 on the mobilized fraction
+                    c2 = mx * mx / (mx * mx + my * my)  # the shear's cos^2 to the heading
+                    qq = q_long * c2 + q_lat * (1.0 - c2)
+                    sigma *= _bearing(min(math.sqrt(mx * mx + my * my), 1.0), tan_rim, phi, qq)
                 tmax = c + sigma * tan_rim
                 tx = math.copysign(tmax * mx, jxs) if jxs != 0.0 else 0.0
                 ty = math.copysign(tmax * my, jys) if jys != 0.0 else 0.0
@@ -215,8 +232,9 @@ def _shear_integrals(separate, common, tail):
                 js = math.sqrt(jxs * jxs + jys * jys) if jys != 0.0 else abs(jxs)
                 if js > 0.0:
                     mob = 1.0 - math.exp(-js * inv_uk) if u > 0.0 else 1.0
-                    if q_incl > 0.0:  # W16
-                        sigma *= _bearing(mob, tan_rim, phi, q_incl)
+                    if q_incl > 0.0:  # W16, its exponent by the shear's direction
+                        c2 = jxs * jxs / (js * js)
+                        sigma *= _bearing(mob, tan_rim, phi, q_long * c2 + q_lat * (1.0 - c2))
                     tau = (c + sigma * tan_rim) * mob / js
                     tx = tau * jxs
                     ty = tau * jys
@@ -309,7 +327,7 @@ def _contact(h, u, vx, vy, p, R, b, x, w):
     my_lat = -rb_ * R * imx
     mz_lat = -rb_ * R * imz
     if zeta > 0.0:  # W15's face, in place of W12's side wall and turned compaction
-        face = face_forces(h, u, vx, vy, R, gamma * zeta, x, w)
+        face = face_forces(h, vx, vy, R, gamma * zeta)
         return _with_face(face, rb_ * ix, fy, rb_ * iz, R * rb_ * it, rb_ * ixn, my_lat, mz_lat)
     if gamma > 0.0 and vy != 0.0:
         # W12: the side wall, scaled by sin^2(beta) as the calibration set's authors do, and
