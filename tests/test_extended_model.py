@@ -335,13 +335,11 @@ def test_inclination_vanishes_in_its_limits_and_scales_a_sliding_rim_exactly():
             atol=1e-9,
         )
     dry = lean.replace(c=0.0)
-    R, b = WHEEL.radius, WHEEL.width
+    R = WHEEL.radius
     for h, vx, vy in [(0.02, 1.0, 0.0), (0.035, 1.0, 0.0), (0.02, 0.0, 1.0), (0.07, 0.0, 1.0)]:
-        te = math.acos(1 - h / R)
         tr = -math.acos(1 - dry.rebound * h / R) if dry.rebound > 0 else 0.0
-        ratio = R * (math.sin(min(te, math.pi / 2)) + math.sin(min(-tr, math.pi / 2))) / b
-        m = (2 + ratio) / (1 + ratio) if vy == 0 else (2 + 1 / ratio) / (1 + 1 / ratio)
-        factor = (1.0 - math.radians(18.0) / dry.phi) ** (2.0 * m / 2)
+        along = 1.0 if vy == 0 else 0.0  # the lean along the heading, or across it
+        factor = (1.0 - math.radians(18.0) / dry.phi) ** (2.0 * vesic_shape(h, tr, along))
         got = contact(dry, h, 0.0, vx, vy)[:4]
         np.testing.assert_allclose(
             got,

@@ -54,8 +54,7 @@ def test_locked_wheel_pushed_sideways_against_the_closed_form():
     fy = -gamma zeta alpha_x(pi/2, 0) f23(1) int d dA with int d dA = A_s (c_s - a) for the
     segment below the chord at a = R - h from the centre (area A_s, centroid
     c_s = 2 (R^2 - a^2)^(3/2) / (3 A_s)), the segment's own geometry, not the ``psi``
-    integral the module evaluates; and a spin changes nothing (the face follows the
-    translation)."""
+    integral the module evaluates (the face takes no spin: it follows the translation)."""
     scale = GAMMA * 25.0
     az, ax = alpha_generic(math.pi / 2, 0.0)
     for h in (1e-4, 0.01, 0.03, 0.058, 0.08, 0.116):
