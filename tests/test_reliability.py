@@ -152,7 +152,22 @@ def test_a_journal_keeps_what_finished_and_ignores_a_cut_line(tmp_path):
     again = Journal(tmp_path / "j.jsonl", resume=True)
     assert again.resumed == 2
     assert again.done[Journal.key(("nominal", "kanayama", 1, {}))] == {"status": "ok", "x": 0.2}
+    # the resumed journal's next line is not glued to the cut one: a third resume finds all three
+    again.add(("nominal", "kanayama", 2, {}), {"status": "ok", "x": 0.3})
+    assert Journal(tmp_path / "j.jsonl", resume=True).resumed == 3
     assert Journal(tmp_path / "j.jsonl").resumed == 0  # not resuming: a fresh journal
+
+
+def test_a_journal_reports_what_its_file_holds(tmp_path):
+    # a signal landing between a line's write and its entry in memory: the message after
+    # the interruption counts what --resume will find, the file's complete lines
+    from terramj.benchmark.journal import Journal
+
+    journal = Journal(tmp_path / "j.jsonl")
+    journal.add(("nominal", "kanayama", 0, {}), {"status": "ok"})
+    other = Journal(tmp_path / "j.jsonl", resume=True)  # the same file, written by another
+    other.add(("nominal", "kanayama", 1, {}), {"status": "ok"})
+    assert (len(journal.done), journal.kept()) == (1, 2)
 
 
 def test_an_interrupted_tuning_is_not_restarted_by_accident(tmp_path, capsys):

@@ -20,17 +20,32 @@ class Journal:
 
     def __init__(self, path, resume: bool = False):
         self.path = pathlib.Path(path)
-        self.done: dict[str, object] = {}
         if resume and self.path.exists():
-            for line in self.path.read_text().splitlines():
-                try:
-                    entry = json.loads(line)
-                    self.done[entry["key"]] = entry["result"]
-                except (ValueError, KeyError, TypeError):
-                    continue  # a line the interruption cut short
+            text = self.path.read_text()
+            if not text.endswith("\n"):  # a last line cut short: the next one starts afresh
+                self.path.write_text(text[: text.rfind("\n") + 1])
+            self.done = self._read()
         else:
+            self.done = {}
             self.path.write_text("")
         self.resumed = len(self.done)
+
+    def _read(self) -> dict[str, object]:
+        """The complete entries the file holds, by key."""
+        done = {}
+        for line in self.path.read_text().splitlines():
+            try:
+                entry = json.loads(line)
+                done[entry["key"]] = entry["result"]
+            except (ValueError, KeyError, TypeError):
+                continue  # a line the interruption cut short
+        return done
+
+    def kept(self) -> int:
+        """How many finished tasks the file holds: what ``--resume`` will find. After an
+        interruption this is the count to report, not ``len(done)``: the signal may land
+        between a line's write and its entry in ``done``."""
+        return len(self._read()) if self.path.exists() else 0
 
     @staticmethod
     def key(task) -> str:

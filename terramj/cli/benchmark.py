@@ -212,11 +212,10 @@ def _cmd_compare(args) -> int:
         return DONE
 
     def left():
-        if journal is None or not journal.done:
+        kept = 0 if journal is None else journal.kept()
+        if not kept:
             return "no run had finished"
-        return (
-            f"{len(journal.done)} finished runs kept in {journal.path}; --resume runs only the rest"
-        )
+        return f"{kept} finished runs kept in {journal.path}; --resume runs only the rest"
 
     return in_folder(
         args,
@@ -294,7 +293,7 @@ def _cmd_tune(args) -> int:
         signal = interruption(exc)
         if signal is None:
             raise
-        kept = f"{len(journal.done)} finished training runs kept in {runs}; --resume runs the rest"
+        kept = f"{journal.kept()} finished training runs kept in {runs}; --resume runs the rest"
         return say("tune", f"interrupted; {out} not written; {kept}", interrupted_status(signal))
     finally:
         progress.close()
