@@ -80,21 +80,26 @@ def test_repeatability_is_the_spread_of_repeats(trials):
     assert np.all(np.isfinite(sigma["sinkage_mm"])) and np.all(sigma["sinkage_mm"] > 0)
 
 
+def _measured_as(trials, predicted):
+    """``trials`` with ``predicted`` in place of their measurements."""
+    return sw.Trials(
+        trials.slip_angle_deg,
+        trials.carriage_speed_mm_s,
+        trials.rim_speed_mm_s,
+        trials.slip,
+        trials.normal_load_N,
+        predicted,
+        trials.group,
+    )
+
+
 def test_calibrate_recovers_known_parameters_from_synthetic_trials(trials):
     """Trials predicted with a known soil, then fitted from a wrong start: the fit must
     find the truth (a second method: the model generated the data)."""
     truth = PRESETS["cmu_sand"]
     subset = trials.subset(np.isin(trials.slip_angle_deg, [0.0, 30.0, 60.0]))
     predicted = sw.predict(truth, WHEEL, subset)
-    synthetic = sw.Trials(
-        subset.slip_angle_deg,
-        subset.carriage_speed_mm_s,
-        subset.rim_speed_mm_s,
-        subset.slip,
-        subset.normal_load_N,
-        predicted,
-        subset.group,
-    )
+    synthetic = _measured_as(subset, predicted)
     start = truth.replace(kphi=truth.kphi * 2.0, n1=truth.n1 * 0.5 + 0.05, c=truth.c * 1.5 + 100)
     fit = calibrate(
         synthetic, WHEEL, start, free=("kphi", "n1", "c"), generations=0, max_evaluations=200
@@ -103,6 +108,41 @@ def test_calibrate_recovers_known_parameters_from_synthetic_trials(trials):
     assert fit.values["n1"] == pytest.approx(truth.n1, abs=0.01)
     assert fit.values["c"] == pytest.approx(truth.c, rel=0.03, abs=10.0)
     assert max(fit.mean_abs_error.values()) < 1e-3
+
+
+def test_calibrate_by_angle_recovers_each_angles_own_value(trials):
+    """Trials generated with n1 differing by slip angle (the rest shared), fitted with n1 by
+    angle from a wrong start: each angle's value comes back (the generator is the second
+    method), and a parameter outside the free ones is refused by name."""
+    truth = PRESETS["cmu_sand"]
+    own = {0.0: 0.10, 30.0: 0.30, 60.0: 0.55}
+    subset = trials.subset(np.isin(trials.slip_angle_deg, list(own)))
+    predicted = {q: np.full(len(subset), np.nan) for q in sw.QUANTITIES}
+    for angle, n1 in own.items():
+        rows = subset.slip_angle_deg == angle
+        part = sw.predict(truth.replace(n1=n1), WHEEL, subset.subset(rows))
+        for q in predicted:
+            predicted[q][rows] = part[q]
+    synthetic = _measured_as(subset, predicted)
+    start = truth.replace(kphi=truth.kphi * 2.0, n1=0.2, c=truth.c * 1.5 + 100)
+    fit = calibrate(
+        synthetic,
+        WHEEL,
+        start,
+        free=("kphi", "n1", "c"),
+        by_angle=("n1",),
+        generations=0,
+        max_evaluations=200,
+    )
+    assert fit.free == ("kphi", "c", "n1@0", "n1@30", "n1@60")
+    assert set(fit.values) == set(fit.std) == set(fit.free)
+    for angle, n1 in own.items():
+        assert fit.by_angle["n1"][f"{angle:g}"] == pytest.approx(n1, abs=0.01)
+    assert fit.values["kphi"] == pytest.approx(truth.kphi, rel=0.02)
+    assert max(fit.mean_abs_error.values()) < 1e-3
+    assert fit.as_dict()["by_angle"] == fit.by_angle
+    with pytest.raises(ValueError, match="by_angle"):
+        calibrate(synthetic, WHEEL, start, free=("kphi",), by_angle=("n1",), generations=0)
 
 
 @pytest.mark.parametrize(
@@ -165,6 +205,14 @@ def test_bad_command_input_exits_2(tmp_path, capsys):
     assert "cannot read data file" in capsys.readouterr().err
     assert main(["calibrate", "--out", str(tmp_path / "nofolder" / "fit.json")]) == 2
     assert not (tmp_path / "nofolder").exists()
+    with pytest.raises(SystemExit) as exc:
+        main(["calibrate", "--out", str(tmp_path / "f.json"), "--by-angle", "mud"])
+    assert exc.value.code == 2
+    assert "rft_scale" in capsys.readouterr().err  # the valid choices
+    cv = ["calibrate", "--out", str(tmp_path / "f.json"), "--by-angle", "n1", "--cv"]
+    assert main(cv) == 2
+    assert "no --cv" in capsys.readouterr().err
+    assert not (tmp_path / "f.json").exists()
 
 
 def test_calibrate_command_writes_fit_and_uncertainty(tmp_path, capsys):
@@ -192,6 +240,15 @@ def test_calibrate_command_writes_fit_and_uncertainty(tmp_path, capsys):
     assert set(doc["values"]) == set(doc["std"]) == set(doc["free"])
     assert doc["evaluations"] <= 30 + len(doc["free"]) + 1
     assert all(math.isfinite(v) for v in doc["values"].values())
+    # from a preset, one parameter by angle: its values by angle, the start recorded
+    by_angle = tmp_path / "by_angle.json"
+    command = ["calibrate", "--data", str(small), "--out", str(by_angle), "--generations", "0"]
+    command += ["--max-evaluations", "5", "--start", "cmu_sand", "--by-angle", "n1"]
+    assert main(command) == 0
+    doc = json.loads(by_angle.read_text())
+    assert doc["start"] == "cmu_sand"
+    assert doc["by_angle"]["n1"] == {a: doc["values"][f"n1@{a}"] for a in ("0", "30")}
+    assert "n1" not in doc["free"] and "n1@30" in capsys.readouterr().out
 
 
 def test_cmu_sand_reproduces_the_calibration_set(trials):

@@ -14,6 +14,7 @@ __all__ = ["add_parsers"]
 
 def add_parsers(sub) -> None:
     from terramj.physics.soil import PRESETS
+    from terramj.singlewheel.calibration import FREE_PARAMETERS
 
     cal = sub.add_parser(
         "calibrate",
@@ -49,6 +50,22 @@ def add_parsers(sub) -> None:
         type=types.positive_int,
         default=None,
         help="processes for the --cv folds (default: the machine's cores)",
+    )
+    cal.add_argument(
+        "--start",
+        type=types.choice(list(PRESETS), "soil"),
+        default=None,
+        help="a preset to start from, its parameters outside the fit kept (default: the "
+        "calibration set's documented start)",
+    )
+    cal.add_argument(
+        "--by-angle",
+        type=types.choice(FREE_PARAMETERS, "free parameter"),
+        action="append",
+        default=[],
+        metavar="PARAMETER",
+        help="a free parameter that takes a value of its own at each slip angle, the others "
+        "shared (repeatable; a diagnostic: which term the angle asks to change)",
     )
     cal.set_defaults(func=_cmd_calibrate)
     val = sub.add_parser(
@@ -88,25 +105,31 @@ def _cmd_calibrate(args) -> int:
     loaded = _data_and_wheel(args, "calibrate")
     if loaded is None:
         return REFUSED
+    from terramj.physics.soil import PRESETS
     from terramj.singlewheel.calibration import FREE_PARAMETERS, START, calibrate
     from terramj.util.outdir import write_atomic
 
     trials, wheel = loaded
+    start = START if args.start is None else PRESETS[args.start]
     if args.cv:
-        return _cross_validate(args, out, trials, wheel)
+        if args.by_angle:
+            return say("calibrate", "--by-angle fits every angle: it has no --cv", REFUSED)
+        return _cross_validate(args, out, trials, wheel, start)
     try:
         result = calibrate(
             trials,
             wheel,
-            START,
+            start,
             FREE_PARAMETERS,
             generations=args.generations,
             max_evaluations=args.max_evaluations,
             seed=args.seed,
+            by_angle=args.by_angle,
         )
     except ValueError as exc:  # a set that cannot identify the free parameters
         return say("calibrate", f"{args.data}: {exc}", REFUSED)
     document = result.as_dict()
+    document["start"] = start.name
     document["data"] = _data_name(args)
     document["wheel"] = {"radius_m": wheel.radius, "width_m": wheel.width}
     write_atomic(out, lambda p: p.write_text(json.dumps(document, indent=1, allow_nan=False)))
@@ -128,7 +151,7 @@ def _data_name(args) -> str:
     return "terramj/data/single_wheel/calibration.csv" if shipped else str(args.data)
 
 
-def _cross_validate(args, out, trials, wheel) -> int:
+def _cross_validate(args, out, trials, wheel, start) -> int:
     from terramj.singlewheel.cross_validation import cross_validate, format_folds
     from terramj.util.outdir import write_atomic
 
@@ -136,6 +159,7 @@ def _cross_validate(args, out, trials, wheel) -> int:
         document = cross_validate(
             trials,
             wheel,
+            start,
             generations=args.generations,
             max_evaluations=args.max_evaluations,
             seed=args.seed,
@@ -143,6 +167,7 @@ def _cross_validate(args, out, trials, wheel) -> int:
         )
     except ValueError as exc:  # too few slip angles, or a fold that cannot identify them
         return say("calibrate", f"{args.data}: {exc}", REFUSED)
+    document["start"] = start.name
     document["data"] = _data_name(args)
     document["wheel"] = {"radius_m": wheel.radius, "width_m": wheel.width}
     document["generations"], document["max_evaluations"] = args.generations, args.max_evaluations

@@ -143,10 +143,11 @@ class Calibration:
     evaluations: int
     message: str
     unidentified: tuple = ()  # parameters the fit's Jacobian cannot tell apart (identify=False)
+    by_angle: dict = dataclasses.field(default_factory=dict)  # name -> {angle: value}
 
     def as_dict(self) -> dict:
         fields = {f: getattr(self.soil, f) for f in PARAM_FIELDS}
-        return {
+        out = {
             "soil": fields,
             "free": list(self.free),
             "values": self.values,
@@ -162,12 +163,22 @@ class Calibration:
             "message": self.message,
             "unidentified": list(self.unidentified),
         }
+        if self.by_angle:
+            out["by_angle"] = self.by_angle
+        return out
+
+
+def _parameter(name: str) -> str:
+    """The soil parameter of a fitted coordinate: ``n1`` of ``n1@30`` (``by_angle``)."""
+    return name.partition("@")[0]
 
 
 def _encode(soil: Soil, free):
     return np.array(
         [
-            math.log(getattr(soil, f)) if f in LOG_PARAMETERS else float(getattr(soil, f) or 0.0)
+            math.log(getattr(soil, _parameter(f)))
+            if _parameter(f) in LOG_PARAMETERS
+            else float(getattr(soil, _parameter(f)) or 0.0)
             for f in free
         ]
     )
@@ -176,6 +187,19 @@ def _encode(soil: Soil, free):
 def _decode(x, free, start: Soil) -> Soil:
     changes = {f: (math.exp(v) if f in LOG_PARAMETERS else float(v)) for f, v in zip(free, x)}
     return start.replace(**changes)
+
+
+def _soils(x, names, start: Soil, groups) -> list:
+    """One soil per row group, [(rows, soil)], from the fitted coordinates ``x``: the shared
+    parameters (plain names) and each group's own (``name@label``, ``groups`` as
+    [(label, rows)]; one group without a label when nothing is fitted by angle)."""
+    shared = [(n, v) for n, v in zip(names, x) if "@" not in n]
+    out = []
+    for label, rows in groups:
+        own = [(_parameter(n), v) for n, v in zip(names, x) if n.partition("@")[2] == label]
+        pairs = shared + own if label else shared
+        out.append((rows, _decode([v for _, v in pairs], [n for n, _ in pairs], start)))
+    return out
 
 
 def _start(start: Soil, free) -> Soil:
@@ -209,6 +233,7 @@ def _weighted_measurements(trials, keys, free):
 def _search_box(free) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) of the fitted coordinates: each parameter's BOUNDS, log-scaled for those of
     LOG_PARAMETERS (a lower bound of 0 as log = -50)."""
+    free = [_parameter(f) for f in free]
     lo = np.array(
         [
             math.log(BOUNDS[f][0])
@@ -265,17 +290,36 @@ def _values_and_std(fit, free, x_fit, span) -> tuple[dict, dict]:
         std_x = np.full(len(free), np.nan)
     values, std = {}, {}
     for f, v, s in zip(free, x_fit, std_x):
-        value = math.exp(v) if f in LOG_PARAMETERS else float(v)
+        log = _parameter(f) in LOG_PARAMETERS
+        value = math.exp(v) if log else float(v)
         values[f] = value
-        std[f] = value * s if f in LOG_PARAMETERS else float(s)  # d exp(v) = exp(v) dv
+        std[f] = value * s if log else float(s)  # d exp(v) = exp(v) dv
     return values, std
 
 
-def _residuals(trials, wheel, start, free, box, weighted):
+def _by_groups(soils, trials, compute) -> dict | np.ndarray:
+    """``compute(soil, rows)`` of every group's soil on its rows, put back in the rows'
+    order (a dict of arrays, or an array); one group of every row is a single call."""
+    if len(soils) == 1:
+        return compute(soils[0][1], trials)
+    parts = [(rows, compute(soil, trials.subset(rows))) for rows, soil in soils]
+    if isinstance(parts[0][1], dict):
+        out = {q: np.full(len(trials), np.nan) for q in parts[0][1]}
+        for rows, part in parts:
+            for q, v in part.items():
+                out[q][rows] = v
+        return out
+    out = np.full(len(trials), np.nan)
+    for rows, part in parts:
+        out[rows] = part
+    return out
+
+
+def _residuals(trials, wheel, start, free, box, weighted, groups):
     """V1's weighted residuals as a function of the fitted coordinates z in [0, 1]: each
     measurement's over its repeatability, then each row's load residual (the log of the load
     carried at its measured sinkage over the load, over LOAD_SCALE; rows sunk deeper than
-    the model's range have none)."""
+    the model's range have none). ``groups``: see :func:`_soils`."""
     (lo, span), (measured, scale, use) = box, weighted
     keys = list(sw.QUANTITIES)
     load = trials.normal_load_N
@@ -283,16 +327,42 @@ def _residuals(trials, wheel, start, free, box, weighted):
     carries = np.isfinite(sunk) & (sunk <= tm.MAX_SINKAGE_RATIO * wheel.radius)
 
     def residuals(z):
-        soil = _decode(lo + z * span, free, start)
+        soils = _soils(lo + z * span, free, start, groups)
         # a row whose load the model cannot carry below the search depth is scored at that
         # depth (a continuous stand-in), so that the fit can move out of it
-        p = sw.predict(soil, wheel, trials, clip=True, max_sinkage_ratio=tm.MAX_SINKAGE_RATIO)
+        p = _by_groups(
+            soils,
+            trials,
+            lambda soil, rows: sw.predict(
+                soil, wheel, rows, clip=True, max_sinkage_ratio=tm.MAX_SINKAGE_RATIO
+            ),
+        )
         pred = np.concatenate([p[q] for q in keys])
-        carried = sw.normal_load_at_sinkage(soil, wheel, trials)[carries]
+        carried = _by_groups(
+            soils, trials, lambda soil, rows: sw.normal_load_at_sinkage(soil, wheel, rows)
+        )[carries]
         ratio = np.maximum(carried, 1e-3 * load[carries]) / load[carries]
         return np.concatenate([((pred - measured) / scale)[use], np.log(ratio) / LOAD_SCALE])
 
     return residuals
+
+
+def _angle_groups(trials, free, by_angle):
+    """(coordinate names, row groups) of a fit whose ``by_angle`` parameters take a value of
+    their own at each slip angle of ``trials`` (``name@angle``, the angle in degrees as
+    printed by ``%g``); ValueError naming a parameter that is not free."""
+    by_angle = tuple(dict.fromkeys(by_angle))
+    outside = [f for f in by_angle if f not in free]
+    if outside:
+        raise ValueError(f"by_angle {outside} must be free parameters; free: {', '.join(free)}")
+    if not by_angle:
+        return tuple(free), [("", np.ones(len(trials), dtype=bool))]
+    angles = np.unique(trials.slip_angle_deg)
+    labels = [f"{a:g}" for a in angles]
+    names = tuple(f for f in free if f not in by_angle) + tuple(
+        f"{f}@{label}" for f in by_angle for label in labels
+    )
+    return names, [(label, trials.slip_angle_deg == a) for label, a in zip(labels, angles)]
 
 
 def calibrate(
@@ -306,6 +376,7 @@ def calibrate(
     seed: int = 0,
     name: str = "calibrated",
     identify: bool = True,
+    by_angle=(),
 ) -> Calibration:
     """Fit ``free`` parameters of ``start`` to ``trials`` (weighted least squares, V1).
 
@@ -317,18 +388,24 @@ def calibrate(
     at most ``max_evaluations`` evaluations) refines it and gives the Jacobian for the
     uncertainty. ``identify``: refuse (ValueError) a fit whose Jacobian is rank-deficient;
     False returns it with those parameters in ``unidentified`` (their std meaningless).
+    ``by_angle``: free parameters that take a value of their own at each slip angle of the
+    trials (the others shared; a diagnostic of which term the angle asks to change, as the
+    calibration set's authors re-tuned theirs per angle): the result's ``free``, ``values``
+    and ``std`` name them ``name@angle``, ``by_angle`` maps each to its values by angle, and
+    ``soil`` holds the first angle's.
     """
     if int(generations) != generations or generations < 0:
         raise ValueError(f"generations must be an integer >= 0, got {generations!r}")
     free = tuple(free)
     start = _start(start, free)
+    free, groups = _angle_groups(trials, free, by_angle)
     keys = list(sw.QUANTITIES)
-    measured, scale, use = _weighted_measurements(trials, keys, free)
+    weighted = _weighted_measurements(trials, keys, free)
     lo, hi = _search_box(free)
     span = hi - lo
     # the fit runs in z = (x - lo)/span, every parameter on [0, 1]
     z0 = np.clip((_encode(start, free) - lo) / span, 0.0, 1.0)
-    residuals = _residuals(trials, wheel, start, free, (lo, span), (measured, scale, use))
+    residuals = _residuals(trials, wheel, start, free, (lo, span), weighted, groups)
     evaluations = 0
     if generations > 0:
         z0, evaluations = _global_stage(residuals, z0, int(generations), seed)
@@ -349,9 +426,10 @@ def calibrate(
             "in them (a set too narrow in slip, slip angle or load); fix them or add trials"
         )
     x_fit = lo + fit.x * span
-    soil = dataclasses.replace(_decode(x_fit, free, start), name=name)
+    soils = _soils(x_fit, free, dataclasses.replace(start, name=name), groups)
+    soil = soils[0][1]
     values, std = _values_and_std(fit, free, x_fit, span)
-    p = sw.predict(soil, wheel, trials)
+    p = _by_groups(soils, trials, lambda s, rows: sw.predict(s, wheel, rows))
     err = sw.errors(p, trials, wheel)
     return Calibration(
         soil=soil,
@@ -365,4 +443,14 @@ def calibrate(
         evaluations=int(evaluations),
         message=str(fit.message),
         unidentified=tuple(blind),
+        by_angle=_by_angle_values(values),
     )
+
+
+def _by_angle_values(values: dict) -> dict:
+    """{parameter: {angle: value}} of the fitted coordinates named ``parameter@angle``."""
+    out = {}
+    for f, v in values.items():
+        if "@" in f:
+            out.setdefault(_parameter(f), {})[f.partition("@")[2]] = v
+    return out
