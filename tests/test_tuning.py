@@ -346,17 +346,22 @@ def test_a_process_pool_block_keeps_its_workers_across_calls():
     """Inside ``executor.process_pool`` the calls share one pool, whose workers keep their
     state (a tuning's generations then plan each training seed once per worker); outside it
     each call starts new workers."""
+    from terramj.benchmark import executor
     from terramj.benchmark.executor import process_pool, run_tasks
 
     tasks = [(i,) for i in range(8)]
     with process_pool(2):
         first = run_tasks(_pid_and_calls, tasks, workers=2, backend="processes")
         second = run_tasks(_pid_and_calls, tasks, workers=2, backend="processes")
-    assert {pid for pid, _ in second} <= {pid for pid, _ in first}
-    for pid in {pid for pid, _ in second}:  # each worker's count went on from the first call
-        assert min(n for p, n in second if p == pid) > max(n for p, n in first if p == pid)
+        # the block's pool (one worker may have run every task of a call: they are short)
+        workers = set(executor._SHARED["pool"]._processes)
+    both = first + second
+    assert {pid for pid, _ in both} <= workers
+    for pid in workers:  # each worker's count went on from one call to the next, never reset
+        counts = sorted(n for p, n in both if p == pid)
+        assert counts == list(range(1, len(counts) + 1))
     third = run_tasks(_pid_and_calls, tasks, workers=2, backend="processes")
-    assert not {pid for pid, _ in third} & {pid for pid, _ in first}
+    assert not {pid for pid, _ in third} & workers
 
 
 def test_a_tuning_on_a_shared_pool_equals_the_serial_one():
