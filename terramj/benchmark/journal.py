@@ -24,16 +24,17 @@ class Journal:
             text = self.path.read_text()
             if not text.endswith("\n"):  # a last line cut short: the next one starts afresh
                 self.path.write_text(text[: text.rfind("\n") + 1])
-            self.done = self._read()
+            self.done = self._entries(text)
         else:
             self.done = {}
             self.path.write_text("")
         self.resumed = len(self.done)
 
-    def _read(self) -> dict[str, object]:
-        """The complete entries the file holds, by key."""
+    @staticmethod
+    def _entries(text: str) -> dict[str, object]:
+        """The complete entries of a journal's text, by key."""
         done = {}
-        for line in self.path.read_text().splitlines():
+        for line in text.splitlines():
             try:
                 entry = json.loads(line)
                 done[entry["key"]] = entry["result"]
@@ -45,7 +46,7 @@ class Journal:
         """How many finished tasks the file holds: what ``--resume`` will find. After an
         interruption this is the count to report, not ``len(done)``: the signal may land
         between a line's write and its entry in ``done``."""
-        return len(self._read()) if self.path.exists() else 0
+        return len(self._entries(self.path.read_text())) if self.path.exists() else 0
 
     @staticmethod
     def key(task) -> str:

@@ -143,7 +143,16 @@ class Calibration:
     evaluations: int
     message: str
     unidentified: tuple = ()  # parameters the fit's Jacobian cannot tell apart (identify=False)
-    by_angle: dict = dataclasses.field(default_factory=dict)  # name -> {angle: value}
+
+    @property
+    def by_angle(self) -> dict:
+        """{parameter: {angle: value}} of the parameters fitted by slip angle (``name@angle``
+        in ``values``); empty for a fit without them."""
+        out = {}
+        for f, v in self.values.items():
+            if "@" in f:
+                out.setdefault(_parameter(f), {})[f.partition("@")[2]] = v
+        return out
 
     def as_dict(self) -> dict:
         fields = {f: getattr(self.soil, f) for f in PARAM_FIELDS}
@@ -196,8 +205,8 @@ def _soils(x, names, start: Soil, groups) -> list:
     shared = [(n, v) for n, v in zip(names, x) if "@" not in n]
     out = []
     for label, rows in groups:
-        own = [(_parameter(n), v) for n, v in zip(names, x) if n.partition("@")[2] == label]
-        pairs = shared + own if label else shared
+        own = [(_parameter(n), v) for n, v in zip(names, x) if label and n.endswith("@" + label)]
+        pairs = shared + own
         out.append((rows, _decode([v for _, v in pairs], [n for n, _ in pairs], start)))
     return out
 
@@ -443,14 +452,4 @@ def calibrate(
         evaluations=int(evaluations),
         message=str(fit.message),
         unidentified=tuple(blind),
-        by_angle=_by_angle_values(values),
     )
-
-
-def _by_angle_values(values: dict) -> dict:
-    """{parameter: {angle: value}} of the fitted coordinates named ``parameter@angle``."""
-    out = {}
-    for f, v in values.items():
-        if "@" in f:
-            out.setdefault(_parameter(f), {})[f.partition("@")[2]] = v
-    return out
