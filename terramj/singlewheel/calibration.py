@@ -172,8 +172,9 @@ class Calibration:
             "message": self.message,
             "unidentified": list(self.unidentified),
         }
-        if self.by_angle:
-            out["by_angle"] = self.by_angle
+        by_angle = self.by_angle
+        if by_angle:
+            out["by_angle"] = by_angle
         return out
 
 
