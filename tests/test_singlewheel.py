@@ -363,6 +363,12 @@ def test_cross_validation_prints_what_its_folds_reproduce_and_never_sees_the_lef
     assert doc["mean"]["sinkage_mae_over_radius"] == pytest.approx(
         np.mean([f["held_out"]["sinkage_mae_over_radius"] for f in doc["folds"]])
     )
+    # the interior folds (30 and 60 deg: between the data's 0 and 90) interpolate
+    inner = [f["held_out"] for f in doc["folds"] if f["slip_angle_deg"] in (30.0, 60.0)]
+    printed_inner = next(line for line in printed.splitlines() if line.startswith("interior"))
+    for key, cell in zip(FOLD_KEYS, printed_inner.split()[1:], strict=True):
+        assert doc["interior"][key] == pytest.approx(np.mean([h[key] for h in inner]))
+        assert float(cell) == round(doc["interior"][key], 3)
     # scramble the 90 deg trials' measured forces and sinkage: the 90 deg fold is unchanged
     rows = list(csv.DictReader(sw.CALIBRATION_CSV.open()))
     for row in rows:

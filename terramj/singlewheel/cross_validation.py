@@ -70,7 +70,9 @@ def cross_validate(
 ) -> dict:
     """{"folds": [per left-out angle: its fitted values, their std, the fit's in-sample
     errors and the held-out errors], "mean": the folds' mean of each figure, "worst": the
-    worst fold's (largest error, the carried-load median farthest from 1)}. ``fit``:
+    worst fold's (largest error, the carried-load median farthest from 1), "interior": the
+    mean of the folds that leave out an angle between the data's smallest and largest, each
+    an interpolation (None with fewer than three angles)}. ``fit``:
     :func:`calibration.calibrate`'s stage options (generations, max_evaluations, seed), the
     same for every fold. ValueError where the trials hold fewer than two slip angles."""
     from terramj.benchmark.executor import run_tasks
@@ -81,7 +83,8 @@ def cross_validate(
     free = tuple(free)
     tasks = [(trials, wheel, start, free, a, fit) for a in angles]
     folds = run_tasks(_fold, tasks, workers, "processes", progress=progress)
-    mean, worst = {}, {}
+    inner = [f for f in folds if angles[0] < f["slip_angle_deg"] < angles[-1]]
+    mean, worst, interior = {}, {}, {}
     for key in FOLD_KEYS:
         values = [f["held_out"][key] for f in folds if f["held_out"][key] is not None]
         mean[key] = float(np.mean(values)) if values else None
@@ -89,7 +92,11 @@ def cross_validate(
             worst[key] = max(values, key=lambda v: abs(v - 1.0)) if values else None
         else:
             worst[key] = float(max(values)) if values else None
-    return {"free": list(free), "folds": folds, "mean": mean, "worst": worst}
+        values = [f["held_out"][key] for f in inner if f["held_out"][key] is not None]
+        interior[key] = float(np.mean(values)) if values else None
+    document = {"free": list(free), "folds": folds, "mean": mean, "worst": worst}
+    document["interior"] = interior if inner else None
+    return document
 
 
 def format_folds(document: dict) -> str:
@@ -104,6 +111,8 @@ def format_folds(document: dict) -> str:
         row(f"{fold['slip_angle_deg']:g} deg", fold["held_out"])
     row("mean", document["mean"])
     row("worst", document["worst"])
+    if document.get("interior"):
+        row("interior", document["interior"])
     for fold in document["folds"]:
         if fold.get("unidentified"):
             lines.append(
