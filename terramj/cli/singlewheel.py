@@ -43,7 +43,8 @@ def add_parsers(sub) -> None:
         "--cv",
         action="store_true",
         help="leave-one-slip-angle-out cross-validation: fit without each angle, predict it; "
-        "writes and prints each left-out angle's errors",
+        "writes and prints each left-out angle's errors, their mean, the worst and the "
+        "interior angles' mean",
     )
     cal.add_argument(
         "--workers",
