@@ -84,19 +84,29 @@ def cross_validate(
     tasks = [(trials, wheel, start, free, a, fit) for a in angles]
     folds = run_tasks(_fold, tasks, workers, "processes", progress=progress)
     inner = [f for f in folds if angles[0] < f["slip_angle_deg"] < angles[-1]]
-    mean, worst, interior = {}, {}, {}
+    mean, worst = {}, {}
     for key in FOLD_KEYS:
-        values = [f["held_out"][key] for f in folds if f["held_out"][key] is not None]
-        mean[key] = float(np.mean(values)) if values else None
+        values = _figures(folds, key)
+        mean[key] = _mean(folds, key)
         if key == "load_carried_at_measured_sinkage":
             worst[key] = max(values, key=lambda v: abs(v - 1.0)) if values else None
         else:
             worst[key] = float(max(values)) if values else None
-        values = [f["held_out"][key] for f in inner if f["held_out"][key] is not None]
-        interior[key] = float(np.mean(values)) if values else None
+    interior = {key: _mean(inner, key) for key in FOLD_KEYS}
     document = {"free": list(free), "folds": folds, "mean": mean, "worst": worst}
     document["interior"] = interior if inner else None
     return document
+
+
+def _figures(folds, key) -> list:
+    """The folds' held-out figure ``key``, where they have one."""
+    return [f["held_out"][key] for f in folds if f["held_out"][key] is not None]
+
+
+def _mean(folds, key):
+    """The folds' mean of their held-out figure ``key`` (None where none has one)."""
+    values = _figures(folds, key)
+    return float(np.mean(values)) if values else None
 
 
 def format_folds(document: dict) -> str:
