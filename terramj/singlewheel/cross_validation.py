@@ -92,10 +92,8 @@ def cross_validate(
             worst[key] = max(values, key=lambda v: abs(v - 1.0)) if values else None
         else:
             worst[key] = float(max(values)) if values else None
-    interior = {key: _mean(inner, key) for key in FOLD_KEYS}
-    document = {"free": list(free), "folds": folds, "mean": mean, "worst": worst}
-    document["interior"] = interior if inner else None
-    return document
+    interior = {key: _mean(inner, key) for key in FOLD_KEYS} if inner else None
+    return {"free": list(free), "folds": folds, "mean": mean, "worst": worst, "interior": interior}
 
 
 def _figures(folds, key) -> list:
